@@ -1,0 +1,297 @@
+#include "envs/common/config.h"
+
+#include <filesystem>
+#include <sstream>
+#include <toml++/toml.h>
+
+#include "envs/common/error.h"
+#include "envs/common/files.h"
+
+namespace mimicpool {
+namespace {
+
+std::string DescribeParseError(const toml::parse_error& e, const std::string& name) {
+  std::ostringstream os;
+  os << name << ":" << e.source().begin.line << ":" << e.source().begin.column << ": " << e.description();
+  return os.str();
+}
+
+const char* TypeName(const toml::node& n) {
+  switch (n.type()) {
+    case toml::node_type::table: return "a table";
+    case toml::node_type::array: return "an array";
+    case toml::node_type::string: return "a string";
+    case toml::node_type::integer: return "an integer";
+    case toml::node_type::floating_point: return "a number";
+    case toml::node_type::boolean: return "a boolean";
+    default: return "a date or time";
+  }
+}
+
+void CollectUnused(const toml::table& t, const std::string& prefix, const std::set<std::string>& used,
+                   std::vector<std::string>* out) {
+  for (const auto& [k, v] : t) {
+    std::string key = prefix.empty() ? std::string(k.str()) : prefix + "." + std::string(k.str());
+    if (const toml::table* sub = v.as_table()) {
+      CollectUnused(*sub, key, used, out);
+    } else if (!used.count(key)) {
+      out->push_back(key);
+    }
+  }
+}
+
+// Writes `over` into `base`: tables merge key by key, anything else replaces.
+void MergeInto(toml::table& base, const toml::table& over) {
+  for (const auto& [k, v] : over) {
+    toml::node* existing = base.get(k.str());
+    if (existing && existing->is_table() && v.is_table()) {
+      MergeInto(*existing->as_table(), *v.as_table());
+    } else {
+      base.insert_or_assign(k, v);
+    }
+  }
+}
+
+toml::table ParseWithBase(const std::string& path, int depth) {
+  if (depth > 8) throw Error(path + ": 'base' chain deeper than 8 files (a cycle?)");
+  if (!std::filesystem::exists(path)) throw Error(path + ": config file not found");
+  toml::table t;
+  try {
+    t = toml::parse_file(path);
+  } catch (const toml::parse_error& e) {
+    throw Error(DescribeParseError(e, path));
+  }
+  const toml::node* base = t.get("base");
+  if (!base) return t;
+  if (!base->is_string()) throw Error(path + ": base: expected the path of a config file (a string)");
+  const std::string base_path = ResolveRelative(std::filesystem::path(path).parent_path().string(),
+                                                *base->value<std::string>());
+  toml::table merged = ParseWithBase(base_path, depth + 1);
+  t.erase("base");
+  MergeInto(merged, t);
+  return merged;
+}
+
+}  // namespace
+
+Config Config::Load(const std::string& path) {
+  Config c;
+  c.state_ = std::make_shared<State>();
+  c.state_->source = path;
+  c.state_->table = std::make_shared<toml::table>(ParseWithBase(path, 0));
+  return c;
+}
+
+Config Config::FromString(const std::string& text, const std::string& name) {
+  try {
+    Config c;
+    c.state_ = std::make_shared<State>();
+    c.state_->source = name;
+    c.state_->table = std::make_shared<toml::table>(toml::parse(text, name));
+    return c;
+  } catch (const toml::parse_error& e) {
+    throw Error(DescribeParseError(e, name));
+  }
+}
+
+void Config::ApplyOverride(const std::string& assignment) {
+  const auto eq = assignment.find('=');
+  if (eq == std::string::npos || eq == 0)
+    throw Error("override '" + assignment + "': expected KEY=VALUE, for example robot.action_scale=0.25");
+  const std::string key = assignment.substr(0, eq);
+  const std::string value = assignment.substr(eq + 1);
+  toml::table parsed;
+  try {
+    parsed = toml::parse("v = " + value);
+  } catch (const toml::parse_error&) {
+    parsed = toml::table{{"v", value}};  // a bare word is a string
+  }
+  // Walk/create the dotted path.
+  toml::table* t = state_->table.get();
+  std::stringstream ss(key);
+  std::string part;
+  std::vector<std::string> parts;
+  while (std::getline(ss, part, '.')) parts.push_back(part);
+  for (size_t i = 0; i + 1 < parts.size(); ++i) {
+    toml::node* n = t->get(parts[i]);
+    if (!n) {
+      t->insert(parts[i], toml::table{});
+      n = t->get(parts[i]);
+    }
+    if (!n->is_table())
+      throw Error("override '" + assignment + "': '" + parts[i] + "' is not a section in " + source());
+    t = n->as_table();
+  }
+  t->insert_or_assign(parts.back(), *parsed.get("v"));
+}
+
+void Config::ApplyOverrides(const std::vector<std::string>& assignments) {
+  for (const auto& a : assignments) ApplyOverride(a);
+}
+
+ConfigSection Config::Root() const { return ConfigSection(*this, state_->table.get(), ""); }
+
+ConfigSection Config::Section(const std::string& name) const { return Root().Sub(name); }
+
+bool Config::HasSection(const std::string& name) const { return Root().HasSub(name); }
+
+void Config::CheckAllUsed() const {
+  std::vector<std::string> unused;
+  CollectUnused(*state_->table, "", state_->used, &unused);
+  if (unused.empty()) return;
+  std::string msg = source() + ": unknown key" + (unused.size() > 1 ? "s " : " ");
+  for (size_t i = 0; i < unused.size(); ++i) msg += (i ? ", '" : "'") + unused[i] + "'";
+  throw Error(msg + " (not a setting of this command; check the spelling)");
+}
+
+std::string Config::Dump() const {
+  std::ostringstream os;
+  os << toml::toml_formatter(*state_->table);
+  return os.str();
+}
+
+std::string Config::SourceDir() const {
+  auto p = std::filesystem::path(state_->source).parent_path();
+  return p.empty() ? "." : p.string();
+}
+
+// ---- ConfigSection ----
+
+std::string ConfigSection::FullKey(const std::string& key) const {
+  return path_.empty() ? key : path_ + "." + key;
+}
+
+std::string ConfigSection::Where(const std::string& key) const {
+  return config_.source() + ": " + FullKey(key);
+}
+
+void ConfigSection::MarkUsed(const std::string& key) const { config_.state_->used.insert(FullKey(key)); }
+
+bool ConfigSection::Has(const std::string& key) const { return table_->get(key) != nullptr; }
+
+namespace {
+
+template <typename T>
+T Required(const ConfigSection& s, toml::table* t, const std::string& key, const char* expected) {
+  const toml::node* n = t->get(key);
+  if (!n) throw Error(s.Where(key) + ": missing; expected " + expected);
+  if constexpr (std::is_same_v<T, double>) {
+    if (auto v = n->value<double>()) return *v;  // integers convert too
+  } else if constexpr (std::is_same_v<T, int64_t>) {
+    if (n->is_integer()) return *n->value<int64_t>();
+  } else if constexpr (std::is_same_v<T, bool>) {
+    if (n->is_boolean()) return *n->value<bool>();
+  } else {
+    if (n->is_string()) return *n->value<std::string>();
+  }
+  throw Error(s.Where(key) + ": expected " + expected + ", got " + TypeName(*n));
+}
+
+}  // namespace
+
+double ConfigSection::GetDouble(const std::string& key) const {
+  MarkUsed(key);
+  return Required<double>(*this, table_, key, "a number");
+}
+double ConfigSection::GetDouble(const std::string& key, double fallback) const {
+  if (!Has(key)) table_->insert(key, fallback);
+  return GetDouble(key);
+}
+int ConfigSection::GetInt(const std::string& key) const {
+  MarkUsed(key);
+  return static_cast<int>(Required<int64_t>(*this, table_, key, "an integer"));
+}
+int ConfigSection::GetInt(const std::string& key, int fallback) const {
+  if (!Has(key)) table_->insert(key, static_cast<int64_t>(fallback));
+  return GetInt(key);
+}
+bool ConfigSection::GetBool(const std::string& key) const {
+  MarkUsed(key);
+  return Required<bool>(*this, table_, key, "true or false");
+}
+bool ConfigSection::GetBool(const std::string& key, bool fallback) const {
+  if (!Has(key)) table_->insert(key, fallback);
+  return GetBool(key);
+}
+std::string ConfigSection::GetString(const std::string& key) const {
+  MarkUsed(key);
+  return Required<std::string>(*this, table_, key, "a string");
+}
+std::string ConfigSection::GetString(const std::string& key, const std::string& fallback) const {
+  if (!Has(key)) table_->insert(key, fallback);
+  return GetString(key);
+}
+
+std::vector<double> ConfigSection::GetDoubles(const std::string& key, int expected_size,
+                                              const std::string& what) const {
+  MarkUsed(key);
+  const toml::node* n = table_->get(key);
+  if (!n) throw Error(Where(key) + ": missing; expected an array of numbers");
+  const toml::array* a = n->as_array();
+  if (!a) throw Error(Where(key) + ": expected an array of numbers, got " + TypeName(*n));
+  std::vector<double> out;
+  for (size_t i = 0; i < a->size(); ++i) {
+    auto v = (*a)[i].value<double>();
+    if (!v)
+      throw Error(Where(key) + ": element " + std::to_string(i) + " is " + TypeName((*a)[i]) +
+                  ", expected a number");
+    out.push_back(*v);
+  }
+  if (expected_size >= 0 && static_cast<int>(out.size()) != expected_size)
+    throw Error(Where(key) + ": expected " + std::to_string(expected_size) + " numbers" +
+                (what.empty() ? "" : " (" + what + ")") + ", got " + std::to_string(out.size()));
+  return out;
+}
+
+std::vector<double> ConfigSection::GetDoubles(const std::string& key,
+                                              const std::vector<double>& fallback) const {
+  if (!Has(key)) {
+    toml::array a;
+    for (double v : fallback) a.push_back(v);
+    table_->insert(key, a);
+  }
+  return GetDoubles(key);
+}
+
+std::vector<int> ConfigSection::GetInts(const std::string& key) const {
+  std::vector<int> out;
+  for (double v : GetDoubles(key)) {
+    if (v != static_cast<int>(v)) throw Error(Where(key) + ": expected whole numbers");
+    out.push_back(static_cast<int>(v));
+  }
+  return out;
+}
+
+std::vector<std::string> ConfigSection::GetStrings(const std::string& key) const {
+  MarkUsed(key);
+  const toml::node* n = table_->get(key);
+  if (!n) throw Error(Where(key) + ": missing; expected an array of strings");
+  const toml::array* a = n->as_array();
+  if (!a) throw Error(Where(key) + ": expected an array of strings, got " + TypeName(*n));
+  std::vector<std::string> out;
+  for (size_t i = 0; i < a->size(); ++i) {
+    auto v = (*a)[i].value<std::string>();
+    if (!v)
+      throw Error(Where(key) + ": element " + std::to_string(i) + " is " + TypeName((*a)[i]) +
+                  ", expected a string");
+    out.push_back(*v);
+  }
+  return out;
+}
+
+bool ConfigSection::HasSub(const std::string& name) const {
+  const toml::node* n = table_->get(name);
+  return n && n->is_table();
+}
+
+ConfigSection ConfigSection::Sub(const std::string& name) const {
+  toml::node* n = table_->get(name);
+  if (!n) {
+    table_->insert(name, toml::table{});
+    n = table_->get(name);
+  }
+  if (!n->is_table()) throw Error(Where(name) + ": expected a section (table), got " + TypeName(*n));
+  return ConfigSection(config_, n->as_table(), FullKey(name));
+}
+
+}  // namespace mimicpool

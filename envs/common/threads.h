@@ -1,0 +1,14 @@
+// One worker-thread setting for every thread pool in the process.
+#pragma once
+
+namespace mimicpool {
+
+// Caps TBB's parallelism and OpenBLAS's pool at `threads` (<= 0: the number of cores). LibTorch's
+// intra-op pool is sized by the trainer from the same number (trainer/ owns torch). Returns the count
+// in force. Call once, early in main, before any pool starts work.
+int ConfigureThreads(int threads);
+
+// Threads in force after ConfigureThreads (1 before it is called).
+int ConfiguredThreads();
+
+}  // namespace mimicpool

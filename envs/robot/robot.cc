@@ -1,0 +1,134 @@
+#include "envs/robot/robot.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include "envs/common/error.h"
+
+namespace mimicpool {
+namespace {
+
+// Lowest world z of a primitive geom (box, sphere, capsule, cylinder, ellipsoid bound).
+double GeomLowestZ(const mjModel* m, const mjData* d, int g) {
+  const mjtNum* pos = d->geom_xpos + 3 * g;
+  const mjtNum* R = d->geom_xmat + 9 * g;  // row-major; column k = local axis k in world
+  const mjtNum* s = m->geom_size + 3 * g;
+  switch (m->geom_type[g]) {
+    case mjGEOM_SPHERE: return pos[2] - s[0];
+    case mjGEOM_CAPSULE: return pos[2] - std::abs(R[8]) * s[1] - s[0];
+    case mjGEOM_BOX:
+      return pos[2] - std::abs(R[6]) * s[0] - std::abs(R[7]) * s[1] - std::abs(R[8]) * s[2];
+    case mjGEOM_CYLINDER:
+      return pos[2] - std::abs(R[8]) * s[1] - std::sqrt(std::max(0.0, 1.0 - R[8] * R[8])) * s[0];
+    default: return pos[2] - m->geom_rbound[g];
+  }
+}
+
+}  // namespace
+
+std::shared_ptr<const Robot> Robot::Load(const RobotConfig& config) {
+  return FromModel(config, LoadModel(config.mjcf_path));
+}
+
+std::shared_ptr<const Robot> Robot::FromModel(const RobotConfig& config, ModelPtr model) {
+  std::shared_ptr<Robot> r(new Robot());
+  r->config_ = config;
+  r->model_ = std::move(model);
+  r->Resolve();
+  return r;
+}
+
+void Robot::Resolve() {
+  mjModel* m = model_.get();
+  const std::string where = "robot config for " + config_.mjcf_path;
+  const int n = num_joints();
+  for (int i = 0; i < n; ++i) {
+    const std::string& name = config_.joint_names[i];
+    const int j = mj_name2id(m, mjOBJ_JOINT, name.c_str());
+    if (j < 0) throw Error(where + ": robot.joints[" + std::to_string(i) + "] = \"" + name + "\": the model has no such joint");
+    if (m->jnt_type[j] != mjJNT_HINGE && m->jnt_type[j] != mjJNT_SLIDE)
+      throw Error(where + ": robot.joints: \"" + name + "\" is not a hinge or slide joint");
+    qpos_adr_.push_back(m->jnt_qposadr[j]);
+    dof_adr_.push_back(m->jnt_dofadr[j]);
+    const bool limited = m->jnt_limited[j];
+    range_low_.push_back(limited ? m->jnt_range[2 * j] : -mjMAXVAL);
+    range_high_.push_back(limited ? m->jnt_range[2 * j + 1] : mjMAXVAL);
+    int act = -1;
+    for (int a = 0; a < m->nu; ++a)
+      if (m->actuator_trntype[a] == mjTRN_JOINT && m->actuator_trnid[2 * a] == j) act = a;
+    if (act < 0) throw Error(where + ": joint \"" + name + "\" has no actuator in the model (a motor is expected)");
+    if (m->actuator_gainprm[act * mjNGAIN] != 1 || m->actuator_biastype[act] != mjBIAS_NONE)
+      throw Error(where + ": actuator of \"" + name + "\" is not a plain torque motor (gear 1, no bias)");
+    if (m->actuator_ctrllimited[act] && m->actuator_ctrlrange[2 * act + 1] + 1e-9 < config_.torque_limit[i])
+      throw Error(where + ": robot.torque_limit[" + std::to_string(i) + "] = " + std::to_string(config_.torque_limit[i]) +
+                  " N m exceeds the model's actuator ctrlrange " + std::to_string(m->actuator_ctrlrange[2 * act + 1]) +
+                  " for \"" + name + "\"");
+    actuator_.push_back(act);
+  }
+  if (m->nu != n)
+    throw Error(where + ": the model has " + std::to_string(m->nu) + " actuators but robot.joints lists " +
+                std::to_string(n) + " joints");
+
+  auto body = [&](const std::string& name, const std::string& field) {
+    const int id = mj_name2id(m, mjOBJ_BODY, name.c_str());
+    if (id < 0) throw Error(where + ": " + field + " = \"" + name + "\": the model has no such body");
+    return id;
+  };
+  root_body_ = body(config_.root_body, "robot.root_body");
+  if (m->body_jntnum[root_body_] < 1 || m->jnt_type[m->body_jntadr[root_body_]] != mjJNT_FREE)
+    throw Error(where + ": robot.root_body \"" + config_.root_body + "\" has no free joint");
+  torso_body_ = body(config_.torso_body, "robot.torso_body");
+  imu_site_ = mj_name2id(m, mjOBJ_SITE, config_.imu_site.c_str());
+  if (imu_site_ < 0) throw Error(where + ": robot.imu_site = \"" + config_.imu_site + "\": the model has no such site");
+  for (const std::string& name : config_.key_points) {
+    PointRef p{name, false, mj_name2id(m, mjOBJ_BODY, name.c_str())};
+    if (p.id < 0) p = PointRef{name, true, mj_name2id(m, mjOBJ_SITE, name.c_str())};
+    if (p.id < 0) throw Error(where + ": robot.key_points: \"" + name + "\" is neither a body nor a site of the model");
+    key_points_.push_back(p);
+  }
+  for (const std::string& name : config_.feet) {
+    const int b = body(name, "robot.feet");
+    feet_.push_back(b);
+    for (int g = 0; g < m->ngeom; ++g)
+      if (m->geom_bodyid[g] == b && (m->geom_contype[g] || m->geom_conaffinity[g])) foot_geoms_.push_back(g);
+  }
+  if (foot_geoms_.empty()) throw Error(where + ": robot.feet: the foot bodies have no collision geoms");
+
+  // Physics settings of the config win over the MJCF's <option>.
+  m->opt.timestep = config_.timestep;
+  if (config_.damping == PdDamping::kImplicit) {
+    m->opt.integrator = mjINT_IMPLICIT;
+    for (int i = 0; i < n; ++i) m->dof_damping[dof_adr_[i]] = config_.kd[i];
+  }
+}
+
+double Robot::total_mass() const {
+  double mass = 0;
+  for (int b = 1; b < model_->nbody; ++b) mass += model_->body_mass[b];
+  return mass;
+}
+
+const mjtNum* Robot::PointPos(const mjData* d, const PointRef& p) {
+  return p.is_site ? d->site_xpos + 3 * p.id : d->xpos + 3 * p.id;
+}
+
+void Robot::SetDefaultState(mjData* d) const {
+  const mjModel* m = model_.get();
+  mj_resetData(m, d);
+  const int root_q = m->jnt_qposadr[m->body_jntadr[root_body_]];
+  d->qpos[root_q + 0] = 0;
+  d->qpos[root_q + 1] = 0;
+  d->qpos[root_q + 2] = config_.root_height;
+  d->qpos[root_q + 3] = 1;  // w-first identity
+  d->qpos[root_q + 4] = d->qpos[root_q + 5] = d->qpos[root_q + 6] = 0;
+  for (int i = 0; i < num_joints(); ++i) d->qpos[qpos_adr_[i]] = config_.default_pose[i];
+}
+
+double Robot::LowestFootZ(const mjData* d) const {
+  double z = std::numeric_limits<double>::infinity();
+  for (int g : foot_geoms_) z = std::min(z, GeomLowestZ(model_.get(), d, g));
+  return z;
+}
+
+}  // namespace mimicpool

@@ -1,0 +1,53 @@
+// The robot as data: everything about the robot that is not geometry, read from a config file
+// (configs/robots/<robot>.toml, sections [robot] and [physics]).
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "envs/common/config.h"
+
+namespace mimicpool {
+
+// How the PD controller's damping term is integrated.
+enum class PdDamping {
+  kExplicit,  // tau = Kp e - Kd qdot, all computed by us each substep
+  kImplicit,  // tau = Kp e by us; Kd as joint damping, integrated implicitly by MuJoCo
+};
+
+struct RobotConfig {
+  std::string name;
+  std::string mjcf_path;                 // resolved (absolute or relative to the working directory)
+  std::vector<std::string> joint_names;  // the robot's joint order (= action and observation order)
+  std::vector<double> default_pose;      // rad, per joint
+  std::vector<double> kp;                // N m / rad, per joint
+  std::vector<double> kd;                // N m s / rad, per joint
+  std::vector<double> torque_limit;      // N m, per joint; PD torques are clipped to it
+  double action_scale = 0.5;             // q* = default + action_scale * action
+  std::string root_body;                 // the floating base
+  std::string imu_site;
+  std::vector<std::string> key_points;   // tracked points (body or site names), TWIST's 9
+  std::vector<std::string> feet;         // foot bodies
+  std::string torso_body;                // its contact with the floor ends an episode
+  double root_height = 0.79;             // m, nominal standing pelvis height (for resets and checks)
+
+  // Physics and control rate.
+  double timestep = 0.002;  // s, physics step
+  int decimation = 10;      // physics steps per policy step
+  PdDamping damping = PdDamping::kExplicit;
+
+  int num_joints() const { return static_cast<int>(joint_names.size()); }
+  double control_dt() const { return timestep * decimation; }
+};
+
+// Reads [robot] and [physics]; relative paths are taken relative to the config file's directory.
+// Errors name the file and the key.
+RobotConfig ParseRobotConfig(const Config& config);
+
+// Loads configs/robots/g1.toml (or `path`), applies `overrides`, parses, and rejects unknown keys.
+RobotConfig LoadRobotConfig(const std::string& path, const std::vector<std::string>& overrides = {});
+
+// The shipped default robot config.
+constexpr const char* kDefaultRobotConfig = "configs/robots/g1.toml";
+
+}  // namespace mimicpool

@@ -1,0 +1,70 @@
+// Test helpers: the third-party reference files (found through MIMICPOOL_REFERENCE) and temp dirs.
+#pragma once
+
+#include <filesystem>
+#include <string>
+
+#include <gtest/gtest.h>
+
+#include "envs/common/files.h"
+
+namespace mimicpool::testing {
+
+// Skips the calling test (visibly) when MIMICPOOL_REFERENCE is unset; fails it when the variable is set
+// but the file is missing. Use as: REQUIRE_REFERENCE(path, "robots/g1_mjlab/g1.xml");
+#define REQUIRE_REFERENCE(var, relative)                                                              \
+  std::string var;                                                                                    \
+  do {                                                                                                \
+    const std::string dir = ::mimicpool::ReferenceDir();                                              \
+    if (dir.empty()) GTEST_SKIP() << "MIMICPOOL_REFERENCE is unset: skipping a check against " relative; \
+    var = dir + "/" + (relative);                                                                     \
+    ASSERT_TRUE(std::filesystem::exists(var)) << "MIMICPOOL_REFERENCE is set but " << var << " is missing"; \
+  } while (0)
+
+// A fresh, empty directory under the system temp dir, removed when the object dies.
+class TempDir {
+ public:
+  TempDir() {
+    path_ = std::filesystem::temp_directory_path() /
+            ("mimicpool_test_" + std::to_string(::testing::UnitTest::GetInstance()->random_seed()) + "_" +
+             std::to_string(counter_++) + "_" + std::to_string(reinterpret_cast<uintptr_t>(this)));
+    std::filesystem::remove_all(path_);
+    std::filesystem::create_directories(path_);
+  }
+  ~TempDir() {
+    std::error_code ec;
+    std::filesystem::remove_all(path_, ec);
+  }
+  std::string Path(const std::string& name) const { return (path_ / name).string(); }
+  const std::filesystem::path& path() const { return path_; }
+
+ private:
+  std::filesystem::path path_;
+  static inline int counter_ = 0;
+};
+
+// Writes a text file (test fixtures).
+inline void WriteFile(const std::string& path, const std::string& text) {
+  FILE* f = std::fopen(path.c_str(), "wb");
+  ASSERT_NE(f, nullptr) << path;
+  std::fwrite(text.data(), 1, text.size(), f);
+  std::fclose(f);
+}
+
+// The default robot config, resolved against the source tree.
+inline std::string DefaultRobotConfig() { return ResolveDataPath("configs/robots/g1.toml"); }
+
+// Runs a shell command, returns its exit status and captures stdout+stderr.
+inline int RunCommand(const std::string& cmd, std::string* output) {
+  std::string full = cmd + " 2>&1";
+  FILE* p = popen(full.c_str(), "r");
+  if (!p) return -1;
+  char buf[4096];
+  output->clear();
+  size_t n;
+  while ((n = std::fread(buf, 1, sizeof buf, p)) > 0) output->append(buf, n);
+  const int status = pclose(p);
+  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+}
+
+}  // namespace mimicpool::testing
