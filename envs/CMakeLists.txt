@@ -25,3 +25,22 @@ add_library(mimicpool_robot
 target_link_libraries(mimicpool_robot
   PUBLIC mimicpool_mujoco Eigen3::Eigen CLI11::CLI11
   PRIVATE mimicpool_warnings Threads::Threads)
+
+# envs/core: the generic pool (knows nothing of tasks).
+add_library(mimicpool_pool core/env_pool.cc)
+target_link_libraries(mimicpool_pool PUBLIC mimicpool_common TBB::tbb PRIVATE mimicpool_warnings)
+
+# envs/randomization: domain randomisation terms.
+add_library(mimicpool_randomization randomization/randomizer.cc)
+target_link_libraries(mimicpool_randomization PUBLIC mimicpool_robot PRIVATE mimicpool_warnings)
+
+# envs/tasks: the motion-tracking task and its commands.
+add_library(mimicpool_tasks
+  tasks/tracking/tracking_config.cc
+  tasks/tracking/observations.cc
+  tasks/tracking/rewards.cc
+  tasks/tracking/tracking_env.cc
+  tasks/env_cli.cc)
+target_link_libraries(mimicpool_tasks
+  PUBLIC mimicpool_pool mimicpool_randomization mimicpool_motion
+  PRIVATE mimicpool_warnings nlohmann_json::nlohmann_json)

@@ -1,0 +1,18 @@
+# motion_data: reference motions (MotionClip, MotionDataset) and their HDF5 files (docs/motion_format.md).
+add_library(mimicpool_motion_io motion_clip.cc motion_dataset.cc)
+target_include_directories(mimicpool_motion_io SYSTEM PUBLIC ${HDF5_C_INCLUDE_DIRS})
+target_link_libraries(mimicpool_motion_io
+  PUBLIC mimicpool_common ${HDF5_C_LIBRARIES}
+  PRIVATE mimicpool_warnings)
+
+# (more motion_data targets are added below by other work)
+
+# motion_data: kinematics, the motion library, import, checks, the generated default dataset, CLI.
+add_library(mimicpool_motion
+  motion_kinematics.cc
+  motion_library.cc
+  g1_csv.cc
+  motion_check.cc
+  motion_synth.cc
+  motion_cli.cc)
+target_link_libraries(mimicpool_motion PUBLIC mimicpool_motion_io mimicpool_robot PRIVATE mimicpool_warnings)

@@ -17,3 +17,12 @@ mimicpool_test(envs_tests
   envs/robot_test.cc
   envs/robot_checks_test.cc)
 target_link_libraries(envs_tests PRIVATE mimicpool_robot)
+
+mimicpool_test(motion_io_tests motion_data/motion_dataset_test.cc)
+target_link_libraries(motion_io_tests PRIVATE mimicpool_motion_io)
+mimicpool_test(motion_tests motion_data/motion_kinematics_test.cc)
+target_link_libraries(motion_tests PRIVATE mimicpool_motion)
+mimicpool_test(motion_check_tests motion_data/motion_check_test.cc)
+target_link_libraries(motion_check_tests PRIVATE mimicpool_motion)
+mimicpool_test(tracking_tests envs/tracking_rewards_test.cc envs/tracking_env_test.cc)
+target_link_libraries(tracking_tests PRIVATE mimicpool_tasks)

@@ -15,9 +15,9 @@ namespace mimicpool::testing {
 #define REQUIRE_REFERENCE(var, relative)                                                              \
   std::string var;                                                                                    \
   do {                                                                                                \
-    const std::string dir = ::mimicpool::ReferenceDir();                                              \
-    if (dir.empty()) GTEST_SKIP() << "MIMICPOOL_REFERENCE is unset: skipping a check against " relative; \
-    var = dir + "/" + (relative);                                                                     \
+    const std::string ref_root_ = ::mimicpool::ReferenceDir();                                        \
+    if (ref_root_.empty()) GTEST_SKIP() << "MIMICPOOL_REFERENCE is unset: skipping a check against " relative; \
+    var = ref_root_ + "/" + (relative);                                                                   \
     ASSERT_TRUE(std::filesystem::exists(var)) << "MIMICPOOL_REFERENCE is set but " << var << " is missing"; \
   } while (0)
 

@@ -1,2 +1,2 @@
 add_executable(mimicpool main.cc)
-target_link_libraries(mimicpool PRIVATE mimicpool_robot mimicpool_warnings)
+target_link_libraries(mimicpool PRIVATE mimicpool_robot mimicpool_motion mimicpool_tasks mimicpool_warnings)

@@ -7,6 +7,8 @@
 #include "envs/common/threads.h"
 #include "envs/mujoco/mj_util.h"
 #include "envs/robot/robot_cli.h"
+#include "envs/tasks/env_cli.h"
+#include "motion_data/motion_cli.h"
 
 int main(int argc, char** argv) {
   using namespace mimicpool;
@@ -21,6 +23,8 @@ int main(int argc, char** argv) {
 
   Commands commands;
   AddRobotCommands(app, *bench, commands);
+  AddMotionCommands(app, *bench, commands);
+  AddEnvCommands(app, *bench, commands);
 
   try {
     app.parse(argc, argv);

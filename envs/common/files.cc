@@ -66,7 +66,10 @@ std::string ResolveDataPath(const std::string& path) {
 
 std::string ResolveRelative(const std::string& base_dir, const std::string& path) {
   if (fs::path(path).is_absolute()) return path;
-  return (fs::path(base_dir) / path).lexically_normal().string();
+  const std::string beside = (fs::path(base_dir) / path).lexically_normal().string();
+  if (fs::exists(beside)) return beside;
+  const std::string data = ResolveDataPath(path);
+  return fs::exists(data) ? data : beside;
 }
 
 std::string ExpandEnvironment(const std::string& text, const std::string& what) {

@@ -23,7 +23,9 @@ std::string ReadText(const std::string& path);
 // the working directory or is absolute, otherwise relative to the source tree the binary was built from.
 std::string ResolveDataPath(const std::string& path);
 
-// Resolves `path` relative to directory `base_dir` unless it is absolute.
+// Resolves `path` relative to directory `base_dir` unless it is absolute; when nothing exists there,
+// falls back to ResolveDataPath(path) (the working directory, then the project's source tree), so a
+// config can name shipped files by their project path from wherever it is included.
 std::string ResolveRelative(const std::string& base_dir, const std::string& path);
 
 // Replaces ${NAME} with the environment variable NAME; an unset variable is an error naming `what`.

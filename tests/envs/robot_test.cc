@@ -156,11 +156,6 @@ class RobotBadInput : public ::testing::Test {
     const auto pos = text.find(find);
     EXPECT_NE(pos, std::string::npos) << find;
     text.replace(pos, find.size(), replace);
-    // Keep the MJCF reference valid from the temp dir.
-    const std::string mjcf_line = "mjcf = \"../../envs/assets/g1/g1.xml\"";
-    const auto m = text.find(mjcf_line);
-    if (m != std::string::npos)
-      text.replace(m, mjcf_line.size(), "mjcf = \"" + ResolveDataPath("envs/assets/g1/g1.xml") + "\"");
     const std::string path = dir_.Path("robot.toml");
     WriteFile(path, text);
     return path;
@@ -172,13 +167,13 @@ class RobotBadInput : public ::testing::Test {
 };
 
 TEST_F(RobotBadInput, MissingMjcf) {
-  const std::string msg = LoadError(VariantConfig("mjcf = \"../../envs/assets/g1/g1.xml\"", "mjcf = \"/nonexistent/g1.xml\""));
+  const std::string msg = LoadError(VariantConfig("mjcf = \"envs/assets/g1/g1.xml\"", "mjcf = \"/nonexistent/g1.xml\""));
   EXPECT_NE(msg.find("/nonexistent/g1.xml: MJCF file not found"), std::string::npos) << msg;
 }
 
 TEST_F(RobotBadInput, MalformedMjcf) {
   WriteFile(dir_.Path("broken.xml"), "<mujoco><worldbody><body name=\"a\"><geom size=\"0.1\"/></worldbody></mujoco>");
-  const std::string msg = LoadError(VariantConfig("mjcf = \"../../envs/assets/g1/g1.xml\"", "mjcf = \"" + dir_.Path("broken.xml") + "\""));
+  const std::string msg = LoadError(VariantConfig("mjcf = \"envs/assets/g1/g1.xml\"", "mjcf = \"" + dir_.Path("broken.xml") + "\""));
   EXPECT_NE(msg.find("broken.xml: cannot load MJCF"), std::string::npos) << msg;
 }
 

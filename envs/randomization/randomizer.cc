@@ -1,0 +1,144 @@
+#include "envs/randomization/randomizer.h"
+
+#include <cmath>
+
+#include "envs/common/error.h"
+
+namespace mimicpool {
+namespace {
+
+inline double U(std::mt19937_64& rng) { return (rng() >> 11) * (1.0 / 9007199254740992.0); }
+inline double Draw(const RangeTerm& t, std::mt19937_64& rng) { return t.low + (t.high - t.low) * U(rng); }
+
+RangeTerm ParseTerm(const ConfigSection& s, const std::string& name, const RangeTerm& fallback) {
+  const ConfigSection t = s.Sub(name);
+  RangeTerm r;
+  r.enabled = t.GetBool("enabled", fallback.enabled);
+  const std::vector<double> range = t.GetDoubles("range", std::vector<double>{fallback.low, fallback.high});
+  if (range.size() != 2 || range[0] > range[1])
+    throw Error(t.Where("range") + ": expected [low, high] with low <= high");
+  r.low = range[0];
+  r.high = range[1];
+  return r;
+}
+
+}  // namespace
+
+DrConfig ParseDrConfig(const ConfigSection& s) {
+  DrConfig c;
+  c.friction = ParseTerm(s, "friction", c.friction);
+  c.base_mass = ParseTerm(s, "base_mass", c.base_mass);
+  c.link_mass = ParseTerm(s, "link_mass", c.link_mass);
+  c.base_com = ParseTerm(s, "base_com", c.base_com);
+  c.kp = ParseTerm(s, "kp", c.kp);
+  c.kd = ParseTerm(s, "kd", c.kd);
+  c.motor_strength = ParseTerm(s, "motor_strength", c.motor_strength);
+  c.gravity = ParseTerm(s, "gravity", c.gravity);
+  c.torque_noise = ParseTerm(s, "torque_noise", c.torque_noise);
+  c.control_delay = ParseTerm(s, "control_delay", c.control_delay);
+  c.push_interval = ParseTerm(s, "push_interval", c.push_interval);
+  c.push_max_velocity = s.Sub("push_interval").GetDouble("max_velocity", c.push_max_velocity);
+  c.hand_push_interval = ParseTerm(s, "hand_push_interval", c.hand_push_interval);
+  c.hand_push_force = ParseTerm(s, "hand_push_force", c.hand_push_force);
+  c.hand_push_duration = ParseTerm(s, "hand_push_duration", c.hand_push_duration);
+  // One switch for the end-effector pushes: the interval term's.
+  c.hand_push_force.enabled = c.hand_push_duration.enabled = c.hand_push_interval.enabled;
+  if (s.Has("hand_bodies")) c.hand_bodies = s.GetStrings("hand_bodies");
+  return c;
+}
+
+int DrObservationDim(int num_joints) { return 1 + 1 + 1 + 3 + 3 + 1 + 2 + num_joints; }
+
+void WriteDrObservation(const DrSample& s, double substep_dt, float* out) {
+  int k = 0;
+  out[k++] = static_cast<float>(s.friction);
+  out[k++] = static_cast<float>(s.base_mass);
+  out[k++] = static_cast<float>(s.link_mass);
+  for (double v : s.base_com) out[k++] = static_cast<float>(v);
+  for (double v : s.gravity) out[k++] = static_cast<float>(v);
+  out[k++] = static_cast<float>(s.delay_substeps * substep_dt);
+  double kp = 0, kd = 0;
+  for (size_t j = 0; j < s.kp_scale.size(); ++j) {
+    kp += s.kp_scale[j];
+    kd += s.kd_scale[j];
+  }
+  out[k++] = static_cast<float>(kp / s.kp_scale.size());
+  out[k++] = static_cast<float>(kd / s.kd_scale.size());
+  for (double v : s.strength) out[k++] = static_cast<float>(v);
+}
+
+Randomizer::Randomizer(const DrConfig& config, const Robot& robot) : config_(config), robot_(robot) {
+  const mjModel* m = robot.model();
+  for (const std::string& name : config.hand_bodies) {
+    const int b = mj_name2id(m, mjOBJ_BODY, name.c_str());
+    if (b < 0) throw Error("domain_randomization.hand_bodies: \"" + name + "\": the model has no such body");
+    hand_bodies_.push_back(b);
+  }
+  for (int g = 0; g < m->ngeom; ++g)
+    if (m->geom_contype[g] || m->geom_conaffinity[g]) friction_geoms_.push_back(g);
+}
+
+DrSample Randomizer::Sample(std::mt19937_64& rng) const {
+  const int n = robot_.num_joints();
+  DrSample s;
+  s.kp_scale.assign(n, 1.0);
+  s.kd_scale.assign(n, 1.0);
+  s.strength.assign(n, 1.0);
+  // Every draw happens whether or not its term is on, so switching one term does not shift the others'
+  // random streams.
+  const double friction = Draw(config_.friction, rng);
+  const double base_mass = Draw(config_.base_mass, rng);
+  const double link_mass = Draw(config_.link_mass, rng);
+  double com[3], grav[3];
+  for (double& v : com) v = Draw(config_.base_com, rng);
+  for (double& v : grav) v = Draw(config_.gravity, rng);
+  const double delay = Draw(config_.control_delay, rng);
+  if (config_.friction.enabled) s.friction = friction;
+  if (config_.base_mass.enabled) s.base_mass = base_mass;
+  if (config_.link_mass.enabled) s.link_mass = link_mass;
+  for (int k = 0; k < 3; ++k) {
+    if (config_.base_com.enabled) s.base_com[k] = com[k];
+    if (config_.gravity.enabled) s.gravity[k] = grav[k];
+  }
+  if (config_.control_delay.enabled)
+    s.delay_substeps = static_cast<int>(std::lround(delay / robot_.config().timestep));
+  for (int j = 0; j < n; ++j) {
+    const double kp = Draw(config_.kp, rng), kd = Draw(config_.kd, rng), st = Draw(config_.motor_strength, rng);
+    if (config_.kp.enabled) s.kp_scale[j] = kp;
+    if (config_.kd.enabled) s.kd_scale[j] = kd;
+    if (config_.motor_strength.enabled) s.strength[j] = st;
+  }
+  return s;
+}
+
+void Randomizer::Apply(const DrSample& s, mjModel* model, PdGains* gains) const {
+  const RobotConfig& rc = robot_.config();
+  const int n = robot_.num_joints();
+  gains->kp.resize(n);
+  gains->kd.resize(n);
+  gains->torque_limit.resize(n);
+  for (int j = 0; j < n; ++j) {
+    // Motor strength scales what the motor delivers: the PD torque and its limit together.
+    gains->kp[j] = rc.kp[j] * s.kp_scale[j] * s.strength[j];
+    gains->kd[j] = rc.kd[j] * s.kd_scale[j] * s.strength[j];
+    gains->torque_limit[j] = rc.torque_limit[j] * s.strength[j];
+  }
+  if (!model) return;
+  const mjModel* nominal = robot_.model();
+  for (int g : friction_geoms_) model->geom_friction[3 * g] = config_.friction.enabled ? s.friction : nominal->geom_friction[3 * g];
+  const int root = robot_.root_body();
+  for (int b = 1; b < model->nbody; ++b) {
+    const double scale = b == root ? 1.0 : s.link_mass;
+    model->body_mass[b] = nominal->body_mass[b] * scale;
+    for (int k = 0; k < 3; ++k) model->body_inertia[3 * b + k] = nominal->body_inertia[3 * b + k] * scale;
+  }
+  const double m0 = nominal->body_mass[root];
+  model->body_mass[root] = m0 + s.base_mass;
+  for (int k = 0; k < 3; ++k) {
+    model->body_inertia[3 * root + k] = nominal->body_inertia[3 * root + k] * (m0 + s.base_mass) / m0;
+    model->body_ipos[3 * root + k] = nominal->body_ipos[3 * root + k] + s.base_com[k];
+    model->opt.gravity[k] = nominal->opt.gravity[k] + s.gravity[k];
+  }
+}
+
+}  // namespace mimicpool

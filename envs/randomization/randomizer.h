@@ -1,0 +1,78 @@
+// Domain randomisation: terms with a switch and a range, sampled per env at reset (pushes on their
+// own intervals), written only into the env's own mjModel copy and PD gains. Knows model fields, not
+// tasks. Every sampled value is kept in DrSample so the teacher can observe it.
+#pragma once
+
+#include <random>
+#include <string>
+#include <vector>
+
+#include "envs/common/config.h"
+#include "envs/robot/pd_controller.h"
+#include "envs/robot/robot.h"
+
+namespace mimicpool {
+
+struct RangeTerm {
+  bool enabled = false;
+  double low = 0, high = 0;
+};
+
+struct DrConfig {
+  RangeTerm friction{false, 0.1, 2.0};          // sliding friction coefficient of every geom (MuJoCo takes the max of a pair)
+  RangeTerm base_mass{false, -3.0, 3.0};        // kg added to the root body
+  RangeTerm link_mass{false, 0.7, 1.3};         // multiplier of every other body's mass and inertia
+  RangeTerm base_com{false, -0.1, 0.1};         // m, offset of the root's centre of mass (each axis)
+  RangeTerm kp{false, 0.75, 1.25};              // multiplier per joint
+  RangeTerm kd{false, 0.75, 1.25};              // multiplier per joint
+  RangeTerm motor_strength{false, 0.8, 1.2};    // multiplier of the torque limit and PD torque, per joint
+  RangeTerm gravity{false, -0.1, 0.1};          // m/s^2 added to each gravity component
+  RangeTerm torque_noise{false, 0.0, 0.1};      // high: fraction of the torque limit, uniform +-, per step
+  RangeTerm control_delay{false, 0.02, 0.06};   // s, per env, rounded to substeps
+  // Base pushes: a velocity change of up to `max` m/s (x, y), every [interval.low, interval.high] s.
+  RangeTerm push_interval{false, 4.0, 5.0};
+  double push_max_velocity = 0.5;
+  // End-effector pushes: a force of [force.low, force.high] N in a random direction on each hand, held for
+  // [duration.low, duration.high] s, starting every [interval.low, interval.high] s.
+  RangeTerm hand_push_interval{false, 2.0, 4.0};
+  RangeTerm hand_push_force{false, 0.0, 20.0};
+  RangeTerm hand_push_duration{false, 1.0, 3.0};
+  std::vector<std::string> hand_bodies = {"left_wrist_yaw_link", "right_wrist_yaw_link"};
+
+  bool ModifiesModel() const { return friction.enabled || base_mass.enabled || link_mass.enabled || base_com.enabled || gravity.enabled; }
+};
+
+DrConfig ParseDrConfig(const ConfigSection& section);
+
+// The values drawn for one env (nominal when a term is off).
+struct DrSample {
+  double friction = 1.0, base_mass = 0.0, link_mass = 1.0;
+  double base_com[3] = {0, 0, 0};
+  double gravity[3] = {0, 0, 0};
+  std::vector<double> kp_scale, kd_scale, strength;  // per joint
+  int delay_substeps = 0;
+};
+
+// Observed DR parameters (privileged): friction, base mass, link mass, CoM (3), gravity (3), delay (s),
+// mean Kp scale, mean Kd scale, motor strength per joint.
+int DrObservationDim(int num_joints);
+void WriteDrObservation(const DrSample& s, double substep_dt, float* out);
+
+class Randomizer {
+ public:
+  Randomizer(const DrConfig& config, const Robot& robot);
+  const DrConfig& config() const { return config_; }
+  // Draws a new sample for one env.
+  DrSample Sample(std::mt19937_64& rng) const;
+  // Writes the sample into `model` (the env's own copy; nullptr when no model term is on) and `gains`.
+  void Apply(const DrSample& s, mjModel* model, PdGains* gains) const;
+  // Hand bodies (ids) for end-effector pushes.
+  const std::vector<int>& hand_bodies() const { return hand_bodies_; }
+
+ private:
+  DrConfig config_;
+  const Robot& robot_;
+  std::vector<int> hand_bodies_, friction_geoms_;
+};
+
+}  // namespace mimicpool

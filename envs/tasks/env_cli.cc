@@ -1,0 +1,133 @@
+#include "envs/tasks/env_cli.h"
+
+#include <chrono>
+#include <cstdio>
+#include <memory>
+
+#include "envs/common/error.h"
+#include "envs/common/threads.h"
+#include "envs/robot/physics_bench.h"
+#include "envs/tasks/tracking/tracking_env.h"
+
+namespace mimicpool {
+namespace {
+
+struct TaskArgs {
+  std::string config = kDefaultTaskConfig;
+  std::vector<std::string> overrides;
+  std::vector<std::string> motions;
+  void Add(CLI::App* cmd) {
+    cmd->add_option("--task", config, "task config (TOML)")->capture_default_str();
+    cmd->add_option("--set", overrides, "override a config value, e.g. --set rewards.key_body=1.5 (repeatable)");
+    cmd->add_option("--motions", motions, "motion datasets (.h5), instead of the config's motion.datasets");
+  }
+  TrackingConfig Load() const {
+    TrackingConfig c = LoadTrackingConfig(config, overrides);
+    if (!motions.empty()) c.datasets = motions;
+    return c;
+  }
+};
+
+int RunLayout(const TaskArgs& a) {
+  const TrackingConfig c = a.Load();
+  auto robot = Robot::Load(c.robot);
+  const ObsLayout layout =
+      MakeObsLayout(c, static_cast<int>(robot->key_points().size()), DrObservationDim(robot->num_joints()));
+  std::printf("observation layout of %s (all values float32, one row per env)\n\n%s", a.config.c_str(),
+              layout.ToText().c_str());
+  std::printf("actions: %d floats, joint targets q* = default_pose + %.3g x action (robot joint order)\n",
+              robot->num_joints(), c.robot.action_scale);
+  return 0;
+}
+
+struct BenchArgs {
+  TaskArgs task;
+  int envs = 64;
+  int threads = 0;
+  int steps = 500;
+  bool random_actions = false;
+};
+
+double Seconds(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+int RunBench(const BenchArgs& a) {
+  const TrackingConfig c = a.task.Load();
+  auto shared = MakeTrackingShared(c);
+  shared->time_parts = true;
+  const int max_threads = a.threads > 0 ? a.threads : ConfiguredThreads();
+  const int nj = shared->robot->num_joints();
+  std::printf("env bench: %d envs, %d steps per measurement, %s actions, DR %s, %d substeps of %.4f s per step\n\n",
+              a.envs, a.steps, a.random_actions ? "random" : "zero", c.dr.ModifiesModel() ? "on (model)" : "off/partial",
+              c.robot.decimation, c.robot.timestep);
+  std::printf("| threads | env-steps/s | raw physics steps/s / substeps | efficiency | vs 1 thread |\n");
+  std::printf("|---|---|---|---|---|\n");
+  double one = 0;
+  for (int t = 1; t <= max_threads; ++t) {
+    auto pool = MakeTrackingPool(shared, a.envs, t, 1);
+    pool->Reset();
+    std::vector<float> actions(static_cast<size_t>(a.envs) * nj, 0.f);
+    std::mt19937_64 rng(3);
+    for (int s = 0; s < 20; ++s) pool->Step(actions.data());  // warm-up
+    std::vector<StepTimes> t0s(a.envs);
+    for (int i = 0; i < a.envs; ++i) t0s[i] = static_cast<TrackingEnv&>(pool->env(i)).times();
+    const auto start = std::chrono::steady_clock::now();
+    for (int s = 0; s < a.steps; ++s) {
+      if (a.random_actions)
+        for (float& x : actions) x = static_cast<float>(2 * Uniform01(rng) - 1);
+      pool->Step(actions.data());
+    }
+    const double wall = Seconds(start);
+    const double rate = static_cast<double>(a.envs) * a.steps / wall;
+    // Raw physics of the same model on the same number of threads, in the same run.
+    const auto phys = BenchPhysics(*shared->robot, t, 1.0);
+    const double raw = phys.back().steps_per_second / c.robot.decimation;
+    if (t == 1) one = rate;
+    std::printf("| %d | %.0f | %.0f | %.2f | %.2fx |\n", t, rate, raw, rate / raw, rate / one);
+    if (t == max_threads) {
+      StepTimes sum;
+      long resets = 0;
+      for (int i = 0; i < a.envs; ++i) {
+        const auto& env = static_cast<TrackingEnv&>(pool->env(i));
+        sum.physics += env.times().physics - t0s[i].physics;
+        sum.observations += env.times().observations - t0s[i].observations;
+        sum.rewards += env.times().rewards - t0s[i].rewards;
+        sum.resets += env.times().resets - t0s[i].resets;
+        resets += env.physics_resets();
+      }
+      const double total = sum.physics + sum.observations + sum.rewards + sum.resets;
+      std::printf("\nwhere the time goes (%d threads, share of env time): physics %.1f%%, observations %.1f%%, "
+                  "rewards+terminations %.1f%%, resets %.1f%%; %.1f us per env-step in total\n",
+                  t, 100 * sum.physics / total, 100 * sum.observations / total, 100 * sum.rewards / total,
+                  100 * sum.resets / total, 1e6 * total / (static_cast<double>(a.envs) * a.steps));
+      const size_t model_bytes = c.dr.ModifiesModel() ? static_cast<size_t>(mj_sizeModel(shared->robot->model())) : 0;
+      std::printf("memory per env: mjData %.0f KB + own mjModel copy %.0f KB = %.2f MB; physics resets (blow-ups): %ld\n",
+                  DataBytes(shared->robot->model()) / 1024.0, model_bytes / 1024.0,
+                  (DataBytes(shared->robot->model()) + model_bytes) / 1048576.0, resets);
+    }
+  }
+  return 0;
+}
+
+}  // namespace
+
+void AddEnvCommands(CLI::App& app, CLI::App& bench, Commands& commands) {
+  CLI::App* env = app.add_subcommand("env", "the tracking environment");
+  env->require_subcommand(1);
+  auto layout = std::make_shared<TaskArgs>();
+  CLI::App* c = env->add_subcommand("layout", "print every observation group's terms with offsets and sizes");
+  layout->Add(c);
+  commands.push_back({c, [layout] { return RunLayout(*layout); }});
+
+  auto b = std::make_shared<BenchArgs>();
+  c = bench.add_subcommand("env", "env-steps/s of the full task on 1..T threads beside the raw physics rate");
+  b->task.Add(c);
+  c->add_option("--envs", b->envs, "number of envs")->capture_default_str();
+  c->add_option("--threads", b->threads, "largest thread count (default: mimicpool --threads)");
+  c->add_option("--steps", b->steps, "steps per measurement")->capture_default_str();
+  c->add_flag("--random-actions", b->random_actions, "uniform random actions in [-1, 1] instead of zeros");
+  commands.push_back({c, [b] { return RunBench(*b); }});
+}
+
+}  // namespace mimicpool

@@ -1,0 +1,10 @@
+// `mimicpool env layout` and `mimicpool bench env`.
+#pragma once
+
+#include "envs/common/commands.h"
+
+namespace mimicpool {
+
+void AddEnvCommands(CLI::App& app, CLI::App& bench, Commands& commands);
+
+}  // namespace mimicpool

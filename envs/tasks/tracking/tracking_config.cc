@@ -1,0 +1,116 @@
+#include "envs/tasks/tracking/tracking_config.h"
+
+#include <algorithm>
+
+#include "envs/common/error.h"
+#include "envs/common/files.h"
+
+namespace mimicpool {
+
+TrackingConfig ParseTrackingConfig(const Config& config) {
+  TrackingConfig c;
+  c.robot = ParseRobotConfig(config);
+  const int nj = c.robot.num_joints();
+
+  const ConfigSection t = config.Section("task");
+  c.mode = t.GetString("mode", c.mode);
+  if (c.mode != "train" && c.mode != "eval") throw Error(t.Where("mode") + ": expected \"train\" or \"eval\"");
+  c.max_episode_s = t.GetDouble("max_episode_s", c.max_episode_s);
+  c.action_clip = t.GetDouble("action_clip", c.action_clip);
+  if (t.Has("fixed_joints")) c.fixed_joints = t.GetStrings("fixed_joints");
+  for (const auto& j : c.fixed_joints)
+    if (std::find(c.robot.joint_names.begin(), c.robot.joint_names.end(), j) == c.robot.joint_names.end())
+      throw Error(t.Where("fixed_joints") + ": \"" + j + "\" is not in robot.joints");
+
+  const ConfigSection m = config.Section("motion");
+  if (m.Has("datasets")) c.datasets = m.GetStrings("datasets");
+  if (m.Has("splits")) c.splits = m.GetStrings("splits");
+  c.velocity_smoothing = m.GetInt("velocity_smoothing", c.velocity_smoothing);
+  if (c.velocity_smoothing < 1 || c.velocity_smoothing % 2 == 0)
+    throw Error(m.Where("velocity_smoothing") + ": expected an odd window >= 1");
+  c.rsi_joint_noise = m.GetDouble("rsi_joint_noise", c.rsi_joint_noise);
+  c.rsi_height_offset = m.GetDouble("rsi_height_offset", c.rsi_height_offset);
+
+  const ConfigSection o = config.Section("observations");
+  std::vector<int> steps = {1};
+  for (int k = 5; k <= 95; k += 5) steps.push_back(k);
+  std::vector<double> sd(steps.begin(), steps.end());
+  for (double v : o.GetDoubles("future_steps", sd)) {
+    if (v < 1 || v != static_cast<int>(v)) throw Error(o.Where("future_steps") + ": expected whole numbers >= 1");
+    c.obs.future_steps.push_back(static_cast<int>(v));
+  }
+  c.obs.history = o.GetInt("history", c.obs.history);
+  if (c.obs.history < 0) throw Error(o.Where("history") + ": expected >= 0");
+  c.obs.projected_gravity = o.GetBool("projected_gravity", c.obs.projected_gravity);
+  c.obs.ang_vel_scale = o.GetDouble("ang_vel_scale", c.obs.ang_vel_scale);
+  c.obs.joint_vel_scale = o.GetDouble("joint_vel_scale", c.obs.joint_vel_scale);
+  c.obs.noise_ang_vel = o.GetDouble("noise_ang_vel", c.obs.noise_ang_vel);
+  c.obs.noise_gravity = o.GetDouble("noise_gravity", c.obs.noise_gravity);
+  c.obs.noise_joint_pos = o.GetDouble("noise_joint_pos", c.obs.noise_joint_pos);
+  c.obs.noise_joint_vel = o.GetDouble("noise_joint_vel", c.obs.noise_joint_vel);
+
+  const ConfigSection r = config.Section("rewards");
+  RewardWeights& w = c.rewards;
+  w.joint_pos = r.GetDouble("joint_pos", w.joint_pos);
+  w.joint_pos_scale = r.GetDouble("joint_pos_scale", w.joint_pos_scale);
+  w.joint_vel = r.GetDouble("joint_vel", w.joint_vel);
+  w.joint_vel_scale = r.GetDouble("joint_vel_scale", w.joint_vel_scale);
+  w.root_pose = r.GetDouble("root_pose", w.root_pose);
+  w.root_pose_scale = r.GetDouble("root_pose_scale", w.root_pose_scale);
+  w.root_pose_angle_factor = r.GetDouble("root_pose_angle_factor", w.root_pose_angle_factor);
+  w.root_vel = r.GetDouble("root_vel", w.root_vel);
+  w.root_vel_ang_factor = r.GetDouble("root_vel_ang_factor", w.root_vel_ang_factor);
+  w.key_body = r.GetDouble("key_body", w.key_body);
+  w.key_body_scale = r.GetDouble("key_body_scale", w.key_body_scale);
+  w.feet_slip = r.GetDouble("feet_slip", w.feet_slip);
+  w.feet_contact_force = r.GetDouble("feet_contact_force", w.feet_contact_force);
+  w.contact_force_limit = r.GetDouble("contact_force_limit", w.contact_force_limit);
+  w.stumble = r.GetDouble("stumble", w.stumble);
+  w.joint_limit = r.GetDouble("joint_limit", w.joint_limit);
+  w.soft_limit = r.GetDouble("soft_limit", w.soft_limit);
+  w.torque_limit = r.GetDouble("torque_limit", w.torque_limit);
+  w.soft_torque_limit = r.GetDouble("soft_torque_limit", w.soft_torque_limit);
+  w.joint_vel_penalty = r.GetDouble("joint_vel_penalty", w.joint_vel_penalty);
+  w.joint_acc = r.GetDouble("joint_acc", w.joint_acc);
+  w.action_rate = r.GetDouble("action_rate", w.action_rate);
+  w.feet_air_time = r.GetDouble("feet_air_time", w.feet_air_time);
+  w.air_time_target = r.GetDouble("air_time_target", w.air_time_target);
+  // TWIST's joint weights: legs (1, .8, .8, 1, .5, .5), waist .6, arms (.8, .8, .8, 1) and wrists .5.
+  std::vector<double> jw;
+  for (const auto& name : c.robot.joint_names) {
+    double v = 0.5;
+    if (name.find("hip_pitch") != std::string::npos || name.find("knee") != std::string::npos) v = 1.0;
+    else if (name.find("hip") != std::string::npos) v = 0.8;
+    else if (name.find("ankle") != std::string::npos) v = 0.5;
+    else if (name.find("waist") != std::string::npos) v = 0.6;
+    else if (name.find("shoulder") != std::string::npos) v = 0.8;
+    else if (name.find("elbow") != std::string::npos) v = 1.0;
+    jw.push_back(v);
+  }
+  w.joint_weights = r.GetDoubles("joint_weights", jw);
+  if (static_cast<int>(w.joint_weights.size()) != nj)
+    throw Error(r.Where("joint_weights") + ": expected " + std::to_string(nj) + " numbers (one per robot joint), got " +
+                std::to_string(w.joint_weights.size()));
+
+  const ConfigSection e = config.Section("termination");
+  TerminationConfig& tc = c.termination;
+  tc.torso_contact = e.GetBool("torso_contact", tc.torso_contact);
+  tc.height_error = e.GetDouble("height_error", tc.height_error);
+  tc.roll_pitch = e.GetDouble("roll_pitch", tc.roll_pitch);
+  tc.root_speed = e.GetDouble("root_speed", tc.root_speed);
+  tc.key_body_error = e.GetDouble("key_body_error", tc.key_body_error);
+  tc.eval_body_error = e.GetDouble("eval_body_error", tc.eval_body_error);
+
+  c.dr = ParseDrConfig(config.Section("domain_randomization"));
+  return c;
+}
+
+TrackingConfig LoadTrackingConfig(const std::string& path, const std::vector<std::string>& overrides) {
+  Config config = Config::Load(ResolveDataPath(path));
+  config.ApplyOverrides(overrides);
+  TrackingConfig c = ParseTrackingConfig(config);
+  config.CheckAllUsed();
+  return c;
+}
+
+}  // namespace mimicpool

@@ -1,0 +1,248 @@
+#include "motion_data/motion_cli.h"
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <map>
+#include <memory>
+#include <set>
+
+#include "envs/common/error.h"
+#include "envs/common/progress.h"
+#include "envs/robot/robot.h"
+#include "motion_data/g1_csv.h"
+#include "motion_data/motion_check.h"
+#include "motion_data/motion_dataset.h"
+#include "motion_data/motion_library.h"
+#include "motion_data/motion_synth.h"
+
+namespace mimicpool {
+namespace {
+
+struct RobotArgs {
+  std::string config = kDefaultRobotConfig;
+  std::vector<std::string> overrides;
+  void Add(CLI::App* cmd) {
+    cmd->add_option("--robot", config, "robot config file (TOML)")->capture_default_str();
+    cmd->add_option("--set", overrides, "override a robot config value (repeatable)");
+  }
+  std::shared_ptr<const Robot> Load() const { return Robot::Load(LoadRobotConfig(config, overrides)); }
+};
+
+double Seconds(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+// ---- import ----
+struct ImportArgs {
+  RobotArgs robot;
+  std::string format = "g1csv";
+  double fps = 0;
+  std::vector<std::string> inputs;
+  std::string out;
+  std::string split = "train";
+};
+
+int RunImport(const ImportArgs& a) {
+  if (a.format != "g1csv") throw Error("--format: only 'g1csv' is supported, got '" + a.format + "'");
+  if (!(a.fps > 0)) throw Error("--fps: the frame rate of the CSV files is required (e.g. --fps 30)");
+  auto robot = a.robot.Load();
+  const std::vector<std::string> files = ExpandInputs(a.inputs, ".csv");
+  MotionDataset ds;
+  ds.robot = robot->config().name;
+  ds.joint_names = robot->config().joint_names;
+  std::set<std::string> names;
+  Progress progress("import", static_cast<int64_t>(files.size()), "files");
+  int64_t frames = 0;
+  for (size_t i = 0; i < files.size(); ++i) {
+    MotionClip clip = ReadG1Csv(files[i], a.fps, robot->num_joints());
+    clip.split = a.split;
+    // Unique names: the file stem, with a counter where two folders hold the same stem.
+    std::string name = clip.name;
+    for (int k = 2; names.count(name); ++k) name = clip.name + "_" + std::to_string(k);
+    clip.name = name;
+    names.insert(name);
+    frames += clip.num_frames();
+    ds.clips.push_back(std::move(clip));
+    progress.Update(static_cast<int64_t>(i + 1));
+  }
+  progress.Finish();
+  WriteDataset(a.out, ds);
+  std::printf("wrote %s: %zu clips, %lld frames\n", a.out.c_str(), ds.clips.size(), static_cast<long long>(frames));
+  return 0;
+}
+
+// ---- info ----
+int RunInfo(const std::string& path) {
+  const MotionDataset ds = ReadDataset(path);
+  std::map<std::string, std::pair<int, double>> splits, tags, labels;
+  long frames = 0;
+  double seconds = 0;
+  std::printf("%s: robot %s, %zu joints, format version %d\n\n", path.c_str(), ds.robot.c_str(), ds.joint_names.size(),
+              ds.format_version);
+  std::printf("%-32s %7s %6s %8s %7s %-6s %s\n", "clip", "frames", "fps", "seconds", "weight", "split", "tags");
+  for (const MotionClip& c : ds.clips) {
+    std::string t;
+    for (const auto& tag : c.tags) t += (t.empty() ? "" : ",") + tag;
+    std::printf("%-32s %7d %6.1f %8.2f %7.2f %-6s %s\n", c.name.c_str(), c.num_frames(), c.fps, c.duration(), c.weight,
+                c.split.c_str(), t.c_str());
+    frames += c.num_frames();
+    seconds += c.duration();
+    splits[c.split].first++;
+    splits[c.split].second += c.duration();
+    for (const auto& tag : c.tags) {
+      tags[tag].first++;
+      tags[tag].second += c.duration();
+    }
+    if (!c.label.empty()) {
+      labels[c.label].first++;
+      labels[c.label].second += c.duration();
+    }
+  }
+  std::printf("\ntotal: %zu clips, %ld frames, %.1f s (%.2f h)\n", ds.clips.size(), frames, seconds, seconds / 3600);
+  auto print = [](const char* what, const std::map<std::string, std::pair<int, double>>& m) {
+    if (m.empty()) return;
+    std::printf("%s:", what);
+    for (const auto& [k, v] : m) std::printf("  %s %d clips %.1f s", k.c_str(), v.first, v.second);
+    std::printf("\n");
+  };
+  print("splits", splits);
+  print("labels", labels);
+  print("tags", tags);
+  return 0;
+}
+
+// ---- check ----
+int RunCheck(const RobotArgs& r, const std::string& path) {
+  auto robot = r.Load();
+  const MotionDataset ds = ReadDataset(path);
+  CheckDatasetRobot(ds, robot->config().name, robot->config().joint_names, path);
+  const DatasetCheck check = CheckDataset(*robot, ds);
+  PrintCheckReport(check, stdout);
+  if (check.broken > 0) {
+    std::fprintf(stderr, "mimicpool motion check: %d of %zu clips in %s are broken\n", check.broken, check.clips.size(),
+                 path.c_str());
+    return 1;
+  }
+  return 0;
+}
+
+// ---- synth ----
+struct SynthArgs {
+  RobotArgs robot;
+  std::string out;
+  SynthOptions options;
+  bool no_infeasible = false;
+};
+
+int RunSynth(SynthArgs a) {
+  auto robot = a.robot.Load();
+  a.options.infeasible = !a.no_infeasible;
+  const auto t0 = std::chrono::steady_clock::now();
+  const MotionDataset ds = SynthesizeDataset(*robot, a.options);
+  WriteDataset(a.out, ds);
+  double seconds = 0;
+  int test = 0, infeasible = 0;
+  for (const auto& c : ds.clips) {
+    seconds += c.duration();
+    test += c.split == "test";
+    infeasible += c.label == kLabelInfeasible;
+  }
+  std::printf("wrote %s: %zu clips (%d held out as test, %d labelled infeasible), %.1f s of motion, in %.1f s\n",
+              a.out.c_str(), ds.clips.size(), test, infeasible, seconds, Seconds(t0));
+  return 0;
+}
+
+// ---- bench motion ----
+struct BenchArgs {
+  RobotArgs robot;
+  std::string dataset;
+  int envs = 1024;
+  int rounds = 200;
+};
+
+int RunBench(const BenchArgs& a) {
+  auto robot = a.robot.Load();
+  const MotionDataset ds = ReadDataset(a.dataset);
+  long raw_frames = 0;
+  for (const auto& c : ds.clips) raw_frames += c.num_frames();
+  auto t0 = std::chrono::steady_clock::now();
+  MotionLibrary lib(robot, {ds}, MotionLibraryOptions{}, {a.dataset});
+  const double derive_s = Seconds(t0);
+  std::printf("motion bench on %s (%d clips, %ld source frames, %d frames at %.0f Hz), one thread\n\n", a.dataset.c_str(),
+              lib.num_clips(), raw_frames, lib.total_frames(), lib.fps());
+  std::printf("| what | rate |\n|---|---|\n");
+  std::printf("| load + resample + derive (FK, velocities) | %.0f source frames/s (%.0f derived frames/s) |\n",
+              raw_frames / derive_s, lib.total_frames() / derive_s);
+  std::mt19937_64 rng(1);
+  std::vector<int> clips(a.envs);
+  std::vector<double> times(a.envs);
+  for (int i = 0; i < a.envs; ++i) {
+    clips[i] = lib.SampleClip(rng);
+    times[i] = Uniform01(rng) * lib.duration(clips[i]);
+  }
+  std::vector<MotionFrame> frames(a.envs, lib.MakeFrame());
+  for (unsigned fields : {static_cast<unsigned>(kAllFields), static_cast<unsigned>(kRoot | kJoints | kPoints)}) {
+    t0 = std::chrono::steady_clock::now();
+    for (int r = 0; r < a.rounds; ++r) {
+      for (int i = 0; i < a.envs; ++i) times[i] = std::fmod(times[i] + 0.02, lib.duration(clips[i]) + 1e-9);
+      lib.QueryBatch(clips.data(), times.data(), a.envs, frames.data(), fields);
+    }
+    const double s = Seconds(t0);
+    std::printf("| batched reference query, %d envs at random times, %s | %.0f queries/s (%.2f us each) |\n", a.envs,
+                fields == kAllFields ? "all fields" : "root+joints+key points", a.envs * a.rounds / s,
+                1e6 * s / (a.envs * a.rounds));
+  }
+  std::printf("\nlibrary memory: %.1f MB for %d frames\n", lib.bytes() / 1e6, lib.total_frames());
+  return 0;
+}
+
+}  // namespace
+
+void AddMotionCommands(CLI::App& app, CLI::App& bench, Commands& commands) {
+  CLI::App* motion = app.add_subcommand("motion", "motion datasets: import, inspect, check, generate");
+  motion->require_subcommand(1);
+
+  auto imp = std::make_shared<ImportArgs>();
+  CLI::App* c = motion->add_subcommand("import", "import motion files into an HDF5 dataset");
+  imp->robot.Add(c);
+  c->add_option("--format", imp->format, "input format: g1csv (36 columns, quaternion x y z w)")->capture_default_str();
+  c->add_option("--fps", imp->fps, "frame rate of the input files")->required();
+  c->add_option("--split", imp->split, "split name given to the imported clips")->capture_default_str();
+  c->add_option("--out", imp->out, "output dataset (.h5)")->required();
+  c->add_option("inputs", imp->inputs, "files or folders")->required();
+  commands.push_back({c, [imp] { return RunImport(*imp); }});
+
+  auto info_path = std::make_shared<std::string>();
+  c = motion->add_subcommand("info", "clips, frames, duration, fps, splits and tags of a dataset");
+  c->add_option("dataset", *info_path, "dataset (.h5)")->required();
+  commands.push_back({c, [info_path] { return RunInfo(*info_path); }});
+
+  auto check_robot = std::make_shared<RobotArgs>();
+  auto check_path = std::make_shared<std::string>();
+  c = motion->add_subcommand("check", "validate every clip against the robot (exit 1 if a clip is broken)");
+  check_robot->Add(c);
+  c->add_option("dataset", *check_path, "dataset (.h5)")->required();
+  commands.push_back({c, [check_robot, check_path] { return RunCheck(*check_robot, *check_path); }});
+
+  auto synth = std::make_shared<SynthArgs>();
+  c = motion->add_subcommand("synth", "generate the default dataset (deterministic for a seed)");
+  synth->robot.Add(c);
+  c->add_option("--out", synth->out, "output dataset (.h5)")->required();
+  c->add_option("--seed", synth->options.seed, "random seed")->capture_default_str();
+  c->add_option("--clips-per-kind", synth->options.clips_per_kind, "feasible clips per kind")->capture_default_str();
+  c->add_option("--infeasible-per-kind", synth->options.infeasible_per_kind, "infeasible clips per defect")
+      ->capture_default_str();
+  c->add_flag("--no-infeasible", synth->no_infeasible, "leave out the labelled infeasible clips");
+  commands.push_back({c, [synth] { return RunSynth(*synth); }});
+
+  auto b = std::make_shared<BenchArgs>();
+  c = bench.add_subcommand("motion", "import/derivation rate and batched reference-query rate");
+  b->robot.Add(c);
+  c->add_option("dataset", b->dataset, "dataset (.h5)")->required();
+  c->add_option("--envs", b->envs, "batch size of the queries")->capture_default_str();
+  c->add_option("--rounds", b->rounds, "query rounds")->capture_default_str();
+  commands.push_back({c, [b] { return RunBench(*b); }});
+}
+
+}  // namespace mimicpool

@@ -1,0 +1,18 @@
+// Motion datasets as HDF5 files (schema: docs/motion_format.md).
+#pragma once
+
+#include <string>
+
+#include "motion_data/motion_clip.h"
+
+namespace mimicpool {
+
+// Writes the dataset atomically (temporary file renamed at the end): an interrupted write never leaves a
+// partial file at `path`. Validates every clip's shape first. Throws Error naming the file on failure.
+void WriteDataset(const std::string& path, const MotionDataset& dataset);
+
+// Reads a dataset. Errors name the file and the clip or field: missing file, not an HDF5 file, truncated
+// file, missing or mis-shaped datasets, unsupported format version.
+MotionDataset ReadDataset(const std::string& path);
+
+}  // namespace mimicpool

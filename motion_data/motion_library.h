@@ -1,0 +1,107 @@
+// The motion library: clips of one or more datasets, derived at the control rate and held compactly
+// (float32), answering "the reference at time t" for any (clip, t), and sampling clips by
+// weight x difficulty (TWIST's adaptive sampling).
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "motion_data/motion_clip.h"
+#include "motion_data/motion_kinematics.h"
+
+namespace mimicpool {
+
+struct MotionLibraryOptions {
+  KinematicsOptions kinematics;
+  std::vector<std::string> splits;  // keep only clips of these splits; empty = all
+  // TWIST's difficulty: starts at `difficulty_init`, x`difficulty_up` after an episode that completed at
+  // most `fail_fraction` of its clip, x`difficulty_down` after one that completed at least
+  // `success_fraction`; clamped to [difficulty_min, difficulty_max].
+  double difficulty_init = 9.0, difficulty_min = 1.0, difficulty_max = 9.0;
+  double difficulty_up = 1.01, difficulty_down = 0.99;
+  double fail_fraction = 0.5, success_fraction = 0.95;
+};
+
+// What a query fills. Sized by MotionLibrary::MakeFrame(); reused without allocation.
+struct MotionFrame {
+  double root_pos[3], root_quat[4];            // w-first
+  double root_lin_vel_w[3], root_ang_vel_w[3];
+  std::vector<double> joint_pos, joint_vel;    // (J)
+  std::vector<double> body_pos_w;              // (B, 3)
+  std::vector<double> body_quat_w;             // (B, 4)
+  std::vector<double> body_lin_vel_w;          // (B, 3)
+  std::vector<double> point_pos_w;             // (K, 3)
+};
+
+// Which parts of a MotionFrame a query fills (the rest is left as it was): queries for future frames
+// of the observation need far less than the full state.
+enum MotionFields : unsigned {
+  kRoot = 1,         // root pos, quat, lin/ang velocity
+  kJoints = 2,       // joint pos and vel
+  kBodies = 4,       // body pos, quat, lin vel
+  kPoints = 8,       // key-point positions
+  kAllFields = 15,
+};
+
+struct ClipInfo {
+  std::string name, source, split, label, dataset;
+  std::vector<std::string> tags;
+  double weight = 1, duration = 0;
+  int num_frames = 0;  // at the control rate
+};
+
+class MotionLibrary {
+ public:
+  // Derives every clip (of the selected splits) of the datasets; each must be for `robot`.
+  MotionLibrary(std::shared_ptr<const Robot> robot, const std::vector<MotionDataset>& datasets,
+                const MotionLibraryOptions& options, const std::vector<std::string>& dataset_names = {});
+  // Loads dataset files and builds the library.
+  static std::shared_ptr<MotionLibrary> Load(std::shared_ptr<const Robot> robot, const std::vector<std::string>& paths,
+                                             const MotionLibraryOptions& options);
+
+  int num_clips() const { return static_cast<int>(clips_.size()); }
+  const ClipInfo& info(int clip) const { return infos_[clip]; }
+  const ClipKinematics& kinematics(int clip) const { return clips_[clip]; }
+  double duration(int clip) const { return clips_[clip].duration(); }
+  double fps() const { return options_.kinematics.fps; }
+  const Robot& robot() const { return *robot_; }
+  size_t bytes() const;
+  int total_frames() const;
+
+  MotionFrame MakeFrame() const;
+  // The reference at time t (s, clamped to [0, duration]): linear interpolation between the two nearest
+  // frames for positions and velocities, slerp for orientations. Thread-safe (const).
+  void Query(int clip, double t, MotionFrame* out, unsigned fields = kAllFields) const;
+  // A batch of (clip, time) pairs.
+  void QueryBatch(const int* clips, const double* times, int n, MotionFrame* out, unsigned fields = kAllFields) const;
+
+  // ---- sampling (weight x difficulty) ----
+  // Draws a clip index with probability proportional to weight x difficulty.
+  int SampleClip(std::mt19937_64& rng) const;
+  // Updates the clip's difficulty after an episode that covered `completed_fraction` of it. Not
+  // thread-safe: the env pool applies these in env order after each parallel step (determinism).
+  void ReportEpisode(int clip, double completed_fraction);
+  const std::vector<double>& difficulty() const { return difficulty_; }
+  void set_difficulty(const std::vector<double>& d);
+  // Extra per-clip sampling multiplier (hard-negative mining); default 1.
+  void set_sampling_boost(const std::vector<double>& boost);
+  double SamplingProbability(int clip) const;
+
+ private:
+  void RebuildCdf();
+  std::shared_ptr<const Robot> robot_;
+  MotionLibraryOptions options_;
+  std::vector<ClipKinematics> clips_;
+  std::vector<ClipInfo> infos_;
+  std::vector<double> difficulty_, boost_, cdf_;
+};
+
+// Uniform double in [0, 1) from a 64-bit engine, identical on every platform (std's distributions are not
+// specified bit for bit).
+inline double Uniform01(std::mt19937_64& rng) { return (rng() >> 11) * (1.0 / 9007199254740992.0); }
+inline double UniformRange(std::mt19937_64& rng, double lo, double hi) { return lo + (hi - lo) * Uniform01(rng); }
+
+}  // namespace mimicpool

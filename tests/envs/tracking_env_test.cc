@@ -1,0 +1,301 @@
+// The env pool and the tracking task: layout, determinism, resets, DR, pushes, blow-ups.
+#include <cmath>
+#include <cstring>
+
+#include <gtest/gtest.h>
+
+#include "envs/core/env_pool.h"
+#include "tracking_fixture.h"
+
+namespace mimicpool {
+namespace {
+
+using ::mimicpool::testing::SlotBuffers;
+using ::mimicpool::testing::TestShared;
+
+// DR and pushes off, RSI noise off: a deterministic starting state for comparisons.
+const std::vector<std::string> kQuiet = {
+    "domain_randomization.friction.enabled=false", "domain_randomization.base_mass.enabled=false",
+    "domain_randomization.link_mass.enabled=false", "domain_randomization.base_com.enabled=false",
+    "domain_randomization.kp.enabled=false", "domain_randomization.kd.enabled=false",
+    "domain_randomization.motor_strength.enabled=false", "domain_randomization.gravity.enabled=false",
+    "domain_randomization.torque_noise.enabled=false", "domain_randomization.control_delay.enabled=false",
+    "domain_randomization.push_interval.enabled=false", "domain_randomization.hand_push_interval.enabled=false",
+    "motion.rsi_joint_noise=0.0", "observations.noise_ang_vel=0.0", "observations.noise_gravity=0.0",
+    "observations.noise_joint_pos=0.0", "observations.noise_joint_vel=0.0"};
+
+TEST(TrackingLayout, GroupSizesFollowFromTheTerms) {
+  auto shared = TestShared();
+  const int nj = 29, nk = 9;
+  const int frame = 1 + 2 + 1 + 3 + 1 + nj + 3 * nk;  // 64
+  const int proprio = 3 + 2 + 3 * nj;                 // 92
+  EXPECT_EQ(shared->layout.future_frame_dim, frame);
+  EXPECT_EQ(shared->layout.proprio_dim, proprio);
+  EXPECT_EQ(shared->layout.group("teacher").dim, 20 * frame + proprio + 3 + 1 + 3 * nk + 2 + DrObservationDim(nj));
+  EXPECT_EQ(shared->layout.group("student").dim, (frame - 3 * nk) + proprio + 10 * proprio);
+  EXPECT_EQ(shared->spec.action_dim, 29);
+  EXPECT_EQ(shared->layout.group("teacher").Offset("joint_pos"), 20 * frame + 3 + 2);
+  // Projected gravity adds one float per proprio frame.
+  auto g = TestShared({"observations.projected_gravity=true"});
+  EXPECT_EQ(g->layout.proprio_dim, proprio + 1);
+  EXPECT_NE(shared->layout.ToText().find("future_reference"), std::string::npos);
+  EXPECT_NE(shared->layout.ToJson().find("\"proprio_history\""), std::string::npos);
+}
+
+// Runs `steps` steps of random actions on `threads` threads and returns every buffer, concatenated.
+std::vector<float> RunPool(int threads, int envs, int steps, uint64_t seed) {
+  auto shared = TestShared();
+  auto pool = MakeTrackingPool(shared, envs, threads, seed);
+  pool->Reset();
+  std::mt19937_64 rng(99);
+  std::vector<float> actions(static_cast<size_t>(envs) * 29);
+  std::vector<float> all;
+  const BatchView v = pool->view();
+  for (int s = 0; s < steps; ++s) {
+    for (float& a : actions) a = static_cast<float>(2 * Uniform01(rng) - 1);
+    pool->Step(actions.data());
+    if (s % 50 == 49 || s == steps - 1) {
+      for (size_t g = 0; g < v.obs.size(); ++g) all.insert(all.end(), v.obs[g], v.obs[g] + envs * v.obs_dim[g]);
+      all.insert(all.end(), v.reward, v.reward + envs);
+      for (int i = 0; i < envs; ++i) all.push_back(v.terminated[i] + 2 * v.truncated[i]);
+      all.insert(all.end(), v.info, v.info + envs * v.info_dim);
+    }
+  }
+  return all;
+}
+
+TEST(EnvPool, SameSeedGivesBitwiseIdenticalBatchesOn1To3Threads) {
+  const std::vector<float> one = RunPool(1, 12, 500, 5);
+  for (int threads : {2, 3}) {
+    const std::vector<float> other = RunPool(threads, 12, 500, 5);
+    ASSERT_EQ(one.size(), other.size());
+    EXPECT_EQ(std::memcmp(one.data(), other.data(), one.size() * sizeof(float)), 0) << threads << " threads differ";
+  }
+  const std::vector<float> reseeded = RunPool(2, 12, 50, 6);
+  const std::vector<float> first50 = RunPool(2, 12, 50, 5);
+  EXPECT_NE(std::memcmp(reseeded.data(), first50.data(), first50.size() * sizeof(float)), 0);
+}
+
+TEST(EnvPool, RandomActionsNeverPutNaNInAnyBuffer) {
+  auto shared = TestShared();
+  const int envs = 64, steps = 10000 / 64 * 4;  // 40k env-steps: many falls and resets
+  auto pool = MakeTrackingPool(shared, envs, 2, 11);
+  pool->Reset();
+  std::mt19937_64 rng(1);
+  std::vector<float> actions(static_cast<size_t>(envs) * 29);
+  const BatchView v = pool->view();
+  long resets = 0;
+  for (int s = 0; s < steps; ++s) {
+    // Large random actions: the robot flails, falls, and is reset often.
+    for (float& a : actions) a = static_cast<float>(6 * Uniform01(rng) - 3);
+    pool->Step(actions.data());
+    for (size_t g = 0; g < v.obs.size(); ++g)
+      for (int k = 0; k < envs * v.obs_dim[g]; ++k) ASSERT_TRUE(std::isfinite(v.obs[g][k])) << "group " << g << " step " << s;
+    for (int i = 0; i < envs; ++i) {
+      ASSERT_TRUE(std::isfinite(v.reward[i]));
+      resets += v.terminated[i] || v.truncated[i];
+    }
+    for (int k = 0; k < envs * v.info_dim; ++k) ASSERT_TRUE(std::isfinite(v.info[k]));
+  }
+  EXPECT_GT(resets, envs) << "random actions should end many episodes";
+}
+
+TEST(TrackingEnv, ObservationAfterAResetMatchesAFreshEnv) {
+  auto shared = TestShared(kQuiet);
+  TrackingEnv used(shared, 3, 0), fresh(shared, 3, 0);
+  SlotBuffers a(shared->spec), b(shared->spec);
+  used.Reset(a.slot);
+  std::vector<float> act(29);
+  std::mt19937_64 rng(4);
+  for (int s = 0; s < 60; ++s) {
+    for (float& x : act) x = static_cast<float>(2 * Uniform01(rng) - 1);
+    used.Step(act.data(), a.slot);
+  }
+  // Make the used env end its episode inside Step (a huge root speed), starting clip 1 at 1.3 s next.
+  used.QueueClip(1, 1.3);
+  mjData* d = const_cast<mjData*>(used.data());
+  d->qvel[0] = 50;
+  used.Step(act.data(), a.slot);
+  ASSERT_TRUE(a.terminated);
+  fresh.QueueClip(1, 1.3);
+  fresh.Reset(b.slot);
+  ASSERT_EQ(used.clip(), 1);
+  for (size_t g = 0; g < a.obs.size(); ++g)
+    for (size_t k = 0; k < a.obs[g].size(); ++k)
+      ASSERT_NEAR(a.obs[g][k], b.obs[g][k], 1e-5) << "group " << g << " index " << k;
+}
+
+TEST(TrackingEnv, PerfectTrackingAtResetScoresHigh) {
+  auto shared = TestShared(kQuiet);
+  TrackingEnv env(shared, 1, 0);
+  SlotBuffers s(shared->spec);
+  env.QueueClip(0, 0.0);
+  env.Reset(s.slot);
+  std::vector<float> zero(29, 0.f);  // the standing clip: the default pose is the reference
+  env.Step(zero.data(), s.slot);
+  const double dt = shared->config.robot.control_dt();
+  // The five tracking terms sum to 4.4 x dt at best; one step from an exact start is close to it.
+  EXPECT_GT(s.reward, 0.9 * 4.4 * dt);
+  EXPECT_FALSE(s.terminated);
+}
+
+TEST(DomainRandomization, SamplesStayInRangeAndChangeTheDynamics) {
+  auto shared = TestShared();
+  const DrConfig& c = shared->config.dr;
+  std::mt19937_64 rng(8);
+  for (int i = 0; i < 200; ++i) {
+    const DrSample s = shared->randomizer->Sample(rng);
+    EXPECT_GE(s.friction, c.friction.low);
+    EXPECT_LE(s.friction, c.friction.high);
+    EXPECT_GE(s.base_mass, -3.0);
+    EXPECT_LE(s.base_mass, 3.0);
+    for (double v : s.base_com) EXPECT_LE(std::abs(v), 0.1);
+    for (double v : s.gravity) EXPECT_LE(std::abs(v), 0.1);
+    for (double v : s.kp_scale) EXPECT_TRUE(v >= 0.75 && v <= 1.25);
+    for (double v : s.strength) EXPECT_TRUE(v >= 0.8 && v <= 1.2);
+    EXPECT_GE(s.delay_substeps, 10);  // 20 ms at 2 ms
+    EXPECT_LE(s.delay_substeps, 30);
+  }
+  // Applied to an env's own model: masses, CoM and gravity really change.
+  TrackingEnv env(shared, 2, 0);
+  SlotBuffers b(shared->spec);
+  env.Reset(b.slot);
+  const mjModel* nominal = shared->robot->model();
+  ASSERT_NE(env.model(), nominal) << "DR on model fields needs an env-owned model copy";
+  EXPECT_NEAR(env.model()->body_mass[1], nominal->body_mass[1] + env.dr().base_mass, 1e-12);
+  EXPECT_NEAR(env.model()->opt.gravity[2], nominal->opt.gravity[2] + env.dr().gravity[2], 1e-12);
+  EXPECT_NEAR(env.model()->body_mass[5], nominal->body_mass[5] * env.dr().link_mass, 1e-12);
+  // Two envs from the same state with different DR samples diverge.
+  auto quiet = TestShared(kQuiet);
+  TrackingEnv a(quiet, 7, 0), e2(shared, 7, 0);
+  SlotBuffers sa(quiet->spec), sb(shared->spec);
+  a.QueueClip(0, 0.0);
+  e2.QueueClip(0, 0.0);
+  a.Reset(sa.slot);
+  e2.Reset(sb.slot);
+  std::vector<float> zero(29, 0.f);
+  for (int s = 0; s < 25; ++s) {
+    a.Step(zero.data(), sa.slot);
+    e2.Step(zero.data(), sb.slot);
+  }
+  double diff = 0;
+  for (int k = 0; k < 36; ++k) diff += std::abs(a.data()->qpos[k] - e2.data()->qpos[k]);
+  EXPECT_GT(diff, 1e-3);
+}
+
+TEST(DomainRandomization, HandPushActsForItsWholeDurationAndSurvivesResets) {
+  std::vector<std::string> o = kQuiet;
+  o.push_back("domain_randomization.hand_push_interval.enabled=true");
+  o.push_back("domain_randomization.hand_push_interval.range=[0.1, 0.1]");
+  o.push_back("domain_randomization.hand_push_force.range=[20.0, 20.0]");
+  o.push_back("domain_randomization.hand_push_duration.range=[1.0, 1.0]");
+  auto pushed = TestShared(o);
+  TrackingEnv env(pushed, 5, 0);
+  SlotBuffers s(pushed->spec);
+  env.QueueClip(0, 0.0);
+  env.Reset(s.slot);
+  std::vector<float> zero(29, 0.f);
+  const int hand = pushed->randomizer->hand_bodies()[0];
+  int active_steps = 0, first = -1;
+  bool ended = false;
+  for (int step = 0; step < 120 && !ended; ++step) {
+    if (step == first + 20 && first >= 0) {
+      env.QueueClip(1, 0.5);
+      env.Reset(s.slot);  // a reset in the middle of a push
+      const double* f = env.data()->xfrc_applied + 6 * hand;
+      EXPECT_NEAR(std::sqrt(f[0] * f[0] + f[1] * f[1] + f[2] * f[2]), 20.0, 1e-9) << "push lost on reset";
+    }
+    env.Step(zero.data(), s.slot);
+    if (s.info[pushed->info_hand_push] > 0) {
+      if (first < 0) first = step;
+      ++active_steps;
+      const double* f = env.data()->xfrc_applied + 6 * hand;
+      EXPECT_NEAR(std::sqrt(f[0] * f[0] + f[1] * f[1] + f[2] * f[2]), 20.0, 1e-9);
+    } else if (first >= 0) {
+      ended = true;  // count the first push only
+    }
+  }
+  // 1 s at 50 Hz: the force acts during exactly 50 steps, the reset in between included.
+  EXPECT_EQ(active_steps, 50);
+  // And it moves the arm: compare with an unpushed env from the same state.
+  auto quiet = TestShared(kQuiet);
+  TrackingEnv a(pushed, 6, 0), b(quiet, 6, 0);
+  SlotBuffers sa(pushed->spec), sb(quiet->spec);
+  a.QueueClip(0, 0.0);
+  b.QueueClip(0, 0.0);
+  a.Reset(sa.slot);
+  b.Reset(sb.slot);
+  for (int step = 0; step < 30; ++step) {
+    a.Step(zero.data(), sa.slot);
+    b.Step(zero.data(), sb.slot);
+  }
+  double diff = 0;
+  for (int k = 22; k < 29; ++k) diff += std::abs(a.data()->qpos[k] - b.data()->qpos[k]);  // left arm joints
+  EXPECT_GT(diff, 1e-3) << "a 20 N push on the hand must move the arm";
+}
+
+TEST(TrackingEnv, PhysicsBlowUpResetsTheEnvAndIsCounted) {
+  auto shared = TestShared(kQuiet);
+  TrackingEnv env(shared, 1, 0);
+  SlotBuffers s(shared->spec);
+  env.Reset(s.slot);
+  mjData* d = const_cast<mjData*>(env.data());
+  d->qvel[10] = std::nan("");
+  std::vector<float> zero(29, 0.f);
+  env.Step(zero.data(), s.slot);
+  EXPECT_TRUE(s.terminated);
+  EXPECT_EQ(s.info[shared->info_physics], 1.f);
+  EXPECT_EQ(s.info[shared->info_term0 + kTermPhysics], 1.f);
+  EXPECT_EQ(env.physics_resets(), 1);
+  for (const auto& o : s.obs)
+    for (float v : o) ASSERT_TRUE(std::isfinite(v));
+  env.Step(zero.data(), s.slot);
+  EXPECT_FALSE(s.terminated);
+}
+
+TEST(TrackingEnv, EpisodeInfoCarriesTermSumsAndReason) {
+  auto shared = TestShared(kQuiet);
+  TrackingEnv env(shared, 1, 0);
+  SlotBuffers s(shared->spec);
+  env.QueueClip(0, 3.5);  // 0.5 s before the end of a 4 s clip
+  env.Reset(s.slot);
+  std::vector<float> zero(29, 0.f);
+  int steps = 0;
+  do {
+    env.Step(zero.data(), s.slot);
+    ++steps;
+  } while (!s.truncated && !s.terminated && steps < 100);
+  EXPECT_TRUE(s.truncated) << "the end of the clip is a time-out";
+  EXPECT_FALSE(s.terminated);
+  EXPECT_EQ(s.info[shared->info_done], 1.f);
+  EXPECT_EQ(s.info[shared->info_length], static_cast<float>(steps));
+  EXPECT_NEAR(s.info[shared->info_progress], 1.0, 1e-6);
+  EXPECT_GT(s.info[shared->info_rew0 + kRewKeyBody], 0.f);
+}
+
+TEST(EnvPool, SaveAndLoadStateContinuesExactly) {
+  auto run = [](bool reload) {
+    auto shared = TestShared();
+    auto pool = MakeTrackingPool(shared, 4, 2, 21);
+    pool->Reset();
+    std::vector<float> act(4 * 29, 0.1f);
+    for (int s = 0; s < 30; ++s) pool->Step(act.data());
+    if (reload) {
+      const std::string state = pool->SaveState();
+      auto shared2 = TestShared();
+      auto pool2 = MakeTrackingPool(shared2, 4, 1, 999);  // another seed: everything must come from the state
+      pool2->LoadState(state);
+      shared2->motions->set_difficulty(shared->motions->difficulty());
+      pool = std::move(pool2);
+    }
+    for (int s = 0; s < 40; ++s) pool->Step(act.data());
+    const BatchView v = pool->view();
+    return std::vector<float>(v.obs[0], v.obs[0] + 4 * v.obs_dim[0]);
+  };
+  const auto straight = run(false), resumed = run(true);
+  ASSERT_EQ(straight.size(), resumed.size());
+  EXPECT_EQ(std::memcmp(straight.data(), resumed.data(), straight.size() * sizeof(float)), 0);
+}
+
+}  // namespace
+}  // namespace mimicpool

@@ -1,0 +1,67 @@
+// A small motion library and task configs for the env tests: clips built in code, no dataset file.
+#pragma once
+
+#include <cmath>
+#include <memory>
+
+#include "envs/robot/robot_checks.h"
+#include "envs/tasks/tracking/tracking_env.h"
+#include "test_util.h"
+
+namespace mimicpool::testing {
+
+inline TrackingConfig TestTaskConfig(const std::vector<std::string>& overrides = {}) {
+  return LoadTrackingConfig(ResolveDataPath("configs/tasks/tracking_g1.toml"), overrides);
+}
+
+// Two 4 s clips at the control rate: standing still on the floor, and an arm wave with a squat.
+inline std::shared_ptr<MotionLibrary> TestMotions(std::shared_ptr<const Robot> robot) {
+  DataPtr d = MakeData(robot->model());
+  PlaceOnFloor(*robot, d.get());
+  const double z0 = d->qpos[2];
+  MotionDataset ds;
+  ds.robot = robot->config().name;
+  ds.joint_names = robot->config().joint_names;
+  for (int c = 0; c < 2; ++c) {
+    MotionClip clip;
+    clip.name = c == 0 ? "stand" : "wave";
+    clip.fps = 1.0 / robot->config().control_dt();
+    for (int f = 0; f < 200; ++f) {
+      const double s = c == 0 ? 0.0 : std::sin(f * 0.05);
+      clip.root_pos.insert(clip.root_pos.end(), {0.0, 0.0, z0 - 0.02 * s * s});
+      clip.root_quat.insert(clip.root_quat.end(), {1, 0, 0, 0});
+      for (int j = 0; j < robot->num_joints(); ++j)
+        clip.joint_pos.push_back(robot->config().default_pose[j] + (j == 16 ? 0.6 * s * s : 0.0));
+    }
+    ds.clips.push_back(clip);
+  }
+  MotionLibraryOptions o;
+  o.kinematics.fps = 1.0 / robot->config().control_dt();
+  return std::make_shared<MotionLibrary>(robot, std::vector<MotionDataset>{ds}, o);
+}
+
+inline std::shared_ptr<TrackingShared> TestShared(const std::vector<std::string>& overrides = {}) {
+  const TrackingConfig c = TestTaskConfig(overrides);
+  auto robot = Robot::Load(c.robot);
+  return MakeTrackingShared(c, TestMotions(robot));
+}
+
+// Slot over caller-owned buffers, for driving one env directly.
+struct SlotBuffers {
+  explicit SlotBuffers(const EnvSpec& spec) {
+    for (const auto& g : spec.obs_groups) obs.emplace_back(g.dim, 0.f);
+    info.assign(spec.info_names.size(), 0.f);
+    for (auto& o : obs) slot.obs.push_back(o.data());
+    slot.reward = &reward;
+    slot.terminated = &terminated;
+    slot.truncated = &truncated;
+    slot.info = info.data();
+  }
+  std::vector<std::vector<float>> obs;
+  std::vector<float> info;
+  float reward = 0;
+  uint8_t terminated = 0, truncated = 0;
+  StepSlot slot;
+};
+
+}  // namespace mimicpool::testing

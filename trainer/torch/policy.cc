@@ -1,0 +1,97 @@
+#include "trainer/torch/policy.h"
+
+#include <cmath>
+
+#include "envs/common/error.h"
+
+namespace mimicpool {
+
+NormalizerImpl::NormalizerImpl(int dim, double eps) : eps_(eps) {
+  mean_ = register_buffer("mean", torch::zeros({dim}, torch::kFloat64));
+  var_ = register_buffer("var", torch::ones({dim}, torch::kFloat64));
+  count_ = register_buffer("count", torch::zeros({1}, torch::kFloat64));
+}
+
+void NormalizerImpl::Update(const torch::Tensor& batch) {
+  torch::NoGradGuard no_grad;
+  const torch::Tensor x = batch.to(torch::kFloat64);
+  const double n_b = static_cast<double>(x.size(0));
+  if (n_b == 0) return;
+  const torch::Tensor mean_b = x.mean(0);
+  const torch::Tensor var_b = x.var(0, /*unbiased=*/false);
+  const double n_a = count_.item<double>();
+  const double n = n_a + n_b;
+  const torch::Tensor delta = mean_b - mean_;
+  // Chan's parallel combination of (mean, M2) of two sets.
+  const torch::Tensor m2 = var_ * n_a + var_b * n_b + delta * delta * (n_a * n_b / n);
+  mean_.add_(delta * (n_b / n));
+  var_.copy_(m2 / n);
+  count_.fill_(n);
+}
+
+torch::Tensor NormalizerImpl::std() const { return (var_ + eps_ * eps_).sqrt(); }
+
+torch::Tensor NormalizerImpl::forward(const torch::Tensor& x) const {
+  return ((x - mean_.to(x.dtype())) / std().to(x.dtype())).clamp(-10.0, 10.0);
+}
+
+MlpImpl::MlpImpl(int in, const std::vector<int>& hidden, int out, const std::string& activation, bool layer_norm,
+                 double last_gain)
+    : activation_(activation), layer_norm_(layer_norm) {
+  int prev = in;
+  std::vector<int> sizes = hidden;
+  sizes.push_back(out);
+  for (size_t i = 0; i < sizes.size(); ++i) {
+    auto lin = register_module("linear" + std::to_string(i), torch::nn::Linear(prev, sizes[i]));
+    // Orthogonal init (as rsl_rl-style PPO code): sqrt(2) on hidden layers, a small gain on the output.
+    torch::NoGradGuard g;
+    torch::nn::init::orthogonal_(lin->weight, i + 1 < sizes.size() ? std::sqrt(2.0) : last_gain);
+    lin->bias.zero_();
+    linears_.push_back(lin);
+    if (layer_norm && i + 1 < sizes.size())
+      norms_.push_back(register_module("norm" + std::to_string(i), torch::nn::LayerNorm(torch::nn::LayerNormOptions({sizes[i]}))));
+    prev = sizes[i];
+  }
+}
+
+torch::Tensor MlpImpl::forward(torch::Tensor x) {
+  for (size_t i = 0; i < linears_.size(); ++i) {
+    x = linears_[i]->forward(x);
+    if (i + 1 == linears_.size()) break;
+    if (layer_norm_) x = norms_[i]->forward(x);
+    if (activation_ == "silu") x = torch::silu(x);
+    else if (activation_ == "elu") x = torch::elu(x);
+    else if (activation_ == "relu") x = torch::relu(x);
+    else x = torch::tanh(x);
+  }
+  return x;
+}
+
+double MlpImpl::MacsPerSample() const {
+  double macs = 0;
+  for (const auto& l : linears_) macs += static_cast<double>(l->weight.size(0)) * l->weight.size(1);
+  return macs;
+}
+
+ActorCriticImpl::ActorCriticImpl(int actor_obs, int critic_obs, int actions, const NetworkConfig& c)
+    : shared_normalizer(false) {
+  actor = register_module("actor", Mlp(actor_obs, c.actor_hidden, actions, c.activation, c.layer_norm, 0.01));
+  critic = register_module("critic", Mlp(critic_obs, c.critic_hidden, 1, c.activation, c.layer_norm, 1.0));
+  actor_norm = register_module("actor_norm", Normalizer(actor_obs));
+  critic_norm = register_module("critic_norm", Normalizer(critic_obs));
+  log_std = register_parameter("log_std", torch::full({actions}, std::log(c.init_std)));
+}
+
+torch::Tensor ActorCriticImpl::LogProb(const torch::Tensor& mean, const torch::Tensor& actions) const {
+  const torch::Tensor var = (2 * log_std).exp();
+  return (-(actions - mean).pow(2) / (2 * var) - log_std - 0.5 * std::log(2 * M_PI)).sum(-1);
+}
+
+torch::Tensor ActorCriticImpl::Entropy() const { return (log_std + 0.5 * std::log(2 * M_PI * M_E)).sum(); }
+
+torch::Tensor GaussianKl(const torch::Tensor& mu_p, const torch::Tensor& std_p, const torch::Tensor& mu_q,
+                         const torch::Tensor& std_q) {
+  return (torch::log(std_q / std_p) + (std_p.pow(2) + (mu_p - mu_q).pow(2)) / (2 * std_q.pow(2)) - 0.5).sum(-1);
+}
+
+}  // namespace mimicpool

@@ -1,0 +1,75 @@
+// Networks of the trainer: running observation normaliser, MLPs, and the Gaussian actor-critic.
+// The only place with torch/ headers is trainer/torch/.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include <torch/torch.h>
+
+#include "trainer/train_config.h"
+
+namespace mimicpool {
+
+// Running mean/variance of observations (Chan et al.'s parallel update), frozen on request.
+class NormalizerImpl : public torch::nn::Module {
+ public:
+  explicit NormalizerImpl(int dim, double eps = 1e-2);
+  // Folds a batch (B x dim) into the statistics.
+  void Update(const torch::Tensor& batch);
+  torch::Tensor forward(const torch::Tensor& x) const;
+  torch::Tensor mean() const { return mean_; }
+  torch::Tensor std() const;
+  double count() const { return count_.item<double>(); }
+
+ private:
+  torch::Tensor mean_, var_, count_;  // float64 buffers: the statistics run for millions of samples
+  double eps_;
+};
+TORCH_MODULE(Normalizer);
+
+// Linear layers with optional layer norm and an activation between them (none after the last).
+class MlpImpl : public torch::nn::Module {
+ public:
+  MlpImpl(int in, const std::vector<int>& hidden, int out, const std::string& activation, bool layer_norm,
+          double last_gain = 1.0);
+  torch::Tensor forward(torch::Tensor x);
+  const std::vector<torch::nn::Linear>& linears() const { return linears_; }
+  const std::vector<torch::nn::LayerNorm>& norms() const { return norms_; }
+  const std::string& activation() const { return activation_; }
+  bool layer_norm() const { return layer_norm_; }
+  // Multiply-adds of one forward pass per sample.
+  double MacsPerSample() const;
+
+ private:
+  std::vector<torch::nn::Linear> linears_;
+  std::vector<torch::nn::LayerNorm> norms_;
+  std::string activation_;
+  bool layer_norm_;
+};
+TORCH_MODULE(Mlp);
+
+// Gaussian policy with a state-independent learnable std, and a value function.
+class ActorCriticImpl : public torch::nn::Module {
+ public:
+  ActorCriticImpl(int actor_obs, int critic_obs, int actions, const NetworkConfig& config);
+  // Mean action for normalised actor observations.
+  torch::Tensor ActionMean(const torch::Tensor& actor_obs) { return actor->forward(actor_obs); }
+  torch::Tensor Value(const torch::Tensor& critic_obs) { return critic->forward(critic_obs).squeeze(-1); }
+  torch::Tensor Std() const { return log_std.exp(); }
+  // log N(a | mean, std), summed over action dimensions.
+  torch::Tensor LogProb(const torch::Tensor& mean, const torch::Tensor& actions) const;
+  torch::Tensor Entropy() const;
+
+  Mlp actor{nullptr}, critic{nullptr};
+  Normalizer actor_norm{nullptr}, critic_norm{nullptr};
+  torch::Tensor log_std;
+  bool shared_normalizer;  // actor and critic read the same observation group
+};
+TORCH_MODULE(ActorCritic);
+
+// Closed-form KL(p || q) of diagonal Gaussians, summed over the last dimension.
+torch::Tensor GaussianKl(const torch::Tensor& mu_p, const torch::Tensor& std_p, const torch::Tensor& mu_q,
+                         const torch::Tensor& std_q);
+
+}  // namespace mimicpool

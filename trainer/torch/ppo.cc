@@ -1,0 +1,141 @@
+#include "trainer/torch/ppo.h"
+
+#include <cmath>
+
+#include "envs/common/error.h"
+
+namespace mimicpool {
+
+RolloutStorage::RolloutStorage(int t, int n, int actor_dim, int critic_dim, int action_dim, bool shared)
+    : steps(t), envs(n), shared_obs(shared) {
+  actor_obs = torch::zeros({t, n, actor_dim});
+  if (!shared) critic_obs = torch::zeros({t, n, critic_dim});
+  actions = torch::zeros({t, n, action_dim});
+  mu = torch::zeros({t, n, action_dim});
+  sigma = torch::zeros({t, n, action_dim});
+  log_probs = torch::zeros({t, n});
+  values = torch::zeros({t, n});
+  rewards = torch::zeros({t, n});
+  dones = torch::zeros({t, n});
+}
+
+void ComputeGae(const torch::Tensor& rewards, const torch::Tensor& values, const torch::Tensor& dones,
+                const torch::Tensor& last_values, double gamma, double lam, torch::Tensor* returns,
+                torch::Tensor* advantages) {
+  const int64_t t_max = rewards.size(0);
+  *advantages = torch::zeros_like(rewards);
+  torch::Tensor gae = torch::zeros_like(last_values);
+  for (int64_t t = t_max - 1; t >= 0; --t) {
+    const torch::Tensor next_value = t == t_max - 1 ? last_values : values[t + 1];
+    const torch::Tensor not_done = 1.0 - dones[t];
+    const torch::Tensor delta = rewards[t] + gamma * next_value * not_done - values[t];
+    gae = delta + gamma * lam * not_done * gae;
+    (*advantages)[t] = gae;
+  }
+  *returns = *advantages + values;
+}
+
+Ppo::Ppo(ActorCritic model, const PpoConfig& config)
+    : model_(model), config_(config),
+      optimizer_(model->parameters(), torch::optim::AdamOptions(config.learning_rate)),
+      lr_(config.learning_rate) {}
+
+void Ppo::set_learning_rate(double lr) {
+  lr_ = lr;
+  for (auto& group : optimizer_.param_groups()) static_cast<torch::optim::AdamOptions&>(group.options()).lr(lr);
+}
+
+UpdateStats Ppo::Update(RolloutStorage& s, const ExtraLoss& extra, double rl_scale) {
+  UpdateStats stats;
+  const int64_t total = static_cast<int64_t>(s.steps) * s.envs;
+  const int64_t mb_size = total / config_.minibatches;
+  auto flat = [&](const torch::Tensor& x) { return x.reshape({total, -1}); };
+  const torch::Tensor actor_obs = model_->actor_norm->forward(flat(s.actor_obs));
+  // With one observation group for both, the actor's normaliser serves the critic too.
+  const torch::Tensor critic_obs = s.shared_obs ? actor_obs : model_->critic_norm->forward(flat(s.critic_obs));
+  const torch::Tensor actions = flat(s.actions);
+  const torch::Tensor old_log_probs = s.log_probs.reshape({total});
+  const torch::Tensor old_values = s.values.reshape({total});
+  const torch::Tensor returns = s.returns.reshape({total});
+  torch::Tensor advantages = s.advantages.reshape({total});
+  advantages = (advantages - advantages.mean()) / (advantages.std() + 1e-8);
+  const torch::Tensor old_mu = flat(s.mu), old_sigma = flat(s.sigma);
+
+  for (int epoch = 0; epoch < config_.epochs; ++epoch) {
+    const torch::Tensor perm = torch::randperm(total, torch::kLong);
+    for (int b = 0; b < config_.minibatches; ++b) {
+      const torch::Tensor idx = perm.slice(0, b * mb_size, (b + 1) * mb_size);
+      const torch::Tensor mean = model_->ActionMean(actor_obs.index_select(0, idx));
+      const torch::Tensor std = model_->Std().expand_as(mean);
+      const torch::Tensor log_prob = model_->LogProb(mean, actions.index_select(0, idx));
+      const torch::Tensor value = model_->Value(critic_obs.index_select(0, idx));
+
+      // Adaptive learning rate from the KL between the rollout policy and the current one.
+      if (config_.adaptive_lr && config_.desired_kl > 0) {
+        torch::NoGradGuard ng;
+        const double kl = GaussianKl(old_mu.index_select(0, idx), old_sigma.index_select(0, idx), mean, std).mean().item<double>();
+        if (std::isfinite(kl)) {
+          stats.kl += kl;
+          if (kl > 2.0 * config_.desired_kl) set_learning_rate(std::max(config_.lr_min, lr_ / 1.5));
+          else if (kl < 0.5 * config_.desired_kl && kl > 0.0) set_learning_rate(std::min(config_.lr_max, lr_ * 1.5));
+        }
+      }
+
+      const torch::Tensor adv = advantages.index_select(0, idx);
+      const torch::Tensor ratio = torch::exp(log_prob - old_log_probs.index_select(0, idx));
+      const torch::Tensor surrogate =
+          -torch::min(adv * ratio, adv * torch::clamp(ratio, 1.0 - config_.clip, 1.0 + config_.clip)).mean();
+      const torch::Tensor ret = returns.index_select(0, idx);
+      torch::Tensor value_loss;
+      if (config_.clip_value) {
+        const torch::Tensor ov = old_values.index_select(0, idx);
+        const torch::Tensor clipped = ov + (value - ov).clamp(-config_.clip, config_.clip);
+        value_loss = torch::max((value - ret).pow(2), (clipped - ret).pow(2)).mean();
+      } else {
+        value_loss = (value - ret).pow(2).mean();
+      }
+      const torch::Tensor entropy = model_->Entropy();
+      torch::Tensor loss = rl_scale * (surrogate + config_.value_coef * value_loss - config_.entropy_coef * entropy);
+      double extra_value = 0;
+      if (extra) {
+        auto [extra_loss, logged] = extra(idx, mean, std);
+        loss = loss + extra_loss;
+        extra_value = logged;
+      }
+      ++stats.minibatches;
+      optimizer_.zero_grad();
+      bool bad = !std::isfinite(loss.item<double>());
+      if (!bad) {
+        loss.backward();
+        const double norm = torch::nn::utils::clip_grad_norm_(model_->parameters(), config_.max_grad_norm);
+        bad = !std::isfinite(norm);
+      }
+      if (bad) {
+        // A NaN/inf never reaches the weights (or a checkpoint): skip this minibatch.
+        optimizer_.zero_grad();
+        ++stats.bad_updates;
+        if (++consecutive_bad_ > config_.max_bad_updates)
+          throw Error("training stopped: " + std::to_string(consecutive_bad_) +
+                      " consecutive updates had a NaN or infinite loss or gradient (learning rate " +
+                      std::to_string(lr_) + "); the last checkpoint is intact");
+        continue;
+      }
+      consecutive_bad_ = 0;
+      optimizer_.step();
+      stats.surrogate_loss += surrogate.item<double>();
+      stats.value_loss += value_loss.item<double>();
+      stats.entropy += entropy.item<double>();
+      stats.extra_loss += extra_value;
+    }
+  }
+  const int good = std::max(1, stats.minibatches - stats.bad_updates);
+  stats.surrogate_loss /= good;
+  stats.value_loss /= good;
+  stats.entropy /= good;
+  stats.extra_loss /= good;
+  stats.kl /= std::max(1, stats.minibatches);
+  stats.learning_rate = lr_;
+  return stats;
+}
+
+}  // namespace mimicpool

@@ -1,0 +1,59 @@
+// PPO as users know it from rsl_rl and TWIST: rollout storage, GAE with time-outs bootstrapped and
+// terminations not, clipped surrogate and value losses, entropy bonus, gradient clipping, Adam with a
+// learning rate adapted to the measured KL.
+#pragma once
+
+#include <functional>
+
+#include <torch/torch.h>
+
+#include "trainer/torch/policy.h"
+
+namespace mimicpool {
+
+struct RolloutStorage {
+  RolloutStorage(int steps, int envs, int actor_dim, int critic_dim, int action_dim, bool shared_obs);
+  int steps, envs;
+  bool shared_obs;  // critic reads the actor's observations
+  torch::Tensor actor_obs, critic_obs;  // raw (unnormalised) observations [T, N, dim]
+  torch::Tensor actions, log_probs, values, rewards, dones, mu, sigma;
+  torch::Tensor returns, advantages;
+};
+
+// Generalised advantage estimation over [T, N] tensors. `dones` ends an episode (no bootstrap across
+// it); time-outs are bootstrapped by the caller, who adds gamma x V(s) to the reward of a time-out step.
+void ComputeGae(const torch::Tensor& rewards, const torch::Tensor& values, const torch::Tensor& dones,
+                const torch::Tensor& last_values, double gamma, double lam, torch::Tensor* returns,
+                torch::Tensor* advantages);
+
+struct UpdateStats {
+  double value_loss = 0, surrogate_loss = 0, entropy = 0, kl = 0, learning_rate = 0, extra_loss = 0;
+  int bad_updates = 0;      // minibatches skipped for a NaN/inf loss or gradient
+  int minibatches = 0;
+};
+
+// Extra loss for a minibatch (distillation): given flat sample indices and the policy's current mean and
+// std at those samples, returns (loss, value for logging). Its result is added to the PPO loss.
+using ExtraLoss = std::function<std::pair<torch::Tensor, double>(const torch::Tensor& idx, const torch::Tensor& mean,
+                                                                 const torch::Tensor& std)>;
+
+class Ppo {
+ public:
+  Ppo(ActorCritic model, const PpoConfig& config);
+  // `rl_scale` multiplies the PPO loss (0 turns PPO off, as in DAgger).
+  UpdateStats Update(RolloutStorage& storage, const ExtraLoss& extra = nullptr, double rl_scale = 1.0);
+  double learning_rate() const { return lr_; }
+  void set_learning_rate(double lr);
+  torch::optim::Adam& optimizer() { return optimizer_; }
+  // Consecutive bad updates so far (the run stops past PpoConfig::max_bad_updates).
+  int consecutive_bad() const { return consecutive_bad_; }
+
+ private:
+  ActorCritic model_;
+  PpoConfig config_;
+  torch::optim::Adam optimizer_;
+  double lr_;
+  int consecutive_bad_ = 0;
+};
+
+}  // namespace mimicpool

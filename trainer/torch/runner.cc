@@ -1,0 +1,420 @@
+#include "trainer/torch/runner.h"
+
+#include <chrono>
+#include <cmath>
+#include <csignal>
+#include <cstdio>
+#include <filesystem>
+#include <sstream>
+
+#include "envs/common/error.h"
+#include "envs/common/files.h"
+#include "envs/common/progress.h"
+#include "envs/common/threads.h"
+
+namespace fs = std::filesystem;
+
+namespace mimicpool {
+namespace {
+
+constexpr size_t kRecentEpisodes = 200;
+
+torch::Tensor BytesTensor(const std::string& s) {
+  return torch::from_blob(const_cast<char*>(s.data()), {static_cast<int64_t>(s.size())}, torch::kUInt8).clone();
+}
+std::string TensorBytes(const torch::Tensor& t) {
+  const torch::Tensor c = t.contiguous();
+  return std::string(reinterpret_cast<const char*>(c.data_ptr<uint8_t>()), static_cast<size_t>(c.numel()));
+}
+torch::Tensor DoubleTensor(const std::vector<double>& v) {
+  return torch::tensor(v.empty() ? std::vector<double>{} : v, torch::kFloat64);
+}
+std::vector<double> TensorDoubles(const torch::Tensor& t) {
+  const torch::Tensor c = t.to(torch::kFloat64).contiguous();
+  return std::vector<double>(c.data_ptr<double>(), c.data_ptr<double>() + c.numel());
+}
+
+double Seconds(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+void OnSignal(int) { Runner::StopRequested() = true; }
+
+std::string Fmt(double v) {
+  if (!std::isfinite(v)) return "nan";
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.6g", v);
+  return buf;
+}
+
+}  // namespace
+
+struct Runner::EpisodeStats {
+  int episodes = 0, time_outs = 0;
+  double length = 0, ret = 0;
+  std::vector<double> terms, reasons;
+  double reward_sum = 0;
+  long reward_count = 0;
+  long physics_resets = 0;
+};
+
+std::atomic<bool>& Runner::StopRequested() {
+  static std::atomic<bool> stop{false};
+  return stop;
+}
+
+RunSetup LoadRunSetup(const std::string& path, const std::vector<std::string>& overrides) {
+  RunSetup s{Config::Load(ResolveDataPath(path)), {}, {}};
+  s.config.ApplyOverrides(overrides);
+  s.task = ParseTrackingConfig(s.config);
+  s.train = ParseTrainConfig(s.config);
+  s.config.CheckAllUsed();
+  return s;
+}
+
+ActorCritic MakeActorCritic(const TrackingShared& shared, const TrainConfig& train) {
+  const int a = shared.spec.GroupIndex(train.run.actor_group), c = shared.spec.GroupIndex(train.run.critic_group);
+  if (a < 0) throw Error("run.actor_group: no observation group \"" + train.run.actor_group + "\" (teacher, student)");
+  if (c < 0) throw Error("run.critic_group: no observation group \"" + train.run.critic_group + "\" (teacher, student)");
+  ActorCritic m(shared.spec.obs_groups[a].dim, shared.spec.obs_groups[c].dim, shared.spec.action_dim, train.network);
+  m->shared_normalizer = a == c;
+  return m;
+}
+
+LoadedPolicy LoadRunPolicy(const std::string& run_dir, std::shared_ptr<MotionLibrary> motions) {
+  const std::string cfg = run_dir + "/config.toml";
+  const std::string ckpt = run_dir + "/checkpoint.pt";
+  if (!fs::exists(cfg)) throw Error(run_dir + ": not a run directory (no config.toml)");
+  if (!fs::exists(ckpt)) throw Error(run_dir + ": no checkpoint.pt (the run saved none yet)");
+  LoadedPolicy p{LoadRunSetup(cfg, {}), nullptr, nullptr, 0};
+  p.shared = MakeTrackingShared(p.setup.task, motions);
+  p.model = MakeActorCritic(*p.shared, p.setup.train);
+  torch::serialize::InputArchive ar;
+  try {
+    ar.load_from(ckpt);
+    torch::serialize::InputArchive m;
+    ar.read("model", m);
+    p.model->load(m);
+    torch::Tensor it;
+    ar.read("iteration", it);
+    p.iteration = static_cast<int>(it.item<int64_t>());
+  } catch (const c10::Error& e) {
+    throw Error(ckpt + ": cannot read the checkpoint (" + std::string(e.what_without_backtrace()).substr(0, 200) + ")");
+  }
+  p.model->eval();
+  return p;
+}
+
+double KlLambda(const Distillation& d, int iteration) {
+  if (d.method == "rl") return 0.0;
+  const double s = std::clamp(static_cast<double>(iteration) / std::max(1, d.lambda_iterations), 0.0, 1.0);
+  const double w = d.lambda_schedule == "linear" ? 1.0 - s : 0.5 * (1.0 + std::cos(M_PI * s));
+  return d.lambda_end + (d.lambda_start - d.lambda_end) * w;
+}
+
+Runner::Runner(RunSetup setup, std::string run_dir, std::unique_ptr<Distillation> distill)
+    : setup_(std::move(setup)), run_dir_(std::move(run_dir)), distill_(std::move(distill)) {
+  const TrainConfig& tc = setup_.train;
+  const int threads = tc.run.threads > 0 ? tc.run.threads : ConfiguredThreads();
+  torch::set_num_threads(threads);
+  torch::manual_seed(tc.run.seed);
+  shared_ = MakeTrackingShared(setup_.task);
+  pool_ = MakeTrackingPool(shared_, tc.ppo.num_envs, threads, tc.run.seed);
+  model_ = MakeActorCritic(*shared_, tc);
+  actor_group_ = shared_->spec.GroupIndex(tc.run.actor_group);
+  critic_group_ = shared_->spec.GroupIndex(tc.run.critic_group);
+  ppo_ = std::make_unique<Ppo>(model_, tc.ppo);
+  storage_ = std::make_unique<RolloutStorage>(tc.ppo.steps_per_env, tc.ppo.num_envs, shared_->spec.obs_groups[actor_group_].dim,
+                                              shared_->spec.obs_groups[critic_group_].dim, shared_->spec.action_dim,
+                                              actor_group_ == critic_group_);
+  if (distill_) {
+    teacher_mu_ = torch::zeros_like(storage_->mu);
+    teacher_sigma_ = torch::zeros_like(storage_->mu);
+  }
+  pool_->Reset();
+}
+
+long Runner::samples_per_iteration() const {
+  return static_cast<long>(setup_.train.ppo.num_envs) * setup_.train.ppo.steps_per_env;
+}
+
+void Runner::Collect(EpisodeStats* st) {
+  torch::NoGradGuard no_grad;
+  const PpoConfig& pc = setup_.train.ppo;
+  const BatchView v = pool_->view();
+  const int n = pc.num_envs;
+  const int a_dim = v.obs_dim[actor_group_], c_dim = v.obs_dim[critic_group_];
+  const bool shared_obs = actor_group_ == critic_group_;
+  st->terms.assign(kNumRewardTerms, 0.0);
+  st->reasons.assign(kNumTerminationReasons, 0.0);
+  const TrackingShared& sh = *shared_;
+  for (int t = 0; t < pc.steps_per_env; ++t) {
+    // The pool's buffers are read in place (from_blob): no gather copy.
+    const torch::Tensor a_obs = torch::from_blob(const_cast<float*>(v.obs[actor_group_]), {n, a_dim});
+    const torch::Tensor c_obs = shared_obs ? a_obs : torch::from_blob(const_cast<float*>(v.obs[critic_group_]), {n, c_dim});
+    storage_->actor_obs[t].copy_(a_obs);
+    if (!shared_obs) storage_->critic_obs[t].copy_(c_obs);
+    if (update_normalizer_) {
+      model_->actor_norm->Update(a_obs);
+      if (!shared_obs) model_->critic_norm->Update(c_obs);
+    }
+    const torch::Tensor na = model_->actor_norm->forward(a_obs);
+    const torch::Tensor mean = model_->ActionMean(na);
+    const torch::Tensor std = model_->Std().expand_as(mean);
+    const torch::Tensor actions = (mean + std * torch::randn_like(mean)).contiguous();
+    const torch::Tensor value = model_->Value(shared_obs ? na : model_->critic_norm->forward(c_obs));
+    storage_->actions[t].copy_(actions);
+    storage_->mu[t].copy_(mean);
+    storage_->sigma[t].copy_(std);
+    storage_->log_probs[t].copy_(model_->LogProb(mean, actions));
+    storage_->values[t].copy_(value);
+    if (distill_) {
+      const int g = distill_->teacher_group;
+      const torch::Tensor t_obs = torch::from_blob(const_cast<float*>(v.obs[g]), {n, v.obs_dim[g]});
+      teacher_mu_[t].copy_(distill_->teacher->ActionMean(distill_->teacher->actor_norm->forward(t_obs)));
+      teacher_sigma_[t].copy_(distill_->teacher->Std().expand({n, shared_->spec.action_dim}));
+    }
+
+    pool_->Step(actions.data_ptr<float>());
+    env_steps_ += n;
+
+    const torch::Tensor reward = torch::from_blob(const_cast<float*>(v.reward), {n}).clone();
+    const torch::Tensor term = torch::from_blob(const_cast<uint8_t*>(v.terminated), {n}, torch::kUInt8).to(torch::kFloat32);
+    const torch::Tensor trunc = torch::from_blob(const_cast<uint8_t*>(v.truncated), {n}, torch::kUInt8).to(torch::kFloat32);
+    st->reward_sum += reward.sum().item<double>();
+    st->reward_count += n;
+    // Time-outs are bootstrapped with the value of the state before the step (the terminal observation
+    // is replaced by the reset); terminations are not.
+    storage_->rewards[t].copy_(reward + pc.gamma * value * trunc);
+    storage_->dones[t].copy_(torch::clamp(term + trunc, 0, 1));
+    for (int i = 0; i < n; ++i) {
+      const float* info = v.info + static_cast<size_t>(i) * v.info_dim;
+      st->physics_resets += info[sh.info_physics] > 0;
+      if (info[sh.info_done] == 0) continue;
+      ++st->episodes;
+      st->time_outs += info[sh.info_time_out] > 0;
+      st->length += info[sh.info_length];
+      st->ret += info[sh.info_return];
+      for (int k = 0; k < kNumRewardTerms; ++k) st->terms[k] += info[sh.info_rew0 + k];
+      for (int k = 0; k < kNumTerminationReasons; ++k) st->reasons[k] += info[sh.info_term0 + k];
+      recent_lengths_.push_back(info[sh.info_length]);
+      recent_returns_.push_back(info[sh.info_return]);
+      if (recent_lengths_.size() > kRecentEpisodes) {
+        recent_lengths_.pop_front();
+        recent_returns_.pop_front();
+      }
+    }
+  }
+  const torch::Tensor a_obs = torch::from_blob(const_cast<float*>(v.obs[actor_group_]), {n, a_dim});
+  const torch::Tensor last = model_->Value(
+      shared_obs ? model_->actor_norm->forward(a_obs)
+                 : model_->critic_norm->forward(torch::from_blob(const_cast<float*>(v.obs[critic_group_]), {n, c_dim})));
+  ComputeGae(storage_->rewards, storage_->values, storage_->dones, last, pc.gamma, pc.lam, &storage_->returns,
+             &storage_->advantages);
+}
+
+double Runner::CollectOnly() {
+  EpisodeStats st;
+  const auto t0 = std::chrono::steady_clock::now();
+  Collect(&st);
+  return Seconds(t0);
+}
+
+UpdateStats Runner::UpdateOnly() { return ppo_->Update(*storage_); }
+
+void Runner::Log(const std::string& line) {
+  std::printf("%s\n", line.c_str());
+  std::fflush(stdout);
+  if (log_) {
+    log_ << line << "\n";
+    log_.flush();
+  }
+}
+
+void Runner::WriteMetricsHeader(bool resume, int iteration) {
+  const std::string path = run_dir_ + "/metrics.csv";
+  std::vector<std::string> header = {"iteration", "env_steps", "samples_per_s", "collect_s", "learn_s", "mean_reward",
+                                     "episodes", "mean_episode_length", "mean_episode_return"};
+  for (int k = 0; k < kNumRewardTerms; ++k) header.push_back(std::string("rew/") + RewardTermName(k));
+  header.push_back("term/time_out");
+  for (int k = 0; k < kNumTerminationReasons; ++k) header.push_back(std::string("term/") + TerminationName(k));
+  for (const char* h : {"surrogate_loss", "value_loss", "entropy", "distill_loss", "kl_lambda", "learning_rate", "kl",
+                        "action_std", "bad_updates", "physics_resets"})
+    header.push_back(h);
+  std::string head;
+  for (size_t i = 0; i < header.size(); ++i) head += (i ? "," : "") + header[i];
+  if (resume && fs::exists(path)) {
+    // Keep the rows up to the checkpoint: rows written after it are recomputed identically.
+    std::istringstream in(ReadText(path));
+    std::string line, kept;
+    std::getline(in, line);
+    if (line != head) throw Error(path + ": columns differ from this version's; cannot resume into it");
+    kept = line + "\n";
+    while (std::getline(in, line))
+      if (!line.empty() && std::stoi(line.substr(0, line.find(','))) <= iteration) kept += line + "\n";
+    WriteTextAtomically(path, kept);
+    metrics_.open(path, std::ios::app);
+  } else {
+    metrics_.open(path, std::ios::trunc);
+    metrics_ << head << "\n";
+  }
+  if (!metrics_) throw Error(path + ": cannot open for writing");
+}
+
+void Runner::SaveCheckpoint(int iteration) {
+  const std::string path = run_dir_ + "/checkpoint.pt";
+  torch::serialize::OutputArchive ar;
+  torch::serialize::OutputArchive m, opt;
+  model_->save(m);
+  ar.write("model", m);
+  ppo_->optimizer().save(opt);
+  ar.write("optimizer", opt);
+  ar.write("iteration", torch::tensor(static_cast<int64_t>(iteration)));
+  ar.write("env_steps", torch::tensor(static_cast<int64_t>(env_steps_)));
+  ar.write("learning_rate", torch::tensor(ppo_->learning_rate(), torch::kFloat64));
+  ar.write("pool_state", BytesTensor(pool_->SaveState()));
+  ar.write("difficulty", DoubleTensor(shared_->motions->difficulty()));
+  ar.write("generator", at::detail::getDefaultCPUGenerator().get_state());
+  ar.write("recent_lengths", DoubleTensor(std::vector<double>(recent_lengths_.begin(), recent_lengths_.end())));
+  ar.write("recent_returns", DoubleTensor(std::vector<double>(recent_returns_.begin(), recent_returns_.end())));
+  ar.write("config", BytesTensor(setup_.config.Dump()));
+  WriteAtomically(path, [&](const std::string& tmp) { ar.save_to(tmp); });
+}
+
+int Runner::LoadCheckpoint() {
+  const std::string path = run_dir_ + "/checkpoint.pt";
+  if (!fs::exists(path)) throw Error(run_dir_ + ": no checkpoint.pt to resume from");
+  try {
+    torch::serialize::InputArchive ar;
+    ar.load_from(path);
+    torch::serialize::InputArchive m, opt;
+    ar.read("model", m);
+    model_->load(m);
+    ar.read("optimizer", opt);
+    ppo_->optimizer().load(opt);
+    torch::Tensor t;
+    ar.read("iteration", t);
+    const int iteration = static_cast<int>(t.item<int64_t>());
+    ar.read("env_steps", t);
+    env_steps_ = t.item<int64_t>();
+    ar.read("learning_rate", t);
+    ppo_->set_learning_rate(t.item<double>());
+    ar.read("pool_state", t);
+    pool_->LoadState(TensorBytes(t));
+    ar.read("difficulty", t);
+    shared_->motions->set_difficulty(TensorDoubles(t));
+    ar.read("generator", t);
+    at::detail::getDefaultCPUGenerator().set_state(t);
+    ar.read("recent_lengths", t);
+    const auto lengths = TensorDoubles(t);
+    ar.read("recent_returns", t);
+    const auto returns = TensorDoubles(t);
+    recent_lengths_.assign(lengths.begin(), lengths.end());
+    recent_returns_.assign(returns.begin(), returns.end());
+    return iteration;
+  } catch (const c10::Error& e) {
+    throw Error(path + ": cannot restore the checkpoint (" + std::string(e.what_without_backtrace()).substr(0, 300) + ")");
+  }
+}
+
+int Runner::Run(bool resume) {
+  const TrainConfig& tc = setup_.train;
+  fs::create_directories(run_dir_);
+  if (!resume) WriteTextAtomically(run_dir_ + "/config.toml", setup_.config.Dump());
+  log_.open(run_dir_ + "/train.log", std::ios::app);
+  int start = 0;
+  if (resume) {
+    start = LoadCheckpoint();
+    Log("resumed " + run_dir_ + " at iteration " + std::to_string(start));
+  }
+  WriteMetricsHeader(resume, start);
+  std::signal(SIGINT, OnSignal);
+  std::signal(SIGTERM, OnSignal);
+  StopRequested() = false;
+
+  const long samples = samples_per_iteration();
+  Log("training " + run_dir_ + ": " + std::to_string(tc.ppo.num_envs) + " envs x " + std::to_string(tc.ppo.steps_per_env) +
+      " steps = " + std::to_string(samples) + " samples per iteration, " + std::to_string(tc.run.iterations) +
+      " iterations, actor '" + tc.run.actor_group + "' (" + std::to_string(shared_->spec.obs_groups[actor_group_].dim) +
+      " obs), critic '" + tc.run.critic_group + "', threads " + std::to_string(torch::get_num_threads()));
+  const auto run_start = std::chrono::steady_clock::now();
+  int it = start;
+  long physics_total = 0;
+  while (it < tc.run.iterations && !StopRequested()) {
+    update_normalizer_ = it < tc.network.normalizer_freeze_iterations;
+    EpisodeStats st;
+    const auto t0 = std::chrono::steady_clock::now();
+    Collect(&st);
+    const double collect_s = Seconds(t0);
+    const auto t1 = std::chrono::steady_clock::now();
+    ExtraLoss extra;
+    double lambda = 0;
+    double rl_scale = 1.0;
+    if (distill_) {
+      lambda = KlLambda(*distill_, it);
+      const torch::Tensor tmu = teacher_mu_.reshape({samples, -1}), tsig = teacher_sigma_.reshape({samples, -1});
+      if (distill_->method == "dagger") {
+        rl_scale = 0.0;
+        extra = [tmu](const torch::Tensor& idx, const torch::Tensor& mean, const torch::Tensor&) {
+          const torch::Tensor loss = (mean - tmu.index_select(0, idx)).pow(2).mean();
+          return std::make_pair(loss, loss.item<double>());
+        };
+      } else {
+        extra = [tmu, tsig, lambda](const torch::Tensor& idx, const torch::Tensor& mean, const torch::Tensor& std) {
+          const torch::Tensor kl = GaussianKl(mean, std, tmu.index_select(0, idx), tsig.index_select(0, idx)).mean();
+          return std::make_pair(lambda * kl, kl.item<double>());
+        };
+      }
+    }
+    const UpdateStats us = ppo_->Update(*storage_, extra, rl_scale);
+    const double learn_s = Seconds(t1);
+    ++it;
+    ++iteration_;
+    physics_total += st.physics_resets;
+
+    // Metrics row.
+    const double eps = std::max(1, st.episodes);
+    auto mean_of = [](const std::deque<double>& d) {
+      if (d.empty()) return std::nan("");
+      double s = 0;
+      for (double v : d) s += v;
+      return s / d.size();
+    };
+    std::vector<std::string> row = {std::to_string(it), std::to_string(env_steps_), Fmt(samples / (collect_s + learn_s)),
+                                    Fmt(collect_s), Fmt(learn_s), Fmt(st.reward_sum / std::max(1L, st.reward_count)),
+                                    std::to_string(st.episodes), Fmt(mean_of(recent_lengths_)), Fmt(mean_of(recent_returns_))};
+    for (int k = 0; k < kNumRewardTerms; ++k) row.push_back(Fmt(st.episodes ? st.terms[k] / eps : std::nan("")));
+    row.push_back(Fmt(st.episodes ? st.time_outs / eps : std::nan("")));
+    for (int k = 0; k < kNumTerminationReasons; ++k) row.push_back(Fmt(st.episodes ? st.reasons[k] / eps : std::nan("")));
+    const double action_std = model_->Std().mean().item<double>();
+    for (double v : {us.surrogate_loss, us.value_loss, us.entropy, us.extra_loss, lambda, us.learning_rate, us.kl,
+                     action_std, static_cast<double>(us.bad_updates), static_cast<double>(st.physics_resets)})
+      row.push_back(Fmt(v));
+    for (size_t i = 0; i < row.size(); ++i) metrics_ << (i ? "," : "") << row[i];
+    metrics_ << "\n";
+    metrics_.flush();
+
+    const double elapsed = Seconds(run_start);
+    const double per_it = elapsed / (it - start);
+    char line[512];
+    std::snprintf(line, sizeof line,
+                  "it %d/%d | %.0f samples/s (collect %.1fs, learn %.1fs) | reward/step %.4f | ep len %.1f ret %.3f | "
+                  "kl %.4f lr %.2e std %.3f%s | ETA %s",
+                  it, tc.run.iterations, samples / (collect_s + learn_s), collect_s, learn_s,
+                  st.reward_sum / std::max(1L, st.reward_count), mean_of(recent_lengths_), mean_of(recent_returns_), us.kl,
+                  us.learning_rate, action_std, us.bad_updates ? " | SKIPPED bad updates" : "",
+                  FormatDuration(per_it * (tc.run.iterations - it)).c_str());
+    Log(line);
+    if (us.bad_updates) Log("warning: " + std::to_string(us.bad_updates) + " minibatch updates skipped (NaN/inf loss or gradient)");
+    if (it % tc.run.checkpoint_every == 0 || it == tc.run.iterations || StopRequested()) SaveCheckpoint(it);
+  }
+  if (StopRequested() && it < tc.run.iterations) {
+    Log("interrupted at iteration " + std::to_string(it) + ": checkpoint saved; continue with --resume " + run_dir_);
+  } else {
+    Log("done: " + std::to_string(it) + " iterations, " + std::to_string(env_steps_) + " env steps in " +
+        FormatDuration(Seconds(run_start)) + "; physics resets " + std::to_string(physics_total) + "; run " + run_dir_);
+  }
+  return 0;
+}
+
+}  // namespace mimicpool

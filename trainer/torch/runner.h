@@ -1,0 +1,91 @@
+// The on-policy training loop: rollouts from the env pool, PPO updates, metrics, checkpoints, resume,
+// signals. One runner for teacher and student training (the student adds a frozen teacher).
+#pragma once
+
+#include <atomic>
+#include <deque>
+#include <fstream>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <torch/torch.h>
+
+#include "envs/common/config.h"
+#include "envs/tasks/tracking/tracking_env.h"
+#include "trainer/torch/ppo.h"
+#include "trainer/train_config.h"
+
+namespace mimicpool {
+
+// Everything a run is built from, resolved from one config file.
+struct RunSetup {
+  Config config;             // the resolved document (written to RUN_DIR/config.toml)
+  TrackingConfig task;
+  TrainConfig train;
+};
+RunSetup LoadRunSetup(const std::string& path, const std::vector<std::string>& overrides);
+
+// Builds the actor-critic for a task's observation groups.
+ActorCritic MakeActorCritic(const TrackingShared& shared, const TrainConfig& train);
+
+// Loads the model of a run directory (RUN_DIR/config.toml + RUN_DIR/checkpoint.pt).
+struct LoadedPolicy {
+  RunSetup setup;
+  std::shared_ptr<TrackingShared> shared;
+  ActorCritic model{nullptr};
+  int iteration = 0;
+};
+LoadedPolicy LoadRunPolicy(const std::string& run_dir, std::shared_ptr<MotionLibrary> motions = nullptr);
+
+// Optional distillation: a frozen teacher labels each state with its action distribution.
+struct Distillation {
+  ActorCritic teacher{nullptr};
+  int teacher_group = 0;             // observation group the teacher reads
+  std::string method = "rlkl";       // rlkl | rl | dagger
+  double lambda_start = 0.1, lambda_end = 0.01;
+  int lambda_iterations = 1000;
+  std::string lambda_schedule = "cosine";
+};
+double KlLambda(const Distillation& d, int iteration);
+
+class Runner {
+ public:
+  Runner(RunSetup setup, std::string run_dir, std::unique_ptr<Distillation> distill = nullptr);
+  // Trains until run.iterations (or a signal); resumes from RUN_DIR/checkpoint.pt when `resume`.
+  int Run(bool resume);
+  // One iteration's parts, for `bench train`.
+  double CollectOnly();
+  UpdateStats UpdateOnly();
+  const TrackingShared& shared() const { return *shared_; }
+  ActorCritic model() { return model_; }
+  long samples_per_iteration() const;
+
+  static std::atomic<bool>& StopRequested();
+
+ private:
+  struct EpisodeStats;
+  void Collect(EpisodeStats* stats);
+  void SaveCheckpoint(int iteration);
+  int LoadCheckpoint();
+  void WriteMetricsHeader(bool resume, int iteration);
+  void Log(const std::string& line);
+
+  RunSetup setup_;
+  std::string run_dir_;
+  std::unique_ptr<Distillation> distill_;
+  std::shared_ptr<TrackingShared> shared_;
+  std::unique_ptr<EnvPool> pool_;
+  ActorCritic model_{nullptr};
+  std::unique_ptr<Ppo> ppo_;
+  std::unique_ptr<RolloutStorage> storage_;
+  torch::Tensor teacher_mu_, teacher_sigma_;  // [T, N, a] labels when distilling
+  int actor_group_ = 0, critic_group_ = 0;
+  bool update_normalizer_ = true;
+  int iteration_ = 0;
+  long env_steps_ = 0;
+  std::deque<double> recent_lengths_, recent_returns_;
+  std::ofstream log_, metrics_;
+};
+
+}  // namespace mimicpool

@@ -1,0 +1,69 @@
+#include "trainer/train_config.h"
+
+#include "envs/common/error.h"
+
+namespace mimicpool {
+namespace {
+
+std::vector<int> Sizes(const ConfigSection& s, const std::string& key, const std::vector<int>& fallback) {
+  std::vector<double> d(fallback.begin(), fallback.end());
+  std::vector<int> out;
+  for (double v : s.GetDoubles(key, d)) {
+    if (v < 1 || v != static_cast<int>(v)) throw Error(s.Where(key) + ": expected layer sizes (whole numbers >= 1)");
+    out.push_back(static_cast<int>(v));
+  }
+  return out;
+}
+
+}  // namespace
+
+TrainConfig ParseTrainConfig(const Config& config) {
+  TrainConfig c;
+  const ConfigSection n = config.Section("network");
+  c.network.actor_hidden = Sizes(n, "actor_hidden", c.network.actor_hidden);
+  c.network.critic_hidden = Sizes(n, "critic_hidden", c.network.critic_hidden);
+  c.network.activation = n.GetString("activation", c.network.activation);
+  if (c.network.activation != "silu" && c.network.activation != "elu" && c.network.activation != "relu" &&
+      c.network.activation != "tanh")
+    throw Error(n.Where("activation") + ": expected silu, elu, relu or tanh, got \"" + c.network.activation + "\"");
+  c.network.layer_norm = n.GetBool("layer_norm", c.network.layer_norm);
+  c.network.init_std = n.GetDouble("init_std", c.network.init_std);
+  c.network.normalizer_freeze_iterations = n.GetInt("normalizer_freeze_iterations", c.network.normalizer_freeze_iterations);
+
+  const ConfigSection p = config.Section("ppo");
+  PpoConfig& o = c.ppo;
+  o.num_envs = p.GetInt("num_envs", o.num_envs);
+  o.steps_per_env = p.GetInt("steps_per_env", o.steps_per_env);
+  o.epochs = p.GetInt("epochs", o.epochs);
+  o.minibatches = p.GetInt("minibatches", o.minibatches);
+  o.gamma = p.GetDouble("gamma", o.gamma);
+  o.lam = p.GetDouble("lam", o.lam);
+  o.clip = p.GetDouble("clip", o.clip);
+  o.clip_value = p.GetBool("clip_value", o.clip_value);
+  o.value_coef = p.GetDouble("value_coef", o.value_coef);
+  o.entropy_coef = p.GetDouble("entropy_coef", o.entropy_coef);
+  o.max_grad_norm = p.GetDouble("max_grad_norm", o.max_grad_norm);
+  o.learning_rate = p.GetDouble("learning_rate", o.learning_rate);
+  o.adaptive_lr = p.GetBool("adaptive_lr", o.adaptive_lr);
+  o.desired_kl = p.GetDouble("desired_kl", o.desired_kl);
+  o.lr_min = p.GetDouble("lr_min", o.lr_min);
+  o.lr_max = p.GetDouble("lr_max", o.lr_max);
+  o.max_bad_updates = p.GetInt("max_bad_updates", o.max_bad_updates);
+  if (o.num_envs < 1) throw Error(p.Where("num_envs") + ": expected >= 1");
+  if (o.steps_per_env < 1) throw Error(p.Where("steps_per_env") + ": expected >= 1");
+  if (o.epochs < 1) throw Error(p.Where("epochs") + ": expected >= 1");
+  if (o.minibatches < 1 || o.minibatches > o.num_envs * o.steps_per_env)
+    throw Error(p.Where("minibatches") + ": expected 1 .. num_envs x steps_per_env");
+
+  const ConfigSection r = config.Section("run");
+  c.run.iterations = r.GetInt("iterations", c.run.iterations);
+  c.run.seed = static_cast<uint64_t>(r.GetInt("seed", static_cast<int>(c.run.seed)));
+  c.run.threads = r.GetInt("threads", c.run.threads);
+  c.run.checkpoint_every = r.GetInt("checkpoint_every", c.run.checkpoint_every);
+  c.run.deterministic = r.GetBool("deterministic", c.run.deterministic);
+  c.run.actor_group = r.GetString("actor_group", c.run.actor_group);
+  c.run.critic_group = r.GetString("critic_group", c.run.critic_group);
+  return c;
+}
+
+}  // namespace mimicpool

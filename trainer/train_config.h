@@ -1,0 +1,58 @@
+// Trainer settings, read from the same TOML file as the task ([ppo], [network], [run] sections).
+// Torch-free so that command-line code can include it.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "envs/common/config.h"
+
+namespace mimicpool {
+
+struct NetworkConfig {
+  std::vector<int> actor_hidden = {512, 256, 128};
+  std::vector<int> critic_hidden = {512, 256, 128};
+  std::string activation = "silu";  // silu, elu, relu, tanh
+  bool layer_norm = true;
+  double init_std = 1.0;            // initial action standard deviation (state independent, learnable)
+  int normalizer_freeze_iterations = 1000000;  // running obs normalisation stops updating after this
+};
+
+struct PpoConfig {
+  int num_envs = 64;
+  int steps_per_env = 24;           // rollout length T
+  int epochs = 5;
+  int minibatches = 4;
+  double gamma = 0.99, lam = 0.95;
+  double clip = 0.2;
+  bool clip_value = true;
+  double value_coef = 1.0;
+  double entropy_coef = 0.005;
+  double max_grad_norm = 1.0;
+  double learning_rate = 2e-4;
+  bool adaptive_lr = true;
+  double desired_kl = 0.008;
+  double lr_min = 1e-5, lr_max = 1e-2;
+  int max_bad_updates = 10;         // consecutive NaN/inf updates before the run stops
+};
+
+struct RunConfig {
+  int iterations = 1000;
+  uint64_t seed = 1;
+  int threads = 0;                  // 0: mimicpool --threads
+  int checkpoint_every = 50;        // iterations
+  bool deterministic = true;        // fixed seeds and thread count give identical numbers
+  std::string actor_group = "teacher";
+  std::string critic_group = "teacher";
+};
+
+struct TrainConfig {
+  NetworkConfig network;
+  PpoConfig ppo;
+  RunConfig run;
+};
+
+TrainConfig ParseTrainConfig(const Config& config);
+
+}  // namespace mimicpool

@@ -1,0 +1,49 @@
+// The trainer's entry points, torch-free so that command-line code does not pay for torch headers.
+#pragma once
+
+#include <string>
+#include <vector>
+
+namespace mimicpool {
+
+struct TrainOptions {
+  std::string config;                   // task + trainer config (TOML)
+  std::vector<std::string> overrides;   // KEY=VALUE
+  std::string run_name;                 // runs/<name>; default: <config stem>_<date>_<time>
+  std::string resume_dir;               // continue this run
+  std::string runs_root = "runs";
+  // Distillation (issue 6): a frozen teacher run and the method; empty teacher = plain PPO.
+  std::string teacher_dir;
+  std::string method;                   // rlkl | rl | dagger
+};
+
+// Trains; returns the process exit status (0 also after Ctrl-C, once the checkpoint is saved).
+int Train(const TrainOptions& options);
+
+struct ExportOptions {
+  std::string run_dir;
+  std::string out;                      // default: RUN_DIR/policy.pt
+  std::string group;                    // default: the run's actor group
+};
+int Export(const ExportOptions& options);
+
+struct EvalOptions {
+  std::string policy;                   // RUN_DIR or policy.pt
+  std::vector<std::string> motions;     // datasets
+  std::string split;                    // "" = all clips
+  bool dr = false;
+  std::string out_dir;                  // default: beside the policy
+  int num_envs = 0;                     // 0: one per clip up to 64
+  std::string label;                    // row name in the printed table
+};
+int Evaluate(const EvalOptions& options);
+
+struct BenchTrainOptions {
+  std::string config;
+  std::vector<std::string> overrides;
+  std::vector<std::string> motions;
+  int iterations = 3;
+};
+int BenchTrain(const BenchTrainOptions& options);
+
+}  // namespace mimicpool
