@@ -2,8 +2,8 @@
 // parametric trajectories, so training works out of the box without anyone's mocap.
 //
 // Feasible kinds (SynthOptions::clips_per_kind clips each, 4-10 s, parameters randomised per clip; every
-// clip starts and ends in the default pose, and every motion is faded in and out by quintic envelopes,
-// so trajectories are C2 and velocities never jump):
+// clip starts and ends at rest in the default pose, and every motion is faded in and out by quintic
+// envelopes, so trajectories are at least C1 and velocities never jump):
 //   stand           standing with small pelvis drifts, tilts, waist and arm sways
 //   arm_raise_one   one arm raised forward, sideways or overhead, 1-3 times
 //   arm_raise_both  both arms
@@ -21,7 +21,7 @@
 //                   ankle roll limits a foot's lateral reach, so faster sideways steps are not feasible)
 //   turn_in_place   stepping while turning at 0.3-0.7 rad/s
 // Gait cycles ("step period") are 0.8-1.2 s for one step of each foot, with double-support phases; the
-// pelvis sways towards the stance foot by the amount a linear inverted pendulum needs at that period.
+// centre of mass follows a linear inverted pendulum whose ZMP is on the stance sole in single support.
 //
 // How the legs are solved: each kind prescribes, per frame, the pelvis pose, the waist and arm joints and
 // a target pose for each foot (the ankle-roll body: position, and yaw only, so the sole is flat). The 6
@@ -29,11 +29,12 @@
 // translation and rotation), warm-started from the previous frame, with the joints clamped to the model's
 // ranges inside the loop. Stance feet have fixed targets with the sole on z = 0, so they do not slip;
 // swing feet lift (sin^2 height profile) and move horizontally only once the sole is above 1 cm (quintic),
-// then come straight down. Quasi-static kinds (everything but the gaits) also shift the pelvis
-// horizontally so the whole-body centre of mass follows the prescribed pelvis motion relative to its
-// default position over the feet: a squat or a bend moves the hips back instead of tipping over. A clip
-// whose IK does not converge (2 mm / 0.02 rad), or whose joint or root speeds are implausible, is
-// resampled from the same random stream with amplitudes shrunk by 0.8, deterministically.
+// then come straight down. Balance: the pelvis is then shifted horizontally (IK re-solved) until the
+// whole-body centre of mass is where the plan puts it: for the quasi-static kinds, its default position
+// over the feet moved as the plan moves the pelvis (a squat or a bend moves the hips back instead of
+// tipping over); for the gaits, the inverted pendulum's path (the pelvis absorbs the swing leg). A clip
+// whose IK does not converge (2 mm / 0.02 rad), or whose joint or root speeds are implausible (8 rad/s,
+// 1.2 m/s), is resampled from the same random stream with amplitudes shrunk by 0.8, deterministically.
 //
 // Infeasible set (label "infeasible", tagged with the defect): levitation (a normal clip with the root
 // 0.3-0.5 m up), too_fast (arms and legs at 1 rad amplitude, 5-8 Hz), lean (the rigid body pivoting
@@ -72,8 +73,8 @@ constexpr double kIkDamping2 = 1e-6;  // lambda^2 of the damped least squares (J
 constexpr double kIkMaxStep = 0.25;   // rad per iteration and joint: keeps the first frames from overshooting
 constexpr double kIkPosTol = 1e-7, kIkRotTol = 1e-6;
 constexpr double kIkPosFail = 2e-3, kIkRotFail = 0.02;
-constexpr double kBalanceTol = 2e-4;  // m, centre-of-mass tracking of the quasi-static kinds
-constexpr int kBalanceIterations = 6;
+constexpr double kBalanceTol = 1e-6;  // m, centre-of-mass tracking (looser shows up as jitter in its acceleration)
+constexpr int kBalanceIterations = 30;
 
 // Plausibility limits a feasible clip must meet (with margin under what the tests and CheckClip accept).
 constexpr double kMaxJointSpeed = 8.0;  // rad/s
@@ -145,6 +146,7 @@ Pulses SamplePulses(std::mt19937_64& rng, double rise_lo, double rise_hi, double
   const int fit = static_cast<int>(std::floor((target - 2 * p.lead + p.gap) / (2 * p.rise + p.hold + p.gap)));
   p.count = std::clamp(fit, 1, max_count);
   if (p.duration() < 4) p.lead += (4 - p.duration()) / 2;
+  if (p.duration() > 10) p.hold = std::max(0.0, p.hold - (p.duration() - 10) / p.count);  // one long pulse
   return p;
 }
 
@@ -172,7 +174,7 @@ struct Context {
   double com_height = 0;          // and its height
   double sole[2][2] = {};         // centre of each sole relative to its foot body origin (x, y, foot frame)
   double toe_x = 0, heel_x = 0, outer_y[2] = {};  // support-polygon edges (pivots of the "lean" defect)
-  std::array<int, 6> leg[2] = {};
+  std::array<int, 6> leg[2] = {};  // joint indices of each leg, hip to ankle
   std::vector<bool> is_leg;
   int waist_yaw = -1, waist_roll = -1, waist_pitch = -1;
   std::array<int, kArmJoints> arm[2] = {};
@@ -241,6 +243,7 @@ Context MakeContext(const Robot& robot) {
     for (int body = c.foot_body[side]; body > 0 && body != robot.root_body(); body = m->body_parentid[body])
       for (int j = m->body_jntadr[body]; j < m->body_jntadr[body] + m->body_jntnum[body]; ++j)
         if (joint_at_qpos[m->jnt_qposadr[j]] >= 0) chain.push_back(joint_at_qpos[m->jnt_qposadr[j]]);
+    std::reverse(chain.begin(), chain.end());  // hip to ankle, as the config orders them
     if (chain.size() != 6)
       throw Error(where + "expected 6 joints between the root and each foot, found " + std::to_string(chain.size()));
     for (int k = 0; k < 6; ++k) {
@@ -473,7 +476,6 @@ struct Solver {
       if (pos_err > kIkPosFail || rot_err > kIkRotFail) {
         std::snprintf(buf, sizeof buf, "IK did not converge at frame %d (%.4f m, %.4f rad)", f, pos_err, rot_err);
         *why = buf;
-        for (int side = 0; side < 2; ++side) for (int k = 0; k < 6; ++k) { int i = c.leg[side][k]; std::fprintf(stderr, "DEBUG %s %.3f [%.3f %.3f]\n", robot.config().joint_names[i].c_str(), d->qpos[robot.qpos_adr()[i]], robot.range_low()[i], robot.range_high()[i]); }  // DEBUG
         return false;
       }
       const double lowest = robot.LowestFootZ(d);
@@ -535,7 +537,8 @@ void AddStandingSway(const Context& c, std::mt19937_64& rng, double amount, doub
       if (k == 2) continue;
       p[k] += e * amp[k] * std::sin(kTwoPi * freq[k] * t + phase[k]);
     }
-    p[2] -= e * (drop + amp[2] * 0.5 * (1 - std::cos(kTwoPi * freq[2] * t)));  // only down: the legs are near full length
+    // Height only goes down: the legs are near full length.
+    p[2] -= e * (drop + amp[2] * 0.5 * (1 - std::cos(kTwoPi * freq[2] * t)));
     double* row = plan->joints_at(f);
     auto wave = [&](int k) { return e * joint_amp[k] * std::sin(kTwoPi * joint_freq[k] * t + joint_phase[k]); };
     row[c.waist_yaw] += wave(0);
@@ -827,7 +830,7 @@ Plan MakeCrouch(const Context& c, std::mt19937_64& rng, double s, double fps) {
 
 // Weight shift: the centre of mass moves (slowly, so statics holds) over one foot and back, once or twice.
 Plan MakeWeightShift(const Context& c, std::mt19937_64& rng, double s, double fps) {
-  const Pulses pulses = SamplePulses(rng, 1.0, 2.0, 0.5, 1.5, 2);
+  const Pulses pulses = SamplePulses(rng, 2.0, 3.0, 0.5, 1.5, 2);  // slow: the ZMP stays on the sole
   Plan plan = NewPlan(c, pulses.duration(), fps);
   plan.balance = true;
   AddStandingSway(c, rng, 0.2, pulses.lead, &plan);
@@ -836,7 +839,7 @@ Plan MakeWeightShift(const Context& c, std::mt19937_64& rng, double s, double fp
   std::vector<double> shift(pulses.count), dip(pulses.count);
   for (int k = 0; k < pulses.count; ++k) {
     const int side = alternate && k % 2 ? 1 - first : first;
-    shift[k] = s * Uni(rng, 0.7, 1.0) * (c.home[side][1] - c.com_home[1]);
+    shift[k] = s * Uni(rng, 0.6, 0.85) * (c.home[side][1] + c.sole[side][1] - c.com_home[1]);
     dip[k] = Uni(rng, 0.02, 0.05);
   }
   for (int f = 0; f < plan.frames; ++f) {
@@ -845,7 +848,6 @@ Plan MakeWeightShift(const Context& c, std::mt19937_64& rng, double s, double fp
     double* p = plan.pelvis_at(f);
     p[1] += w * shift[k];
     p[2] -= w * dip[k];
-    p[3] += w * 0.15 * shift[k];  // a slight lean of the pelvis into the shift
   }
   return plan;
 }
@@ -963,12 +965,12 @@ Plan MakeGait(const Context& c, const Gait& g, double fps) {
   // ZMP reference: at the centre of mass standing, on the stance sole in single support, moving across
   // (smoothly) in double support, and back to the middle after the last landing.
   const double shift = 0.5;  // s to move the ZMP onto the first stance foot, and back at the end
+  auto lift_of = [&](int i) { return t_start + (i / 2) * period + (i % 2) * period / 2; };  // swings in time order
+  auto foot_of = [&](int i) { return i % 2 == 0 ? g.first : 1 - g.first; };
   auto zmp = [&](double t, double* out) {
     const int last = 2 * cycles - 1;
-    int j = -1;  // the last swing begun by t, in time order (even: the first foot)
-    while (j < last && (j + 1) / 2 * period + ((j + 1) % 2) * period / 2 + t_start <= t) ++j;
-    auto lift_of = [&](int i) { return t_start + (i / 2) * period + (i % 2) * period / 2; };
-    auto foot_of = [&](int i) { return i % 2 == 0 ? g.first : 1 - g.first; };
+    int j = -1;  // the last swing begun by t
+    while (j < last && lift_of(j + 1) <= t) ++j;
     double a[2], b[2];
     if (j < 0) {
       rest(0, a);
@@ -1013,8 +1015,14 @@ Plan MakeGait(const Context& c, const Gait& g, double fps) {
     const double u = x - i;
     // The pendulum starts and ends nearly at rest; the window makes it exactly so (C1 at the ends).
     const double w = Window(t, 0, 0.3, duration, 0.3);
-    out[0] = zx[i] + (1 - u) * w * (cx[i] - zx[i]) + u * w * (cx[i + 1] - zx[i + 1]) + u * (zx[i + 1] - zx[i]);
-    out[1] = zy[i] + (1 - u) * w * (cy[i] - zy[i]) + u * w * (cy[i + 1] - zy[i + 1]) + u * (zy[i + 1] - zy[i]);
+    const double* zmp_path[2] = {zx.data(), zy.data()};
+    const double* com_path[2] = {cx.data(), cy.data()};
+    for (int k = 0; k < 2; ++k) {
+      const double* z = zmp_path[k];
+      const double* x_com = com_path[k];
+      const double dev = (1 - u) * (x_com[i] - z[i]) + u * (x_com[i + 1] - z[i + 1]);
+      out[k] = (1 - u) * z[i] + u * z[i + 1] + w * dev;
+    }
   };
 
   const double t_mid = t_start + swing / 2;  // middle of the first swing
@@ -1071,14 +1079,14 @@ Gait SampleGait(std::mt19937_64& rng, double s) {
   g.period = Uni(rng, 0.8, 1.2);
   g.double_support = Uni(rng, 0.2, 0.35) * g.period / 2;
   g.lift = 0.05 + s * Uni(rng, 0.0, 0.04);  // >= 5 cm: the sole clears 1 cm before the foot moves sideways
-  g.drop = Uni(rng, 0.04, 0.07);
+  g.drop = Uni(rng, 0.03, 0.05);
   g.arm_swing = Uni(rng, 0.0, 0.1);
   g.first = Coin(rng) ? kLeft : kRight;
   g.target_duration = Uni(rng, 4, 10);
   return g;
 }
 
-// Caps the cycle so one foot travels at most `stride` per swing.
+// Shortens the cycle (down to 0.8 s) so one foot travels at most `stride` per swing.
 void CapStride(Gait* g, double speed, double stride) {
   if (speed * g->period > stride) g->period = std::max(0.8, stride / speed);
   g->double_support = std::min(g->double_support, 0.35 * g->period / 2);
@@ -1163,7 +1171,6 @@ MotionClip GenerateFeasible(const Context& c, Solver* solver, int kind, std::mt1
     const Plan plan = kKinds[kind].make(c, rng, scale, fps);
     MotionClip clip;
     if (solver->Solve(plan, &clip, &why)) return clip;
-    std::fprintf(stderr, "DEBUG retry %s attempt %d: %s\n", kKinds[kind].name, attempt, why.c_str());  // DEBUG
   }
   throw Error(std::string("motion synth: no feasible \"") + kKinds[kind].name + "\" clip after " +
               std::to_string(kMaxAttempts) + " attempts; last: " + why);
@@ -1194,7 +1201,7 @@ MotionClip MakeTooFast(const Context& c, std::mt19937_64& rng, double fps) {
   const double freq = Uni(rng, 5, 8);
   std::vector<int> joints;
   for (int side = 0; side < 2; ++side) {
-    for (int k : {0, 1, 3, 4}) joints.push_back(c.leg[side][k]);  // a sample of each leg's joints
+    for (int k : {0, 1, 3, 4}) joints.push_back(c.leg[side][k]);  // hip pitch and roll, knee, ankle pitch
     for (int k : {kShPitch, kShRoll, kElbow}) joints.push_back(c.arm[side][k]);
   }
   std::sort(joints.begin(), joints.end());
@@ -1318,7 +1325,8 @@ MotionDataset SynthesizeDataset(const Robot& robot, const SynthOptions& options)
   if (options.infeasible) {
     const char* defects[] = {"levitation", "too_fast", "lean", "flip", "teleport"};
     // Normal clips the levitation and teleport defects are applied to.
-    const char* lifted_bases[] = {"stand", "arm_raise_both", "wave", "reach_one", "squat", "step_in_place", "walk_forward"};
+    const char* lifted_bases[] = {"stand", "arm_raise_both", "wave",        "reach_one",
+                                  "squat", "step_in_place",  "walk_forward"};
     const char* jump_bases[] = {"stand", "arm_raise_one", "arm_raise_both", "wave", "arm_circles", "torso_twist"};
     for (int k = 0; k < 5; ++k) {
       const std::string defect = defects[k];

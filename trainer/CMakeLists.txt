@@ -1,2 +1,22 @@
+# trainer/: the only module that uses LibTorch. Its torch-free headers (trainer.h, train_config.h,
+# trainer_cli.h) are what the rest of the binary includes; torch include paths stay PRIVATE here.
+find_package(Torch REQUIRED)
+
+add_library(mimicpool_trainer
+  train_config.cc
+  trainer_cli.cc
+  torch/policy.cc
+  torch/ppo.cc
+  torch/runner.cc
+  torch/train.cc
+  torch/export.cc
+  torch/eval.cc
+  torch/bench.cc)
+target_link_libraries(mimicpool_trainer
+  PUBLIC mimicpool_tasks CLI11::CLI11
+  PRIVATE ${TORCH_LIBRARIES} nlohmann_json::nlohmann_json mimicpool_warnings)
+# Torch's own headers warn under -Wextra; they are third-party.
+target_include_directories(mimicpool_trainer SYSTEM PRIVATE ${TORCH_INCLUDE_DIRS})
+
 add_executable(mimicpool main.cc)
-target_link_libraries(mimicpool PRIVATE mimicpool_robot mimicpool_motion mimicpool_tasks mimicpool_warnings)
+target_link_libraries(mimicpool PRIVATE mimicpool_trainer mimicpool_robot mimicpool_motion mimicpool_tasks mimicpool_warnings)

@@ -1,6 +1,8 @@
 // mimicpool: one binary, subcommands contributed by each module.
 #include <cstdio>
+#include <cstdlib>
 #include <exception>
+#include <unistd.h>
 
 #include "envs/common/commands.h"
 #include "envs/common/error.h"
@@ -9,9 +11,17 @@
 #include "envs/robot/robot_cli.h"
 #include "envs/tasks/env_cli.h"
 #include "motion_data/motion_cli.h"
+#include "trainer/trainer_cli.h"
 
 int main(int argc, char** argv) {
   using namespace mimicpool;
+  // LibTorch's OpenMP workers spin while they wait by default; alternating with the env pool's TBB workers
+  // (or any other load on the cores) that costs up to 10x in the PPO update. libgomp reads the policy when
+  // it is loaded, before main, so the process re-executes itself once with it set.
+  if (!std::getenv("OMP_WAIT_POLICY")) {
+    setenv("OMP_WAIT_POLICY", "PASSIVE", 1);
+    execv("/proc/self/exe", argv);  // returns only on failure: then run on as we are
+  }
   CLI::App app{"mimicpool: GPU-free training of humanoid whole-body motion-tracking controllers"};
   app.require_subcommand(1);
   int threads = 0;
@@ -25,6 +35,7 @@ int main(int argc, char** argv) {
   AddRobotCommands(app, *bench, commands);
   AddMotionCommands(app, *bench, commands);
   AddEnvCommands(app, *bench, commands);
+  AddTrainerCommands(app, *bench, commands);
 
   try {
     app.parse(argc, argv);

@@ -94,6 +94,7 @@ int RunBench(const BenchArgs& a) {
         sum.observations += env.times().observations - t0s[i].observations;
         sum.rewards += env.times().rewards - t0s[i].rewards;
         sum.resets += env.times().resets - t0s[i].resets;
+        sum.mj_step += env.times().mj_step - t0s[i].mj_step;
         resets += env.physics_resets();
       }
       const double total = sum.physics + sum.observations + sum.rewards + sum.resets;
@@ -101,6 +102,11 @@ int RunBench(const BenchArgs& a) {
                   "rewards+terminations %.1f%%, resets %.1f%%; %.1f us per env-step in total\n",
                   t, 100 * sum.physics / total, 100 * sum.observations / total, 100 * sum.rewards / total,
                   100 * sum.resets / total, 1e6 * total / (static_cast<double>(a.envs) * a.steps));
+      std::printf("MuJoCo's mj_step itself: %.1f%% of env time, so the task (PD control, observations, rewards, DR, "
+                  "resets) adds %.1f%% on top of MuJoCo (in-task efficiency %.2f)\n",
+                  100 * sum.mj_step / total, 100 * (total - sum.mj_step) / sum.mj_step, sum.mj_step / total);
+      std::printf("(the raw rate above is a robot standing still with its pelvis held; a tracking robot in motion costs "
+                  "MuJoCo more per step: more solver work and contacts)\n");
       const size_t model_bytes = c.dr.ModifiesModel() ? static_cast<size_t>(mj_sizeModel(shared->robot->model())) : 0;
       std::printf("memory per env: mjData %.0f KB + own mjModel copy %.0f KB = %.2f MB; physics resets (blow-ups): %ld\n",
                   DataBytes(shared->robot->model()) / 1024.0, model_bytes / 1024.0,

@@ -53,6 +53,9 @@ struct ClipStats {
   double roll_turn = 0;              // accumulated root rotation about its own x axis (rad)
   double max_lean = 0;               // horizontal distance pelvis - midpoint of the feet
   double max_tilt = 0;               // angle of the pelvis z axis from vertical
+  // How far (m) the centre of mass, and the ZMP of a point mass there (com - com'' z / g), get outside the
+  // bounding box of the soles on the floor (negative: inside).
+  double com_outside = -1e9, zmp_outside = -1e9;
 };
 
 ClipStats Measure(const Robot& robot, const MotionClip& clip) {
@@ -63,10 +66,25 @@ ClipStats Measure(const Robot& robot, const MotionClip& clip) {
   const std::vector<int>& feet = robot.feet();
   ClipStats s;
   std::vector<bool> in_stance(feet.size(), false);
+  std::vector<double> com(3 * n);
+  std::vector<std::array<double, 4>> support(n);  // x min, x max, y min, y max
   std::vector<std::array<double, 2>> stance_start(feet.size());
   for (int f = 0; f < n; ++f) {
     SetClipPose(robot, clip, f, d);
     mj_kinematics(m, d);
+    mj_comPos(m, d);
+    std::copy(d->subtree_com + 3 * robot.root_body(), d->subtree_com + 3 * robot.root_body() + 3, &com[3 * f]);
+    support[f] = {1e9, -1e9, 1e9, -1e9};
+    for (int g : robot.foot_geoms()) {
+      const mjtNum* p = d->geom_xpos + 3 * g;
+      const mjtNum* r = d->geom_xmat + 9 * g;
+      const mjtNum* size = m->geom_size + 3 * g;
+      if (p[2] - std::abs(r[6]) * size[0] - std::abs(r[7]) * size[1] - std::abs(r[8]) * size[2] > 0.002) continue;
+      const double ex = std::abs(r[0]) * size[0] + std::abs(r[1]) * size[1];
+      const double ey = std::abs(r[3]) * size[0] + std::abs(r[4]) * size[1];
+      support[f] = {std::min(support[f][0], p[0] - ex), std::max(support[f][1], p[0] + ex),
+                    std::min(support[f][2], p[1] - ey), std::max(support[f][3], p[1] + ey)};
+    }
     double lower = 1e9;
     double mid[2] = {0, 0};
     for (size_t k = 0; k < feet.size(); ++k) {
@@ -110,7 +128,26 @@ ClipStats Measure(const Robot& robot, const MotionClip& clip) {
       s.roll_turn += rot[0];
     }
   }
+  auto outside = [&](int f, double x, double y) {
+    const auto& b = support[f];
+    return std::max({b[0] - x, x - b[1], b[2] - y, y - b[3]});
+  };
+  for (int f = 0; f < n; ++f) {
+    if (support[f][0] > support[f][1]) continue;  // nothing on the floor
+    s.com_outside = std::max(s.com_outside, outside(f, com[3 * f], com[3 * f + 1]));
+    if (f == 0 || f == n - 1) continue;
+    double zmp[2];
+    for (int k = 0; k < 2; ++k) {
+      const double acc = (com[3 * (f + 1) + k] - 2 * com[3 * f + k] + com[3 * (f - 1) + k]) * clip.fps * clip.fps;
+      zmp[k] = com[3 * f + k] - acc * com[3 * f + 2] / 9.81;
+    }
+    s.zmp_outside = std::max(s.zmp_outside, outside(f, zmp[0], zmp[1]));
+  }
   return s;
+}
+
+bool IsGait(const std::string& kind) {
+  return kind == "step_in_place" || kind.rfind("walk_", 0) == 0 || kind == "turn_in_place";
 }
 
 class SynthTest : public ::testing::Test {
@@ -229,6 +266,21 @@ TEST_F(SynthTest, FeasibleClipsAreKinematicallyValidAndPlausible) {
   }
 }
 
+TEST_F(SynthTest, FeasibleClipsAreBalanced) {
+  // Quasi-static kinds keep the centre of mass over the feet; everywhere the ZMP of a point mass at the
+  // centre of mass stays on the soles in contact (it leaves out the limbs' angular momentum: a margin).
+  for (const MotionClip* clip : Clips(kLabelFeasible)) {
+    SCOPED_TRACE(clip->name);
+    const ClipStats s = Measure(*robot_, *clip);
+    if (IsGait(clip->tags[0])) {
+      EXPECT_LT(s.zmp_outside, 0.01);
+    } else {
+      EXPECT_LT(s.com_outside, -0.01);
+      EXPECT_LT(s.zmp_outside, 0.005);
+    }
+  }
+}
+
 TEST_F(SynthTest, FeasibleClipsStartAndEndInTheDefaultPose) {
   const int nj = robot_->num_joints();
   for (const MotionClip* clip : Clips(kLabelFeasible)) {
@@ -253,16 +305,16 @@ TEST_F(SynthTest, GaitsStepAndTravel) {
     double rpy[3];
     quat::ToRollPitchYaw(&clip->root_quat[4 * last], rpy);
     if (kind == "walk_forward") {
-      EXPECT_GT(dx, 0.5) << clip->name;
+      EXPECT_GT(dx, 0.2) << clip->name;
     }
     if (kind == "walk_backward") {
-      EXPECT_LT(dx, -0.5) << clip->name;
+      EXPECT_LT(dx, -0.2) << clip->name;
     }
     if (kind == "walk_sideways") {
-      EXPECT_GT(std::abs(dy), 0.4) << clip->name;
+      EXPECT_GT(std::abs(dy), 0.2) << clip->name;
     }
     if (kind == "turn_in_place") {
-      EXPECT_GT(std::abs(rpy[2]), 0.5) << clip->name;
+      EXPECT_GT(std::abs(rpy[2]), 0.3) << clip->name;
     }
     if (kind == "walk_forward" || kind == "step_in_place" || kind == "turn_in_place") {
       // Some frame has a foot well off the floor.

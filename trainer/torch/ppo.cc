@@ -50,9 +50,9 @@ UpdateStats Ppo::Update(RolloutStorage& s, const ExtraLoss& extra, double rl_sca
   const int64_t total = static_cast<int64_t>(s.steps) * s.envs;
   const int64_t mb_size = total / config_.minibatches;
   auto flat = [&](const torch::Tensor& x) { return x.reshape({total, -1}); };
-  const torch::Tensor actor_obs = model_->actor_norm->forward(flat(s.actor_obs));
-  // With one observation group for both, the actor's normaliser serves the critic too.
-  const torch::Tensor critic_obs = s.shared_obs ? actor_obs : model_->critic_norm->forward(flat(s.critic_obs));
+  // Observations are stored normalised (by the statistics in force when they were collected).
+  const torch::Tensor actor_obs = flat(s.actor_obs);
+  const torch::Tensor critic_obs = s.shared_obs ? actor_obs : flat(s.critic_obs);
   const torch::Tensor actions = flat(s.actions);
   const torch::Tensor old_log_probs = s.log_probs.reshape({total});
   const torch::Tensor old_values = s.values.reshape({total});
@@ -74,6 +74,7 @@ UpdateStats Ppo::Update(RolloutStorage& s, const ExtraLoss& extra, double rl_sca
       if (config_.adaptive_lr && config_.desired_kl > 0) {
         torch::NoGradGuard ng;
         const double kl = GaussianKl(old_mu.index_select(0, idx), old_sigma.index_select(0, idx), mean, std).mean().item<double>();
+        if (getenv("MIMICPOOL_DEBUG_KL")) fprintf(stderr, "epoch %d mb %d kl %g lr %g\n", epoch, b, kl, lr_);
         if (std::isfinite(kl)) {
           stats.kl += kl;
           if (kl > 2.0 * config_.desired_kl) set_learning_rate(std::max(config_.lr_min, lr_ / 1.5));

@@ -15,7 +15,7 @@ struct RolloutStorage {
   RolloutStorage(int steps, int envs, int actor_dim, int critic_dim, int action_dim, bool shared_obs);
   int steps, envs;
   bool shared_obs;  // critic reads the actor's observations
-  torch::Tensor actor_obs, critic_obs;  // raw (unnormalised) observations [T, N, dim]
+  torch::Tensor actor_obs, critic_obs;  // normalised observations [T, N, dim]
   torch::Tensor actions, log_probs, values, rewards, dones, mu, sigma;
   torch::Tensor returns, advantages;
 };

@@ -87,7 +87,7 @@ LoadedPolicy LoadRunPolicy(const std::string& run_dir, std::shared_ptr<MotionLib
   if (!fs::exists(cfg)) throw Error(run_dir + ": not a run directory (no config.toml)");
   if (!fs::exists(ckpt)) throw Error(run_dir + ": no checkpoint.pt (the run saved none yet)");
   LoadedPolicy p{LoadRunSetup(cfg, {}), nullptr, nullptr, 0};
-  p.shared = MakeTrackingShared(p.setup.task, motions);
+  p.shared = MakeTrackingShared(p.setup.task, motions, /*load_motions=*/false);
   p.model = MakeActorCritic(*p.shared, p.setup.train);
   torch::serialize::InputArchive ar;
   try {
@@ -152,17 +152,20 @@ void Runner::Collect(EpisodeStats* st) {
     // The pool's buffers are read in place (from_blob): no gather copy.
     const torch::Tensor a_obs = torch::from_blob(const_cast<float*>(v.obs[actor_group_]), {n, a_dim});
     const torch::Tensor c_obs = shared_obs ? a_obs : torch::from_blob(const_cast<float*>(v.obs[critic_group_]), {n, c_dim});
-    storage_->actor_obs[t].copy_(a_obs);
-    if (!shared_obs) storage_->critic_obs[t].copy_(c_obs);
     if (update_normalizer_) {
       model_->actor_norm->Update(a_obs);
       if (!shared_obs) model_->critic_norm->Update(c_obs);
     }
+    // Stored normalised with the statistics the actions were drawn with, so that the update's ratios and
+    // KL compare the same inputs.
     const torch::Tensor na = model_->actor_norm->forward(a_obs);
+    const torch::Tensor nc = shared_obs ? na : model_->critic_norm->forward(c_obs);
+    storage_->actor_obs[t].copy_(na);
+    if (!shared_obs) storage_->critic_obs[t].copy_(nc);
     const torch::Tensor mean = model_->ActionMean(na);
     const torch::Tensor std = model_->Std().expand_as(mean);
     const torch::Tensor actions = (mean + std * torch::randn_like(mean)).contiguous();
-    const torch::Tensor value = model_->Value(shared_obs ? na : model_->critic_norm->forward(c_obs));
+    const torch::Tensor value = model_->Value(nc);
     storage_->actions[t].copy_(actions);
     storage_->mu[t].copy_(mean);
     storage_->sigma[t].copy_(std);
@@ -304,7 +307,8 @@ int Runner::LoadCheckpoint() {
     ar.read("difficulty", t);
     shared_->motions->set_difficulty(TensorDoubles(t));
     ar.read("generator", t);
-    at::detail::getDefaultCPUGenerator().set_state(t);
+    at::Generator gen = at::detail::getDefaultCPUGenerator();
+    gen.set_state(t);
     ar.read("recent_lengths", t);
     const auto lengths = TensorDoubles(t);
     ar.read("recent_returns", t);

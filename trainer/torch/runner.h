@@ -36,6 +36,7 @@ struct LoadedPolicy {
   ActorCritic model{nullptr};
   int iteration = 0;
 };
+// Without `motions` the run's datasets are not loaded (enough for export and inference).
 LoadedPolicy LoadRunPolicy(const std::string& run_dir, std::shared_ptr<MotionLibrary> motions = nullptr);
 
 // Optional distillation: a frozen teacher labels each state with its action distribution.

@@ -82,10 +82,16 @@ void GetArr(std::istringstream& is, double* v, int n) {
 
 }  // namespace
 
-std::shared_ptr<TrackingShared> MakeTrackingShared(const TrackingConfig& config, std::shared_ptr<MotionLibrary> motions) {
+std::shared_ptr<TrackingShared> MakeTrackingShared(const TrackingConfig& config, std::shared_ptr<MotionLibrary> motions,
+                                                   bool load_motions) {
   auto s = std::make_shared<TrackingShared>();
   s->config = config;
   s->robot = Robot::Load(config.robot);
+  if (!motions && !load_motions) {
+    MotionLibraryOptions mo;
+    mo.kinematics.fps = 1.0 / config.robot.control_dt();
+    motions = std::make_shared<MotionLibrary>(s->robot, std::vector<MotionDataset>{}, mo);
+  }
   if (!motions) {
     if (config.datasets.empty()) throw Error("task config: motion.datasets is empty; name at least one dataset (.h5)");
     MotionLibraryOptions mo;
@@ -126,6 +132,13 @@ std::shared_ptr<TrackingShared> MakeTrackingShared(const TrackingConfig& config,
   for (int t = 0; t < kNumRewardTerms; ++t) add(std::string("rew/") + RewardTermName(t));
   s->info_term0 = static_cast<int>(info.size());
   for (int t = 0; t < kNumTerminationReasons; ++t) add(std::string("term/") + TerminationName(t));
+  s->info_eval0 = static_cast<int>(info.size());
+  for (const char* n : {"frames", "global", "local", "vel_frames", "vel", "acc_frames", "acc", "failed", "fail_frame",
+                        "fail_error", "unused"})
+    add(std::string("eval/") + n);
+  s->info_eval_body0 = static_cast<int>(info.size());
+  const mjModel* m = s->robot->model();
+  for (int b = 1; b < m->nbody; ++b) add(std::string("eval_body/") + mj_id2name(m, mjOBJ_BODY, b));
   return s;
 }
 
@@ -246,6 +259,15 @@ void TrackingEnv::StartEpisode() {
   std::fill(air_time_.begin(), air_time_.end(), 0.0);
   ReadState();
   state_.qd_prev = state_.qd;
+  if (eval) {
+    eval_ = EvalSums();
+    eval_frame_ = 0;
+    eval_body_.assign(state_.body_w.size() / 3, 0.0);
+    prev_sim_[0] = state_.body_w;
+    prev_ref_[0] = ref_.body_w;
+    prev_sim_[1] = state_.body_w;
+    prev_ref_[1] = ref_.body_w;
+  }
   for (size_t f = 0; f < robot_.feet().size(); ++f) {
     prev_foot_xy_[2 * f] = d->xpos[3 * robot_.feet()[f]];
     prev_foot_xy_[2 * f + 1] = d->xpos[3 * robot_.feet()[f] + 1];
@@ -284,6 +306,7 @@ bool TrackingEnv::Simulate(const double* action) {
     const std::vector<double>& a = past_actions_[std::min<size_t>(lag, past_actions_.size() - 1)];
     for (int j = 0; j < nj; ++j) target[j] = rc.default_pose[j] + rc.action_scale * a[j];
     ApplyPd(robot_, gains_, target, cfg_.dr.torque_noise.enabled ? torque_noise_.data() : nullptr, d);
+    PartTimer timer(shared_->time_parts, &times_.mj_step);
     if (!Guarded([&] { mj_step(model_, d); }, &err)) return false;
   }
   if (PhysicsDiverged(model_, d)) return false;
@@ -504,6 +527,7 @@ void TrackingEnv::Step(const float* action, const StepSlot& slot) {
     }
     info[shared_->info_body_error] = static_cast<float>(MeanBodyError(state_.body_w, ref_.body_w));
     reason = CheckTermination(state_, ref_, cfg_.termination, cfg_.eval_mode());
+    if (cfg_.eval_mode()) AccumulateEval(reason != kTermNone);
     const double duration = shared_->motions->duration(clip_);
     const int max_steps = static_cast<int>(std::lround(cfg_.max_episode_s / dt));
     time_out = reason == kTermNone && (time_ >= duration - 1e-9 || (!cfg_.eval_mode() && steps_ >= max_steps));
@@ -528,6 +552,14 @@ void TrackingEnv::Step(const float* action, const StepSlot& slot) {
     info[shared_->info_clip] = static_cast<float>(clip_);
     for (int t = 0; t < kNumRewardTerms; ++t) info[shared_->info_rew0 + t] = static_cast<float>(episode_terms_[t]);
     if (reason != kTermNone) info[shared_->info_term0 + reason] = 1;
+    if (cfg_.eval_mode()) {
+      if (reason == kTermPhysics && eval_.failed == 0) {
+        eval_.failed = 1;
+        eval_.fail_frame = eval_frame_ + 1;
+      }
+      eval_.Write(info + shared_->info_eval0);
+      for (size_t b = 0; b < eval_body_.size(); ++b) info[shared_->info_eval_body0 + b] = static_cast<float>(eval_body_[b]);
+    }
     pending_clip_ = clip_;
     pending_fraction_ = std::min(1.0, fraction);
     PartTimer timer(shared_->time_parts, &times_.resets);
@@ -535,6 +567,59 @@ void TrackingEnv::Step(const float* action, const StepSlot& slot) {
   }
   PartTimer timer(shared_->time_parts, &times_.observations);
   WriteObservations(slot);
+}
+
+void EvalSums::Write(float* out) const {
+  const double v[kCount] = {frames, global, local, vel_frames, vel, acc_frames, acc, failed, fail_frame, fail_error, 0};
+  for (int k = 0; k < kCount; ++k) out[k] = static_cast<float>(v[k]);
+}
+
+void TrackingEnv::AccumulateEval(bool failed) {
+  const std::vector<double>& p = state_.body_w;
+  const std::vector<double>& q = ref_.body_w;
+  const size_t nb = p.size() / 3;
+  auto norm3 = [](double x, double y, double z) { return std::sqrt(x * x + y * y + z * z); };
+  ++eval_frame_;
+  double g = 0, l = 0;
+  for (size_t b = 0; b < nb; ++b) {
+    const double e = norm3(p[3 * b] - q[3 * b], p[3 * b + 1] - q[3 * b + 1], p[3 * b + 2] - q[3 * b + 2]);
+    g += e;
+    eval_body_[b] += e;
+    // Root-relative: body 0 is the root body.
+    l += norm3(p[3 * b] - p[0] - (q[3 * b] - q[0]), p[3 * b + 1] - p[1] - (q[3 * b + 1] - q[1]),
+               p[3 * b + 2] - p[2] - (q[3 * b + 2] - q[2]));
+  }
+  eval_.frames += 1;
+  eval_.global += g / nb;
+  eval_.local += l / nb;
+  // prev_[0] = frame t-1, prev_[1] = frame t-2.
+  double v = 0, a = 0;
+  for (size_t k = 0; k < 3 * nb; k += 3) {
+    v += norm3(p[k] - prev_sim_[0][k] - (q[k] - prev_ref_[0][k]), p[k + 1] - prev_sim_[0][k + 1] - (q[k + 1] - prev_ref_[0][k + 1]),
+               p[k + 2] - prev_sim_[0][k + 2] - (q[k + 2] - prev_ref_[0][k + 2]));
+    if (eval_frame_ >= 2) {
+      double d[3];
+      for (int i = 0; i < 3; ++i)
+        d[i] = (prev_sim_[1][k + i] - 2 * prev_sim_[0][k + i] + p[k + i]) - (prev_ref_[1][k + i] - 2 * prev_ref_[0][k + i] + q[k + i]);
+      a += norm3(d[0], d[1], d[2]);
+    }
+  }
+  eval_.vel_frames += 1;
+  eval_.vel += v / nb;
+  // The acceleration at frame t-1 needs frames t-2, t-1, t: it exists from frame 2 on, for frame t-1 >= 1.
+  if (eval_frame_ >= 2) {
+    eval_.acc_frames += 1;
+    eval_.acc += a / nb;
+  }
+  if (failed && eval_.failed == 0) {
+    eval_.failed = 1;
+    eval_.fail_frame = eval_frame_;
+    eval_.fail_error = MeanBodyError(p, q);
+  }
+  prev_sim_[1].swap(prev_sim_[0]);
+  prev_ref_[1].swap(prev_ref_[0]);
+  prev_sim_[0] = p;
+  prev_ref_[0] = q;
 }
 
 void TrackingEnv::AfterStep() {

@@ -1,0 +1,66 @@
+#include "trainer/trainer_cli.h"
+
+#include <memory>
+
+#include "envs/common/error.h"
+#include "trainer/trainer.h"
+
+namespace mimicpool {
+
+void AddTrainerCommands(CLI::App& app, CLI::App& bench, Commands& commands) {
+  auto train = std::make_shared<TrainOptions>();
+  CLI::App* c = app.add_subcommand("train", "train a tracking policy with PPO (the privileged teacher by default)");
+  c->add_option("--config", train->config, "task + trainer config (TOML), e.g. configs/tasks/teacher_quickstart.toml");
+  c->add_option("--run", train->run_name, "run name: the run is written to runs/<name>/");
+  c->add_option("--resume", train->resume_dir, "continue the run in this directory from its checkpoint");
+  c->add_option("--runs-root", train->runs_root, "where new runs are created")->capture_default_str();
+  c->add_option("overrides", train->overrides, "config overrides KEY=VALUE, e.g. ppo.num_envs=128 run.iterations=500");
+  commands.push_back({c, [train] {
+                        if (train->config.empty() == train->resume_dir.empty())
+                          throw Error("train: give exactly one of --config (a new run) or --resume RUN_DIR");
+                        return Train(*train);
+                      }});
+
+  auto distill = std::make_shared<TrainOptions>();
+  c = app.add_subcommand("distill", "train the deployable student from a teacher run (RL + KL, RL only, DAgger)");
+  c->add_option("--teacher", distill->teacher_dir, "the teacher's run directory")->required();
+  c->add_option("--config", distill->config, "student config (TOML)");
+  c->add_option("--method", distill->method, "rlkl, rl or dagger")->required();
+  c->add_option("--run", distill->run_name, "run name");
+  c->add_option("--resume", distill->resume_dir, "continue this run");
+  c->add_option("overrides", distill->overrides, "config overrides KEY=VALUE");
+  commands.push_back({c, [distill] { return Train(*distill); }});
+
+  auto eval = std::make_shared<EvalOptions>();
+  std::string* dr = new std::string("off");
+  c = app.add_subcommand("eval", "play every clip with deterministic actions; H2O's metrics per clip and over the set");
+  c->add_option("--policy", eval->policy, "a run directory or an exported policy.pt")->required();
+  c->add_option("--motions", eval->motions, "motion datasets (.h5)")->required();
+  c->add_option("--split", eval->split, "only clips of this split (default: all)");
+  c->add_option("--dr", *dr, "domain randomisation during evaluation: off or on")->capture_default_str();
+  c->add_option("--out", eval->out_dir, "where eval.csv and eval.json go (default: beside the policy)");
+  c->add_option("--envs", eval->num_envs, "parallel envs (default: one per clip, at most 64)");
+  c->add_option("--label", eval->label, "row name in the printed table");
+  commands.push_back({c, [eval, dr] {
+                        if (*dr != "on" && *dr != "off") throw Error("eval --dr: expected on or off, got '" + *dr + "'");
+                        eval->dr = *dr == "on";
+                        return Evaluate(*eval);
+                      }});
+
+  auto exp = std::make_shared<ExportOptions>();
+  c = app.add_subcommand("export", "write the policy as TorchScript (normaliser inside) plus a JSON for deployment");
+  c->add_option("run_dir", exp->run_dir, "the run directory")->required();
+  c->add_option("--out", exp->out, "output .pt (default: RUN_DIR/policy.pt; the .json goes beside it)");
+  c->add_option("--group", exp->group, "observation group of the actor: teacher or student (default: the run's)");
+  commands.push_back({c, [exp] { return Export(*exp); }});
+
+  auto bt = std::make_shared<BenchTrainOptions>();
+  c = bench.add_subcommand("train", "samples/s of collection, update and the whole loop; update GFLOP/s vs matmul");
+  c->add_option("--config", bt->config, "task + trainer config")->required();
+  c->add_option("--motions", bt->motions, "motion datasets instead of the config's");
+  c->add_option("--iterations", bt->iterations, "measured iterations")->capture_default_str();
+  c->add_option("--set", bt->overrides, "config overrides KEY=VALUE (repeatable)");
+  commands.push_back({c, [bt] { return BenchTrain(*bt); }});
+}
+
+}  // namespace mimicpool

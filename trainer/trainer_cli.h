@@ -1,0 +1,10 @@
+// `mimicpool train|distill|eval|export` and `mimicpool bench train`.
+#pragma once
+
+#include "envs/common/commands.h"
+
+namespace mimicpool {
+
+void AddTrainerCommands(CLI::App& app, CLI::App& bench, Commands& commands);
+
+}  // namespace mimicpool
