@@ -22,23 +22,6 @@ std::string Format(const char* fmt, ...) {
   return buf;
 }
 
-// Lowest world z of a primitive geom, after mj_kinematics. Robot only exposes the minimum over all
-// feet, and the slide check needs it per foot, so this mirrors the geometry of Robot::LowestFootZ.
-double GeomLowestZ(const mjModel* m, const mjData* d, int g) {
-  const mjtNum* pos = d->geom_xpos + 3 * g;
-  const mjtNum* R = d->geom_xmat + 9 * g;  // row-major; column k = local axis k in world
-  const mjtNum* s = m->geom_size + 3 * g;
-  switch (m->geom_type[g]) {
-    case mjGEOM_SPHERE: return pos[2] - s[0];
-    case mjGEOM_CAPSULE: return pos[2] - std::abs(R[8]) * s[1] - s[0];
-    case mjGEOM_BOX:
-      return pos[2] - std::abs(R[6]) * s[0] - std::abs(R[7]) * s[1] - std::abs(R[8]) * s[2];
-    case mjGEOM_CYLINDER:
-      return pos[2] - std::abs(R[8]) * s[1] - std::sqrt(std::max(0.0, 1.0 - R[8] * R[8])) * s[0];
-    default: return pos[2] - m->geom_rbound[g];
-  }
-}
-
 // Counts non-finite values of one array and remembers where the first one is (for the message).
 void CountNonFinite(const std::vector<double>& values, int columns, const char* array, int* count,
                     std::string* first) {
@@ -154,10 +137,6 @@ ClipCheck CheckClip(const Robot& robot, const MotionClip& clip, const CheckThres
   mjData* d = data.get();
   const std::vector<int>& feet = robot.feet();
   const size_t nfeet = feet.size();
-  std::vector<std::vector<int>> geoms_of_foot(nfeet);
-  for (size_t k = 0; k < nfeet; ++k)
-    for (int g : robot.foot_geoms())
-      if (m->geom_bodyid[g] == feet[k]) geoms_of_foot[k].push_back(g);
   std::vector<bool> in_stance(nfeet, false);
   std::vector<double> phase_slide(nfeet, 0.0), prev_x(nfeet), prev_y(nfeet);
   int slide_foot = -1;
@@ -173,8 +152,7 @@ ClipCheck CheckClip(const Robot& robot, const MotionClip& clip, const CheckThres
     foot_sum += z;
     if (z < t.penetration) ++c.below_floor_frames;
     for (size_t k = 0; k < nfeet; ++k) {
-      double foot_z = std::numeric_limits<double>::infinity();
-      for (int g : geoms_of_foot[k]) foot_z = std::min(foot_z, GeomLowestZ(m, d, g));
+      const double foot_z = robot.FootLowestZ(d, static_cast<int>(k));
       const double x = d->xpos[3 * feet[k]], y = d->xpos[3 * feet[k] + 1];
       if (foot_z < t.stance_height) {
         // Travel accumulates only between consecutive stance frames: a lift ends the phase.

@@ -10,6 +10,7 @@
 #include "envs/common/error.h"
 #include "envs/common/progress.h"
 #include "envs/robot/robot.h"
+#include "envs/robot/robot_cli.h"
 #include "motion_data/g1_csv.h"
 #include "motion_data/motion_check.h"
 #include "motion_data/motion_dataset.h"
@@ -19,15 +20,6 @@
 namespace mimicpool {
 namespace {
 
-struct RobotArgs {
-  std::string config = kDefaultRobotConfig;
-  std::vector<std::string> overrides;
-  void Add(CLI::App* cmd) {
-    cmd->add_option("--robot", config, "robot config file (TOML)")->capture_default_str();
-    cmd->add_option("--set", overrides, "override a robot config value (repeatable)");
-  }
-  std::shared_ptr<const Robot> Load() const { return Robot::Load(LoadRobotConfig(config, overrides)); }
-};
 
 double Seconds(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -35,7 +27,7 @@ double Seconds(std::chrono::steady_clock::time_point t0) {
 
 // ---- import ----
 struct ImportArgs {
-  RobotArgs robot;
+  RobotOptions robot;
   std::string format = "g1csv";
   double fps = 0;
   std::vector<std::string> inputs;
@@ -113,7 +105,7 @@ int RunInfo(const std::string& path) {
 }
 
 // ---- check ----
-int RunCheck(const RobotArgs& r, const std::string& path) {
+int RunCheck(const RobotOptions& r, const std::string& path) {
   auto robot = r.Load();
   const MotionDataset ds = ReadDataset(path);
   CheckDatasetRobot(ds, robot->config().name, robot->config().joint_names, path);
@@ -129,7 +121,7 @@ int RunCheck(const RobotArgs& r, const std::string& path) {
 
 // ---- synth ----
 struct SynthArgs {
-  RobotArgs robot;
+  RobotOptions robot;
   std::string out;
   SynthOptions options;
   bool no_infeasible = false;
@@ -155,7 +147,7 @@ int RunSynth(SynthArgs a) {
 
 // ---- bench motion ----
 struct BenchArgs {
-  RobotArgs robot;
+  RobotOptions robot;
   std::string dataset;
   int envs = 1024;
   int rounds = 200;
@@ -218,7 +210,7 @@ void AddMotionCommands(CLI::App& app, CLI::App& bench, Commands& commands) {
   c->add_option("dataset", *info_path, "dataset (.h5)")->required();
   commands.push_back({c, [info_path] { return RunInfo(*info_path); }});
 
-  auto check_robot = std::make_shared<RobotArgs>();
+  auto check_robot = std::make_shared<RobotOptions>();
   auto check_path = std::make_shared<std::string>();
   c = motion->add_subcommand("check", "validate every clip against the robot (exit 1 if a clip is broken)");
   check_robot->Add(c);
@@ -234,6 +226,9 @@ void AddMotionCommands(CLI::App& app, CLI::App& bench, Commands& commands) {
   c->add_option("--infeasible-per-kind", synth->options.infeasible_per_kind, "infeasible clips per defect")
       ->capture_default_str();
   c->add_flag("--no-infeasible", synth->no_infeasible, "leave out the labelled infeasible clips");
+  std::string kinds_help = "only these feasible kinds:";
+  for (const auto& k : SynthKinds()) kinds_help += " " + k;
+  c->add_option("--kinds", synth->options.kinds, kinds_help);
   commands.push_back({c, [synth] { return RunSynth(*synth); }});
 
   auto b = std::make_shared<BenchArgs>();

@@ -1291,7 +1291,14 @@ std::string Numbered(const std::string& base, int i) {
 
 }  // namespace
 
+std::vector<std::string> SynthKinds() {
+  std::vector<std::string> names;
+  for (const Kind& k : kKinds) names.push_back(k.name);
+  return names;
+}
+
 MotionDataset SynthesizeDataset(const Robot& robot, const SynthOptions& options) {
+  for (const std::string& name : options.kinds) KindIndex(name);  // unknown kinds are an error up front
   if (!(options.fps > 0)) throw Error("motion synth: fps must be > 0, got " + std::to_string(options.fps));
   if (options.clips_per_kind < 0 || options.infeasible_per_kind < 0)
     throw Error("motion synth: clips_per_kind and infeasible_per_kind must be >= 0");
@@ -1310,6 +1317,9 @@ MotionDataset SynthesizeDataset(const Robot& robot, const SynthOptions& options)
     return std::floor((g + 1) * options.test_fraction + 1e-9) > std::floor(g * options.test_fraction + 1e-9);
   };
   for (int k = 0; k < kNumKinds; ++k) {
+    if (!options.kinds.empty() &&
+        std::find(options.kinds.begin(), options.kinds.end(), kKinds[k].name) == options.kinds.end())
+      continue;
     for (int i = 0; i < options.clips_per_kind; ++i) {
       std::mt19937_64 rng = ClipRng(options.seed, k, i);
       MotionClip clip = GenerateFeasible(c, &solver, k, rng, options.fps);

@@ -2,6 +2,8 @@
 #pragma once
 
 #include <cstdint>
+#include <string>
+#include <vector>
 
 #include "envs/robot/robot.h"
 #include "motion_data/motion_clip.h"
@@ -15,7 +17,12 @@ struct SynthOptions {
   double test_fraction = 0.25;   // share of feasible clips marked split = "test" (held out)
   bool infeasible = true;        // add the labelled infeasible set
   int infeasible_per_kind = 2;
+  std::vector<std::string> kinds;  // feasible kinds to generate (empty: all); each clip's random stream
+                                   // depends only on (seed, kind, index), so a subset matches the full set
 };
+
+// The feasible kinds, in generation order.
+std::vector<std::string> SynthKinds();
 
 // Deterministic for a given seed and robot. Feasible clips: label "feasible"; infeasible ones: label
 // "infeasible" and a tag naming the defect ("levitation", "too_fast", "lean", "flip", "teleport").

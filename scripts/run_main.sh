@@ -1,8 +1,21 @@
 #!/usr/bin/env bash
-# The main job on the embedded defaults: install dependencies, build, then run it.
+# The main job on the embedded defaults: install, build, generate the default motion dataset, train the
+# privileged teacher with the quick-start config (about 30 minutes on 2 cores), export it for deployment,
+# and evaluate it on the held-out clips (H2O's metrics, printed as a table).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/install_deps.sh
 bash scripts/build.sh
-./build/trainer/mimicpool robot info
-./build/trainer/mimicpool robot hold
+BIN=./build/trainer/mimicpool
+RUN="${RUN:-teacher_quickstart}"
+DATA=runs/data/g1_default.h5
+mkdir -p runs/data
+[ -f "$DATA" ] || "$BIN" motion synth --no-infeasible --out "$DATA"
+"$BIN" motion check "$DATA" > runs/data/g1_default_check.txt
+if [ -f "runs/$RUN/checkpoint.pt" ]; then
+  "$BIN" train --resume "runs/$RUN"
+else
+  "$BIN" train --config configs/tasks/teacher_quickstart.toml --run "$RUN"
+fi
+"$BIN" export "runs/$RUN"
+"$BIN" eval --policy "runs/$RUN/policy.pt" --motions "$DATA" --split test --label "$RUN"

@@ -2,10 +2,12 @@
 #pragma once
 
 #include <filesystem>
+#include <functional>
 #include <string>
 
 #include <gtest/gtest.h>
 
+#include "envs/common/error.h"
 #include "envs/common/files.h"
 
 namespace mimicpool::testing {
@@ -42,6 +44,16 @@ class TempDir {
   std::filesystem::path path_;
   static inline int counter_ = 0;
 };
+
+// The message of the mimicpool::Error that `f` throws, "" when it throws none.
+inline std::string ErrorOf(const std::function<void()>& f) {
+  try {
+    f();
+  } catch (const ::mimicpool::Error& e) {
+    return e.what();
+  }
+  return "";
+}
 
 // Writes a text file (test fixtures).
 inline void WriteFile(const std::string& path, const std::string& text) {

@@ -125,6 +125,13 @@ void Robot::SetDefaultState(mjData* d) const {
   for (int i = 0; i < num_joints(); ++i) d->qpos[qpos_adr_[i]] = config_.default_pose[i];
 }
 
+double Robot::FootLowestZ(const mjData* d, int foot) const {
+  double z = std::numeric_limits<double>::infinity();
+  for (int g : foot_geoms_)
+    if (model_->geom_bodyid[g] == feet_[foot]) z = std::min(z, GeomLowestZ(model_.get(), d, g));
+  return z;
+}
+
 double Robot::LowestFootZ(const mjData* d) const {
   double z = std::numeric_limits<double>::infinity();
   for (int g : foot_geoms_) z = std::min(z, GeomLowestZ(model_.get(), d, g));

@@ -52,6 +52,8 @@ class Robot {
   void SetDefaultState(mjData* d) const;
   // Lowest world z of any foot collision geom (m), after mj_kinematics.
   double LowestFootZ(const mjData* d) const;
+  // The same for one foot (index into feet()).
+  double FootLowestZ(const mjData* d, int foot) const;
 
  private:
   Robot() = default;

@@ -12,17 +12,7 @@
 namespace mimicpool {
 namespace {
 
-struct RobotOptions {
-  std::string config = kDefaultRobotConfig;
-  std::vector<std::string> overrides;
-};
-
-void AddRobotOptions(CLI::App* cmd, RobotOptions* o) {
-  cmd->add_option("--robot", o->config, "robot config file (TOML)")->capture_default_str();
-  cmd->add_option("--set", o->overrides, "override a config value, e.g. --set physics.timestep=0.005 (repeatable)");
-}
-
-std::shared_ptr<const Robot> LoadRobot(const RobotOptions& o) { return Robot::Load(LoadRobotConfig(o.config, o.overrides)); }
+std::shared_ptr<const Robot> LoadRobot(const RobotOptions& o) { return o.Load(); }
 
 // Largest stack use over one second of standing: shows how much of <size nstack> is needed.
 int MaxStackUse(const Robot& robot) {
@@ -127,23 +117,30 @@ int RunBenchPhysics(const BenchOptions& o) {
 
 }  // namespace
 
+void RobotOptions::Add(CLI::App* cmd) {
+  cmd->add_option("--robot", config, "robot config file (TOML)")->capture_default_str();
+  cmd->add_option("--set", overrides, "override a config value, e.g. --set physics.timestep=0.005 (repeatable)");
+}
+
+std::shared_ptr<const Robot> RobotOptions::Load() const { return Robot::Load(LoadRobotConfig(config, overrides)); }
+
 void AddRobotCommands(CLI::App& app, CLI::App& bench, Commands& commands) {
   CLI::App* robot = app.add_subcommand("robot", "inspect and check the robot model");
   robot->require_subcommand(1);
 
   auto info_opts = std::make_shared<RobotOptions>();
   CLI::App* info = robot->add_subcommand("info", "model sizes, joints with ranges, gains and limits, mass, memory");
-  AddRobotOptions(info, info_opts.get());
+  info_opts->Add(info);
   commands.push_back({info, [info_opts] { return RunInfo(*info_opts); }});
 
   auto hold_opts = std::make_shared<RobotOptions>();
   CLI::App* hold = robot->add_subcommand("hold", "check the model, gains and control settings together");
-  AddRobotOptions(hold, hold_opts.get());
+  hold_opts->Add(hold);
   commands.push_back({hold, [hold_opts] { return RunHold(*hold_opts); }});
 
   auto bench_opts = std::make_shared<BenchOptions>();
   CLI::App* phys = bench.add_subcommand("physics", "raw mj_step throughput on 1..N threads");
-  AddRobotOptions(phys, &bench_opts->robot);
+  bench_opts->robot.Add(phys);
   phys->add_option("--threads", bench_opts->threads, "largest thread count (default: --threads of mimicpool)");
   phys->add_option("--seconds", bench_opts->seconds, "wall time per measurement")->capture_default_str();
   phys->add_option("--compare", bench_opts->compare,

@@ -8,17 +8,9 @@
 namespace mimicpool {
 namespace {
 
+using ::mimicpool::testing::ErrorOf;
 using ::mimicpool::testing::TempDir;
 using ::mimicpool::testing::WriteFile;
-
-std::string ErrorOf(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  return "";
-}
 
 TEST(Config, ReadsTypedValuesAndDefaults) {
   Config c = Config::FromString("[a]\nx = 2\ny = 1.5\nname = \"g1\"\nv = [1, 2.5]\n", "t.toml");

@@ -12,17 +12,9 @@ namespace mimicpool {
 namespace {
 
 using ::mimicpool::testing::DefaultRobotConfig;
+using ::mimicpool::testing::ErrorOf;
 using ::mimicpool::testing::TempDir;
 using ::mimicpool::testing::WriteFile;
-
-std::string ErrorOf(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  return "";
-}
 
 // The published G1 facts the shipped model and config must carry.
 const std::vector<std::string> kG1Joints = {

@@ -18,21 +18,13 @@
 namespace mimicpool {
 namespace {
 
+using ::mimicpool::testing::ErrorOf;
 using ::mimicpool::testing::TempDir;
 using ::mimicpool::testing::WriteFile;
 
 std::shared_ptr<const Robot> G1() {
   static auto robot = Robot::Load(LoadRobotConfig(::mimicpool::testing::DefaultRobotConfig()));
   return robot;
-}
-
-std::string ErrorOf(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  return "";
 }
 
 // A clip that yaws the root through `yaw_total` rad and moves one joint linearly, at `fps`.

@@ -71,14 +71,15 @@ UpdateStats Ppo::Update(RolloutStorage& s, const ExtraLoss& extra, double rl_sca
       const torch::Tensor value = model_->Value(critic_obs.index_select(0, idx));
 
       // Adaptive learning rate from the KL between the rollout policy and the current one.
-      if (config_.adaptive_lr && config_.desired_kl > 0) {
+      {
         torch::NoGradGuard ng;
         const double kl = GaussianKl(old_mu.index_select(0, idx), old_sigma.index_select(0, idx), mean, std).mean().item<double>();
-        if (getenv("MIMICPOOL_DEBUG_KL")) fprintf(stderr, "epoch %d mb %d kl %g lr %g\n", epoch, b, kl, lr_);
         if (std::isfinite(kl)) {
           stats.kl += kl;
-          if (kl > 2.0 * config_.desired_kl) set_learning_rate(std::max(config_.lr_min, lr_ / 1.5));
-          else if (kl < 0.5 * config_.desired_kl && kl > 0.0) set_learning_rate(std::min(config_.lr_max, lr_ * 1.5));
+          if (config_.adaptive_lr && config_.desired_kl > 0) {
+            if (kl > 2.0 * config_.desired_kl) set_learning_rate(std::max(config_.lr_min, lr_ / 1.5));
+            else if (kl < 0.5 * config_.desired_kl && kl > 0.0) set_learning_rate(std::min(config_.lr_max, lr_ * 1.5));
+          }
         }
       }
 

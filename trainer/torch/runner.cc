@@ -295,24 +295,21 @@ int Runner::LoadCheckpoint() {
     model_->load(m);
     ar.read("optimizer", opt);
     ppo_->optimizer().load(opt);
-    torch::Tensor t;
-    ar.read("iteration", t);
-    const int iteration = static_cast<int>(t.item<int64_t>());
-    ar.read("env_steps", t);
-    env_steps_ = t.item<int64_t>();
-    ar.read("learning_rate", t);
-    ppo_->set_learning_rate(t.item<double>());
-    ar.read("pool_state", t);
-    pool_->LoadState(TensorBytes(t));
-    ar.read("difficulty", t);
-    shared_->motions->set_difficulty(TensorDoubles(t));
-    ar.read("generator", t);
+    // A fresh tensor per entry: read() into a defined tensor would try to resize its storage.
+    auto get = [&](const char* key) {
+      torch::Tensor t;
+      ar.read(key, t);
+      return t;
+    };
+    const int iteration = static_cast<int>(get("iteration").item<int64_t>());
+    env_steps_ = get("env_steps").item<int64_t>();
+    ppo_->set_learning_rate(get("learning_rate").item<double>());
+    pool_->LoadState(TensorBytes(get("pool_state")));
+    shared_->motions->set_difficulty(TensorDoubles(get("difficulty")));
     at::Generator gen = at::detail::getDefaultCPUGenerator();
-    gen.set_state(t);
-    ar.read("recent_lengths", t);
-    const auto lengths = TensorDoubles(t);
-    ar.read("recent_returns", t);
-    const auto returns = TensorDoubles(t);
+    gen.set_state(get("generator"));
+    const auto lengths = TensorDoubles(get("recent_lengths"));
+    const auto returns = TensorDoubles(get("recent_returns"));
     recent_lengths_.assign(lengths.begin(), lengths.end());
     recent_returns_.assign(returns.begin(), returns.end());
     return iteration;

@@ -716,8 +716,11 @@ void TrackingEnv::LoadState(const std::string& state) {
   Get(is, dr_.delay_substeps);
   shared_->randomizer->Apply(dr_, own_model_.get(), &gains_);
   // Only the previous action and joint velocities carry into the next Step; everything else it uses is
-  // recomputed from the restored physics state.
+  // recomputed from the restored physics state. mj_forward may rewrite the solver's warm start, which
+  // the next mj_step starts from: put the saved one back so the continuation is bitwise exact.
+  std::vector<double> warmstart(d->qacc_warmstart, d->qacc_warmstart + model_->nv);
   mj_forward(model_, d);
+  std::copy(warmstart.begin(), warmstart.end(), d->qacc_warmstart);
   ReadState();
   state_.qd = qd;
 }

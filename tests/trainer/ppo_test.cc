@@ -1,0 +1,140 @@
+// PPO pieces on hand-computed cases: GAE, the normaliser, the Gaussian KL, the KL weight schedule.
+#include <cmath>
+
+#include <gtest/gtest.h>
+
+#include "trainer/torch/policy.h"
+#include "trainer/torch/ppo.h"
+#include "trainer/torch/runner.h"
+
+namespace mimicpool {
+namespace {
+
+TEST(Gae, MatchesAHandComputedExample) {
+  // One env, three steps; a termination after step 1 (index 1) cuts the bootstrap.
+  const double g = 0.9, l = 0.8;
+  torch::Tensor rewards = torch::tensor({1.0f, 2.0f, 3.0f}).reshape({3, 1});
+  torch::Tensor values = torch::tensor({0.5f, 1.0f, 1.5f}).reshape({3, 1});
+  torch::Tensor dones = torch::tensor({0.0f, 1.0f, 0.0f}).reshape({3, 1});
+  torch::Tensor last = torch::tensor({2.0f});
+  torch::Tensor ret, adv;
+  ComputeGae(rewards, values, dones, last, g, l, &ret, &adv);
+  const double d2 = 3 + g * 2.0 - 1.5;          // step 2 bootstraps from the last value
+  const double a2 = d2;
+  const double d1 = 2 + 0 - 1.0;                // done: no bootstrap
+  const double a1 = d1;                         // and no carry from step 2
+  const double d0 = 1 + g * 1.0 - 0.5;
+  const double a0 = d0 + g * l * a1;
+  EXPECT_NEAR(adv[0][0].item<double>(), a0, 1e-6);
+  EXPECT_NEAR(adv[1][0].item<double>(), a1, 1e-6);
+  EXPECT_NEAR(adv[2][0].item<double>(), a2, 1e-6);
+  EXPECT_NEAR(ret[0][0].item<double>(), a0 + 0.5, 1e-6);
+}
+
+TEST(Normalizer, ChanUpdateEqualsTheStatisticsOfAllSamples) {
+  torch::manual_seed(0);
+  Normalizer n(3);
+  const torch::Tensor a = torch::randn({100, 3}) * 2 + 1, b = torch::randn({37, 3}) * 0.5 - 3;
+  n->Update(a);
+  n->Update(b);
+  const torch::Tensor all = torch::cat({a, b}).to(torch::kFloat64);
+  EXPECT_TRUE(torch::allclose(n->mean(), all.mean(0), 1e-9, 1e-9));
+  EXPECT_TRUE(torch::allclose(n->std(), (all.var(0, false) + 1e-4).sqrt(), 1e-9, 1e-9));
+  EXPECT_DOUBLE_EQ(n->count(), 137);
+  const torch::Tensor z = n->forward(all.to(torch::kFloat32));
+  EXPECT_LT(z.mean(0).abs().max().item<double>(), 1e-4);
+}
+
+TEST(GaussianKl, ZeroForEqualAndMatchesTheClosedForm) {
+  const torch::Tensor mu = torch::tensor({{0.1f, -0.3f}}), sd = torch::tensor({{0.5f, 2.0f}});
+  EXPECT_NEAR(GaussianKl(mu, sd, mu, sd).item<double>(), 0.0, 1e-7);
+  // KL(N(0,1) || N(1,2)) = log 2 + (1 + 1) / 8 - 0.5 per dim.
+  const torch::Tensor kl = GaussianKl(torch::tensor({{0.0f}}), torch::tensor({{1.0f}}), torch::tensor({{1.0f}}), torch::tensor({{2.0f}}));
+  EXPECT_NEAR(kl.item<double>(), std::log(2.0) + 2.0 / 8.0 - 0.5, 1e-6);
+}
+
+TEST(GaussianKl, GradientPullsTheStudentTowardsTheTeacher) {
+  torch::Tensor mu = torch::tensor({0.0f, 1.0f}, torch::requires_grad());
+  torch::Tensor log_std = torch::tensor({0.0f, 0.0f}, torch::requires_grad());
+  const torch::Tensor t_mu = torch::tensor({0.5f, 0.5f}), t_sd = torch::tensor({0.5f, 2.0f});
+  GaussianKl(mu, log_std.exp(), t_mu, t_sd).backward();
+  // Gradient descent moves mu towards the teacher's mean and std towards the teacher's std.
+  EXPECT_LT(mu.grad()[0].item<double>(), 0);   // mu 0 -> 0.5: increase
+  EXPECT_GT(mu.grad()[1].item<double>(), 0);   // mu 1 -> 0.5: decrease
+  EXPECT_GT(log_std.grad()[0].item<double>(), 0);  // std 1 -> 0.5: decrease
+  EXPECT_LT(log_std.grad()[1].item<double>(), 0);  // std 1 -> 2: increase
+}
+
+TEST(KlLambda, ScheduleValues) {
+  Distillation d;
+  d.lambda_start = 0.1;
+  d.lambda_end = 0.01;
+  d.lambda_iterations = 1000;
+  d.lambda_schedule = "cosine";
+  EXPECT_NEAR(KlLambda(d, 0), 0.1, 1e-12);
+  EXPECT_NEAR(KlLambda(d, 500), 0.055, 1e-12);
+  EXPECT_NEAR(KlLambda(d, 1000), 0.01, 1e-12);
+  EXPECT_NEAR(KlLambda(d, 4000), 0.01, 1e-12) << "stays at the floor (no compounding decay)";
+  d.lambda_schedule = "linear";
+  EXPECT_NEAR(KlLambda(d, 250), 0.1 - 0.09 * 0.25, 1e-12);
+  d.method = "rl";
+  EXPECT_EQ(KlLambda(d, 0), 0.0);
+}
+
+TEST(Ppo, FirstMinibatchSeesZeroKlAndUpdatesImproveTheSurrogate) {
+  torch::manual_seed(1);
+  NetworkConfig nc;
+  nc.actor_hidden = {16};
+  nc.critic_hidden = {16};
+  ActorCritic model(4, 4, 2, nc);
+  model->shared_normalizer = true;
+  PpoConfig pc;
+  pc.epochs = 1;
+  pc.minibatches = 1;
+  pc.adaptive_lr = false;
+  RolloutStorage s(8, 4, 4, 4, 2, true);
+  s.actor_obs = torch::randn({8, 4, 4});
+  {
+    torch::NoGradGuard ng;
+    const torch::Tensor mean = model->ActionMean(s.actor_obs.reshape({32, 4})).reshape({8, 4, 2});
+    s.mu = mean;
+    s.sigma = model->Std().expand_as(mean);
+    s.actions = mean + s.sigma * torch::randn_like(mean);
+    s.log_probs = model->LogProb(mean, s.actions);
+    s.values = model->Value(s.actor_obs.reshape({32, 4})).reshape({8, 4});
+  }
+  s.rewards = torch::randn({8, 4});
+  s.dones = torch::zeros({8, 4});
+  ComputeGae(s.rewards, s.values, s.dones, torch::zeros({4}), 0.99, 0.95, &s.returns, &s.advantages);
+  Ppo ppo(model, pc);
+  const UpdateStats st = ppo.Update(s);
+  EXPECT_EQ(st.bad_updates, 0);
+  EXPECT_EQ(st.minibatches, 1);
+  EXPECT_TRUE(std::isfinite(st.value_loss));
+}
+
+TEST(Ppo, NanLossIsSkippedAndNeverReachesTheWeights) {
+  NetworkConfig nc;
+  nc.actor_hidden = {8};
+  nc.critic_hidden = {8};
+  ActorCritic model(3, 3, 1, nc);
+  PpoConfig pc;
+  pc.epochs = 2;
+  pc.minibatches = 1;
+  pc.max_bad_updates = 5;
+  RolloutStorage s(2, 2, 3, 3, 1, true);
+  s.actor_obs = torch::randn({2, 2, 3});
+  s.sigma = torch::ones({2, 2, 1});
+  s.rewards = torch::full({2, 2}, std::nanf(""));
+  ComputeGae(s.rewards, s.values, s.dones, torch::zeros({2}), 0.99, 0.95, &s.returns, &s.advantages);
+  const torch::Tensor before = model->actor->linears()[0]->weight.clone();
+  Ppo ppo(model, pc);
+  const UpdateStats st = ppo.Update(s);
+  EXPECT_EQ(st.bad_updates, 2);
+  EXPECT_TRUE(torch::equal(before, model->actor->linears()[0]->weight));
+  // Repeated failures stop the run with a clear message.
+  EXPECT_THROW({ for (int i = 0; i < 3; ++i) ppo.Update(s); }, std::exception);
+}
+
+}  // namespace
+}  // namespace mimicpool

@@ -1,0 +1,149 @@
+// End to end through the binary: training, resume, export (C++ and Python TorchScript), eval.
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include <gtest/gtest.h>
+#include <torch/script.h>
+
+#include "envs/common/files.h"
+#include "test_util.h"
+#include "trainer/torch/export.h"
+#include "trainer/torch/runner.h"
+
+namespace fs = std::filesystem;
+
+namespace mimicpool {
+namespace {
+
+using ::mimicpool::testing::RunCommand;
+
+// One dataset and one short teacher run, shared by the tests of this file.
+class TrainE2E : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    root_ = (fs::temp_directory_path() / ("mimicpool_e2e_" + std::to_string(::getpid()))).string();
+    fs::remove_all(root_);
+    fs::create_directories(root_);
+    dataset_ = root_ + "/motions.h5";
+    std::string out;
+    ASSERT_EQ(RunCommand(Bin() + " motion synth --clips-per-kind 1 --infeasible-per-kind 1 --out " + dataset_, &out), 0) << out;
+    ASSERT_EQ(RunCommand(Bin() + " -j2 train --config " + Config() + " --runs-root " + root_ + " --run full " + Common() +
+                             " run.iterations=10",
+                         &out),
+              0)
+        << out;
+  }
+  static void TearDownTestSuite() { fs::remove_all(root_); }
+  static std::string Bin() { return MIMICPOOL_BINARY; }
+  static std::string Config() { return ResolveDataPath("tests/testdata/teacher_smoke.toml"); }
+  static std::string Common() { return "'motion.datasets=[\"" + dataset_ + "\"]' ppo.num_envs=16 ppo.steps_per_env=8"; }
+  static std::string root_, dataset_;
+};
+std::string TrainE2E::root_, TrainE2E::dataset_;
+
+// metrics.csv without the wall-clock columns (samples/s and seconds differ between runs by nature).
+std::vector<std::string> DeterministicRows(const std::string& path) {
+  std::istringstream in(ReadText(path));
+  std::string line;
+  std::vector<std::string> rows;
+  while (std::getline(in, line)) {
+    std::stringstream ss(line);
+    std::string cell, kept;
+    for (int col = 0; std::getline(ss, cell, ','); ++col)
+      if (col < 2 || col > 4) kept += cell + ",";
+    rows.push_back(kept);
+  }
+  return rows;
+}
+
+TEST_F(TrainE2E, RunDirectoryHoldsConfigMetricsCheckpointAndLog) {
+  for (const char* f : {"config.toml", "metrics.csv", "checkpoint.pt", "train.log"})
+    EXPECT_TRUE(fs::exists(root_ + "/full/" + f)) << f;
+  const auto rows = DeterministicRows(root_ + "/full/metrics.csv");
+  EXPECT_EQ(rows.size(), 11u);  // header + 10 iterations
+  EXPECT_NE(ReadText(root_ + "/full/metrics.csv").find("rew/key_body"), std::string::npos);
+}
+
+TEST_F(TrainE2E, FivePlusResumePlusFiveEqualsTenInOneGo) {
+  std::string out;
+  ASSERT_EQ(RunCommand(Bin() + " -j2 train --config " + Config() + " --runs-root " + root_ + " --run half " + Common() +
+                           " run.iterations=5",
+                       &out),
+            0)
+      << out;
+  ASSERT_EQ(RunCommand(Bin() + " -j2 train --resume " + root_ + "/half run.iterations=10", &out), 0) << out;
+  EXPECT_NE(out.find("resumed"), std::string::npos) << out;
+  const auto full = DeterministicRows(root_ + "/full/metrics.csv");
+  const auto resumed = DeterministicRows(root_ + "/half/metrics.csv");
+  ASSERT_EQ(full.size(), resumed.size());
+  for (size_t i = 0; i < full.size(); ++i) EXPECT_EQ(full[i], resumed[i]) << "row " << i;
+}
+
+TEST_F(TrainE2E, ExportRoundTripsInCppAndPython) {
+  std::string out;
+  const std::string pt = root_ + "/policy.pt";
+  ASSERT_EQ(RunCommand(Bin() + " export " + root_ + "/full --out " + pt, &out), 0) << out;
+  ASSERT_TRUE(fs::exists(root_ + "/policy.json"));
+  EXPECT_NE(ReadText(root_ + "/policy.json").find("\"joint_names\""), std::string::npos);
+  LoadedPolicy p = LoadRunPolicy(root_ + "/full");
+  torch::jit::Module m = torch::jit::load(pt);
+  torch::manual_seed(5);
+  const int dim = p.shared->spec.obs_groups[0].dim;
+  const torch::Tensor obs = torch::randn({64, dim}) * 2;
+  torch::NoGradGuard ng;
+  const torch::Tensor expected = p.model->ActionMean(p.model->actor_norm->forward(obs));
+  const torch::Tensor got = m.forward({obs}).toTensor();
+  EXPECT_LT((expected - got).abs().max().item<double>(), 1e-5);
+  // The same with Debian's python3-torch.
+  const std::string inputs = root_ + "/inputs.pt";
+  torch::jit::Module holder("Holder");
+  holder.register_buffer("obs", obs);
+  holder.register_buffer("expected", expected);
+  holder.save(inputs);
+  const std::string py = "/usr/bin/python3";
+  if (RunCommand(py + " -c 'import torch'", &out) != 0) GTEST_SKIP() << "python3-torch not installed: " << out;
+  ASSERT_EQ(RunCommand(py + " -c \"import torch; m = torch.jit.load('" + pt + "'); h = torch.jit.load('" + inputs +
+                           "'); print('maxdiff', float((m(h.obs) - h.expected).abs().max()))\"",
+                       &out),
+            0)
+      << out;
+  const auto pos = out.find("maxdiff ");
+  ASSERT_NE(pos, std::string::npos) << out;
+  EXPECT_LT(std::stod(out.substr(pos + 8)), 1e-5) << out;
+}
+
+TEST_F(TrainE2E, EvalOfPolicyFileEqualsEvalOfRunDirectory) {
+  std::string out;
+  const std::string pt = root_ + "/policy_eval.pt";
+  ASSERT_EQ(RunCommand(Bin() + " export " + root_ + "/full --out " + pt, &out), 0) << out;
+  ASSERT_EQ(RunCommand(Bin() + " -j2 eval --policy " + root_ + "/full --motions " + dataset_ + " --split test --out " +
+                           root_ + "/eval_dir",
+                       &out),
+            0)
+      << out;
+  EXPECT_NE(out.find("| Method | Succ"), std::string::npos) << out;
+  ASSERT_EQ(RunCommand(Bin() + " -j2 eval --policy " + pt + " --motions " + dataset_ + " --split test --out " + root_ +
+                           "/eval_pt",
+                       &out),
+            0)
+      << out;
+  EXPECT_EQ(ReadText(root_ + "/eval_dir/eval.csv"), ReadText(root_ + "/eval_pt/eval.csv"));
+  const std::string csv = ReadText(root_ + "/eval_dir/eval.csv");
+  EXPECT_NE(csv.find("e_g_mpjpe_mm"), std::string::npos);
+  EXPECT_GE(std::count(csv.begin(), csv.end(), '\n'), 4) << "a header and a row per test clip";
+}
+
+TEST_F(TrainE2E, BadArgumentsGiveClearErrors) {
+  std::string out;
+  EXPECT_EQ(RunCommand(Bin() + " eval --policy " + root_ + "/nope --motions " + dataset_, &out), 1);
+  EXPECT_NE(out.find("policy not found"), std::string::npos) << out;
+  EXPECT_EQ(RunCommand(Bin() + " train --config " + Config() + " --runs-root " + root_ + " ppo.num_envz=3", &out), 1);
+  EXPECT_NE(out.find("unknown key 'ppo.num_envz'"), std::string::npos) << out;
+  EXPECT_EQ(RunCommand(Bin() + " train --config " + Config() + " --runs-root " + root_ + " --run full " + Common(), &out), 1);
+  EXPECT_NE(out.find("already holds a run"), std::string::npos) << out;
+}
+
+}  // namespace
+}  // namespace mimicpool
