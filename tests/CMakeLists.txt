@@ -9,6 +9,7 @@ function(mimicpool_test name)
   add_executable(${name} ${ARGN})
   target_link_libraries(${name} PRIVATE GTest::gtest_main mimicpool_test_util mimicpool_warnings)
   target_compile_definitions(${name} PRIVATE MIMICPOOL_BINARY="$<TARGET_FILE:mimicpool>")
+  add_dependencies(${name} mimicpool)  # tests drive the binary too
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES ENVIRONMENT "OPENBLAS_NUM_THREADS=1;OMP_WAIT_POLICY=PASSIVE")
 endfunction()
 
@@ -32,4 +33,3 @@ mimicpool_test(trainer_tests trainer/ppo_test.cc trainer/train_e2e_test.cc train
 find_package(Torch REQUIRED)
 target_include_directories(trainer_tests SYSTEM PRIVATE ${TORCH_INCLUDE_DIRS})
 target_link_libraries(trainer_tests PRIVATE mimicpool_trainer ${TORCH_LIBRARIES})
-add_dependencies(trainer_tests mimicpool)

@@ -32,7 +32,7 @@ void AddTrainerCommands(CLI::App& app, CLI::App& bench, Commands& commands) {
   commands.push_back({c, [distill] { return Train(*distill); }});
 
   auto eval = std::make_shared<EvalOptions>();
-  std::string* dr = new std::string("off");
+  auto dr = std::make_shared<std::string>("off");
   c = app.add_subcommand("eval", "play every clip with deterministic actions; H2O's metrics per clip and over the set");
   c->add_option("--policy", eval->policy, "a run directory or an exported policy.pt")->required();
   c->add_option("--motions", eval->motions, "motion datasets (.h5)")->required();

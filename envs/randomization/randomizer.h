@@ -39,7 +39,13 @@ struct DrConfig {
   RangeTerm hand_push_duration{false, 1.0, 3.0};
   std::vector<std::string> hand_bodies = {"left_wrist_yaw_link", "right_wrist_yaw_link"};
 
-  bool ModifiesModel() const { return friction.enabled || base_mass.enabled || link_mass.enabled || base_com.enabled || gravity.enabled; }
+  // Terms that write model fields need an env-owned mjModel copy: motor strength widens the actuators'
+  // ctrlrange (else MuJoCo would clip a stronger motor back to the nominal limit), and Kd lives in the
+  // model's joint damping when the PD damping is implicit.
+  bool ModifiesModel() const {
+    return friction.enabled || base_mass.enabled || link_mass.enabled || base_com.enabled || gravity.enabled ||
+           motor_strength.enabled || kd.enabled;
+  }
 };
 
 DrConfig ParseDrConfig(const ConfigSection& section);

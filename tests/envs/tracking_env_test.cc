@@ -78,7 +78,7 @@ TEST(EnvPool, SameSeedGivesBitwiseIdenticalBatchesOn1To3Threads) {
 
 TEST(EnvPool, RandomActionsNeverPutNaNInAnyBuffer) {
   auto shared = TestShared();
-  const int envs = 64, steps = 10000 / 64 * 4;  // 40k env-steps: many falls and resets
+  const int envs = 64, steps = 10000;  // 640k env-steps: many falls and resets
   auto pool = MakeTrackingPool(shared, envs, 2, 11);
   pool->Reset();
   std::mt19937_64 rng(1);
@@ -123,6 +123,24 @@ TEST(TrackingEnv, ObservationAfterAResetMatchesAFreshEnv) {
   for (size_t g = 0; g < a.obs.size(); ++g)
     for (size_t k = 0; k < a.obs[g].size(); ++k)
       ASSERT_NEAR(a.obs[g][k], b.obs[g][k], 1e-5) << "group " << g << " index " << k;
+}
+
+TEST(TrackingEnv, FixedJointsIgnoreTheirActions) {
+  std::vector<std::string> o = kQuiet;
+  o.push_back("task.fixed_joints=[\"left_wrist_roll_joint\", \"left_wrist_pitch_joint\", \"left_wrist_yaw_joint\"]");
+  auto shared = TestShared(o);
+  TrackingEnv env(shared, 1, 0);
+  SlotBuffers s(shared->spec);
+  env.QueueClip(0, 0.0);
+  env.Reset(s.slot);
+  std::vector<float> act(29, 0.f);
+  act[19] = act[20] = act[21] = 5.f;  // left wrist: would be 2.5 rad off the default pose
+  act[26] = 2.f;                      // right wrist roll: free, it moves
+  for (int k = 0; k < 10; ++k) env.Step(act.data(), s.slot);
+  const auto& pose = shared->config.robot.default_pose;
+  for (int j : {19, 20, 21}) EXPECT_NEAR(env.state().q[j], pose[j], 0.05) << shared->config.robot.joint_names[j];
+  EXPECT_GT(std::abs(env.state().q[26] - pose[26]), 0.3);
+  EXPECT_EQ(env.state().action[19], 0.0) << "the fixed joint's action is dropped";
 }
 
 TEST(TrackingEnv, PerfectTrackingAtResetScoresHigh) {

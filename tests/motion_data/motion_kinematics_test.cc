@@ -119,6 +119,24 @@ TEST(G1Csv, CsvToHdf5RoundTripKeepsTheValues) {
   EXPECT_DOUBLE_EQ(back.clips[0].joint_pos[5], v[12]);
 }
 
+TEST(G1Csv, ImportCommandReadsAFolderAndInfoAndCheckReadTheDataset) {
+  REQUIRE_REFERENCE(dir, "motions/g1moves/csv");
+  TempDir tmp;
+  const std::string bin = MIMICPOOL_BINARY, out = tmp.Path("g1moves.h5");
+  std::string log;
+  ASSERT_EQ(::mimicpool::testing::RunCommand(bin + " motion import --format g1csv --fps 60 " + dir + " --out " + out, &log), 0) << log;
+  EXPECT_NE(log.find("12 clips"), std::string::npos) << log;
+  ASSERT_EQ(::mimicpool::testing::RunCommand(bin + " motion info " + out, &log), 0) << log;
+  EXPECT_NE(log.find("B_SpinKarate"), std::string::npos) << log;
+  // Real clips may warn (fast spins) but none is broken: exit 0.
+  EXPECT_EQ(::mimicpool::testing::RunCommand(bin + " motion check " + out, &log), 0) << log;
+  // A text file where a dataset is expected: a clear error, exit 1, no output written.
+  WriteFile(tmp.Path("bad.csv"), "1,2,3\n");
+  EXPECT_EQ(::mimicpool::testing::RunCommand(bin + " motion import --format g1csv --fps 30 " + tmp.Path("bad.csv") + " --out " + tmp.Path("bad.h5"), &log), 1);
+  EXPECT_NE(log.find("bad.csv:1: expected 36 comma-separated numbers"), std::string::npos) << log;
+  EXPECT_FALSE(std::filesystem::exists(tmp.Path("bad.h5")));
+}
+
 // ---- kinematics against the dataset authors' body positions ----
 
 std::vector<std::vector<double>> ReadBodyPos(const std::string& path) {

@@ -135,6 +135,23 @@ TEST_F(TrainE2E, EvalOfPolicyFileEqualsEvalOfRunDirectory) {
   EXPECT_GE(std::count(csv.begin(), csv.end(), '\n'), 4) << "a header and a row per test clip";
 }
 
+TEST_F(TrainE2E, SignalSavesACheckpointAndTheRunResumes) {
+  std::string out;
+  // SIGINT after 4 s: the iteration in progress finishes, a checkpoint is written, exit status 0.
+  const int status = RunCommand("timeout --preserve-status -s INT 4 " + Bin() + " -j2 train --config " + Config() + " --runs-root " + root_ +
+                                    " --run interrupted " + Common() + " run.iterations=100000",
+                                &out);
+  EXPECT_EQ(status, 0) << out;
+  EXPECT_NE(out.find("interrupted at iteration"), std::string::npos) << out;
+  ASSERT_TRUE(fs::exists(root_ + "/interrupted/checkpoint.pt"));
+  const auto rows = DeterministicRows(root_ + "/interrupted/metrics.csv");
+  const int done = static_cast<int>(rows.size()) - 1;
+  ASSERT_GT(done, 0);
+  ASSERT_EQ(RunCommand(Bin() + " -j2 train --resume " + root_ + "/interrupted run.iterations=" + std::to_string(done + 2), &out), 0)
+      << out;
+  EXPECT_EQ(DeterministicRows(root_ + "/interrupted/metrics.csv").size(), rows.size() + 2);
+}
+
 TEST_F(TrainE2E, BadArgumentsGiveClearErrors) {
   std::string out;
   EXPECT_EQ(RunCommand(Bin() + " eval --policy " + root_ + "/nope --motions " + dataset_, &out), 1);

@@ -91,7 +91,10 @@ int Evaluate(const EvalOptions& o) {
   if (o.motions.empty()) throw Error("eval: --motions is required");
   Config cfg = Config::FromString(config_text, o.policy + " (training config)");
   cfg.ApplyOverride("task.mode=\"eval\"");
-  if (!o.dr) DisableDr(cfg);
+  if (!o.dr) {
+    DisableDr(cfg);
+    cfg.ApplyOverride("observations.noise=false");
+  }
   TrackingConfig task = ParseTrackingConfig(cfg);
   task.datasets = o.motions;
   task.splits = o.split.empty() ? std::vector<std::string>{} : std::vector<std::string>{o.split};
@@ -101,6 +104,13 @@ int Evaluate(const EvalOptions& o) {
   const int n = std::min(clips, o.num_envs > 0 ? o.num_envs : 64);
   auto pool = MakeTrackingPool(shared, n, ConfiguredThreads(), 12345);
   const int g = shared->spec.GroupIndex(group);
+  if (g < 0) throw Error(o.policy + ": the policy reads observation group '" + group + "', which the task does not have");
+  {
+    const torch::Tensor probe = module.forward({torch::zeros({1, shared->spec.obs_groups[g].dim})}).toTensor();
+    if (probe.dim() != 2 || probe.size(1) != shared->spec.action_dim)
+      throw Error(o.policy + ": the policy gives " + std::to_string(probe.size(-1)) + " actions, the task expects " +
+                  std::to_string(shared->spec.action_dim));
+  }
   const BatchView v = pool->view();
   // Env i plays clips i, i + n, i + 2n, ...
   std::vector<int> next(n);

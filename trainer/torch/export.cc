@@ -55,7 +55,10 @@ std::string DeploymentJson(const TrackingShared& shared, const std::string& grou
   j["joint_names"] = rc.joint_names;
   j["default_pose"] = rc.default_pose;
   j["action_scale"] = rc.action_scale;
-  j["action"] = "joint targets q* = default_pose + action_scale * action, robot joint order";
+  j["action"] = "joint targets q* = default_pose + action_scale * action, robot joint order; the trainer clips each "
+                "action to +-action_clip and zeroes fixed_joints before use, and last_action in the observation is "
+                "that processed action (zeros on the first frame of an episode)";
+  j["action_clip"] = shared.config.action_clip;
   j["kp"] = rc.kp;
   j["kd"] = rc.kd;
   j["torque_limit"] = rc.torque_limit;
@@ -69,7 +72,8 @@ std::string DeploymentJson(const TrackingShared& shared, const std::string& grou
   j["observation"]["history"] =
       group == "student" ? "proprio_history holds the last " + std::to_string(shared.config.obs.history) +
                                " proprioception frames (oldest first), kept by the caller: after each step append the "
-                               "current frame's 5 proprio terms (base_ang_vel .. last_action, as fed) and drop the oldest"
+                               "current frame's 5 proprio terms (base_ang_vel .. last_action, as fed) and drop the oldest; "
+                               "at the start of an episode every history slot holds the first frame"
                          : "none";
   j["future_steps"] = shared.config.obs.future_steps;
   j["key_points"] = rc.key_points;

@@ -3,6 +3,7 @@
 #include <chrono>
 #include <cmath>
 #include <csignal>
+#include <cstdlib>
 #include <cstdio>
 #include <filesystem>
 #include <sstream>
@@ -253,8 +254,13 @@ void Runner::WriteMetricsHeader(bool resume, int iteration) {
     std::getline(in, line);
     if (line != head) throw Error(path + ": columns differ from this version's; cannot resume into it");
     kept = line + "\n";
-    while (std::getline(in, line))
-      if (!line.empty() && std::stoi(line.substr(0, line.find(','))) <= iteration) kept += line + "\n";
+    while (std::getline(in, line)) {
+      if (line.empty()) continue;
+      char* end = nullptr;
+      const long row_iteration = std::strtol(line.c_str(), &end, 10);
+      if (end == line.c_str() || *end != ',') throw Error(path + ": damaged row '" + line.substr(0, 40) + "'");
+      if (row_iteration <= iteration) kept += line + "\n";
+    }
     WriteTextAtomically(path, kept);
     metrics_.open(path, std::ios::app);
   } else {
@@ -315,6 +321,8 @@ int Runner::LoadCheckpoint() {
     return iteration;
   } catch (const c10::Error& e) {
     throw Error(path + ": cannot restore the checkpoint (" + std::string(e.what_without_backtrace()).substr(0, 300) + ")");
+  } catch (const Error& e) {
+    throw Error(path + ": cannot restore the checkpoint: " + e.what());
   }
 }
 
@@ -356,9 +364,12 @@ int Runner::Run(bool resume) {
       const torch::Tensor tmu = teacher_mu_.reshape({samples, -1}), tsig = teacher_sigma_.reshape({samples, -1});
       if (distill_->method == "dagger") {
         rl_scale = 0.0;
-        extra = [tmu](const torch::Tensor& idx, const torch::Tensor& mean, const torch::Tensor&) {
-          const torch::Tensor loss = (mean - tmu.index_select(0, idx)).pow(2).mean();
-          return std::make_pair(loss, loss.item<double>());
+        // The teacher's mean action by MSE; the std follows the teacher's too (nothing else would move it
+        // without the PPO loss, and the student collects with it).
+        extra = [tmu, tsig](const torch::Tensor& idx, const torch::Tensor& mean, const torch::Tensor& std) {
+          const torch::Tensor mse = (mean - tmu.index_select(0, idx)).pow(2).mean();
+          const torch::Tensor std_loss = (std.log() - tsig.index_select(0, idx).log()).pow(2).mean();
+          return std::make_pair(mse + std_loss, mse.item<double>());
         };
       } else {
         extra = [tmu, tsig, lambda](const torch::Tensor& idx, const torch::Tensor& mean, const torch::Tensor& std) {

@@ -49,6 +49,18 @@ int Train(const TrainOptions& o) {
     distill->teacher = teacher.model;
     distill->method = o.method;
     distill->teacher_group = teacher.shared->spec.GroupIndex(teacher.setup.train.run.actor_group);
+    // The teacher reads its group from the student's envs: the two task configs must agree on it.
+    const TrackingConfig& student_task = setup.task;
+    const auto student_robot = Robot::Load(student_task.robot);
+    const int student_dim = MakeObsLayout(student_task, static_cast<int>(student_robot->key_points().size()),
+                                          DrObservationDim(student_robot->num_joints()))
+                                .group(teacher.setup.train.run.actor_group)
+                                .dim;
+    const int teacher_dim = teacher.shared->spec.obs_groups[distill->teacher_group].dim;
+    if (student_dim != teacher_dim)
+      throw Error("distill: the teacher in " + o.teacher_dir + " reads " + std::to_string(teacher_dim) + " '" +
+                  teacher.setup.train.run.actor_group + "' observations, the student's task gives " +
+                  std::to_string(student_dim) + " (use the teacher's [observations] settings in the student config)");
   }
   Runner runner(std::move(setup), run_dir, std::move(distill));
   return runner.Run(resume);

@@ -17,6 +17,8 @@ TrackingConfig ParseTrackingConfig(const Config& config) {
   if (c.mode != "train" && c.mode != "eval") throw Error(t.Where("mode") + ": expected \"train\" or \"eval\"");
   c.max_episode_s = t.GetDouble("max_episode_s", c.max_episode_s);
   c.action_clip = t.GetDouble("action_clip", c.action_clip);
+  if (!(c.max_episode_s > 0)) throw Error(t.Where("max_episode_s") + ": expected seconds > 0");
+  if (!(c.action_clip > 0)) throw Error(t.Where("action_clip") + ": expected a value > 0");
   if (t.Has("fixed_joints")) c.fixed_joints = t.GetStrings("fixed_joints");
   for (const auto& j : c.fixed_joints)
     if (std::find(c.robot.joint_names.begin(), c.robot.joint_names.end(), j) == c.robot.joint_names.end())
@@ -42,6 +44,7 @@ TrackingConfig ParseTrackingConfig(const Config& config) {
   c.obs.history = o.GetInt("history", c.obs.history);
   if (c.obs.history < 0) throw Error(o.Where("history") + ": expected >= 0");
   c.obs.projected_gravity = o.GetBool("projected_gravity", c.obs.projected_gravity);
+  c.obs.noise = o.GetBool("noise", c.obs.noise);
   c.obs.ang_vel_scale = o.GetDouble("ang_vel_scale", c.obs.ang_vel_scale);
   c.obs.joint_vel_scale = o.GetDouble("joint_vel_scale", c.obs.joint_vel_scale);
   c.obs.noise_ang_vel = o.GetDouble("noise_ang_vel", c.obs.noise_ang_vel);

@@ -45,6 +45,7 @@ struct ObservationConfig {
   std::vector<int> future_steps;  // policy steps ahead of the teacher's reference frames
   int history = 10;               // student: proprioception frames of history
   bool projected_gravity = false; // orientation as projected gravity (3) instead of roll, pitch (2)
+  bool noise = true;              // student sensor noise on (eval turns it off unless --dr on)
   double ang_vel_scale = 0.25, joint_vel_scale = 0.05;
   // Student sensor noise (uniform +- value, in the units before scaling).
   double noise_ang_vel = 0.2, noise_gravity = 0.05, noise_joint_pos = 0.01, noise_joint_vel = 1.5;

@@ -138,7 +138,10 @@ std::shared_ptr<TrackingShared> MakeTrackingShared(const TrackingConfig& config,
     add(std::string("eval/") + n);
   s->info_eval_body0 = static_cast<int>(info.size());
   const mjModel* m = s->robot->model();
-  for (int b = 1; b < m->nbody; ++b) add(std::string("eval_body/") + mj_id2name(m, mjOBJ_BODY, b));
+  for (int b = 1; b < m->nbody; ++b) {
+    const char* name = mj_id2name(m, mjOBJ_BODY, b);
+    add(std::string("eval_body/") + (name ? name : "body" + std::to_string(b)));
+  }
   return s;
 }
 
@@ -378,7 +381,7 @@ void TrackingEnv::WriteReferenceFrame(const ReferenceState& r, bool key_points, 
 void TrackingEnv::WriteProprio(float* out, bool noisy) {
   const ObservationConfig& o = cfg_.obs;
   const int nj = robot_.num_joints();
-  auto n = [&](double amp) { return noisy ? Noise(amp) : 0.0; };
+  auto n = [&](double amp) { return noisy && cfg_.obs.noise ? Noise(amp) : 0.0; };
   int k = 0;
   for (int i = 0; i < 3; ++i) out[k++] = static_cast<float>((state_.ang_vel_b[i] + n(o.noise_ang_vel)) * o.ang_vel_scale);
   if (o.projected_gravity) {
@@ -533,8 +536,12 @@ void TrackingEnv::Step(const float* action, const StepSlot& slot) {
     time_out = reason == kTermNone && (time_ >= duration - 1e-9 || (!cfg_.eval_mode() && steps_ >= max_steps));
   }
   if (!std::isfinite(reward)) {
+    // Treated as a blow-up: terminated (not a time-out), counted.
     reward = 0;
     reason = kTermPhysics;
+    time_out = false;
+    ++physics_resets_;
+    info[shared_->info_physics] = 1;
   }
   episode_return_ += reward;
   *slot.reward = static_cast<float>(reward);
@@ -542,8 +549,11 @@ void TrackingEnv::Step(const float* action, const StepSlot& slot) {
   *slot.truncated = time_out;
   info[shared_->info_hand_push] = hand_pushed ? 1.f : 0.f;
   if (reason != kTermNone || time_out) {
-    const double duration = shared_->motions->duration(clip_);
-    const double fraction = duration - start_time_ > 1e-9 ? (time_ - start_time_) / (duration - start_time_) : 1.0;
+    // Progress through the part of the clip this episode could reach (a step cap on a long clip is not a
+    // failure to track it).
+    const double max_s = cfg_.eval_mode() ? 1e30 : cfg_.max_episode_s;
+    const double reachable = std::min(shared_->motions->duration(clip_), start_time_ + max_s);
+    const double fraction = reachable - start_time_ > 1e-9 ? (time_ - start_time_) / (reachable - start_time_) : 1.0;
     info[shared_->info_done] = 1;
     info[shared_->info_time_out] = time_out;
     info[shared_->info_length] = static_cast<float>(steps_);
@@ -555,7 +565,7 @@ void TrackingEnv::Step(const float* action, const StepSlot& slot) {
     if (cfg_.eval_mode()) {
       if (reason == kTermPhysics && eval_.failed == 0) {
         eval_.failed = 1;
-        eval_.fail_frame = eval_frame_ + 1;
+        eval_.fail_frame = ok ? eval_frame_ : eval_frame_ + 1;  // a bad reward: that frame was counted
       }
       eval_.Write(info + shared_->info_eval0);
       for (size_t b = 0; b < eval_body_.size(); ++b) info[shared_->info_eval_body0 + b] = static_cast<float>(eval_body_[b]);
@@ -579,15 +589,16 @@ void TrackingEnv::AccumulateEval(bool failed) {
   const std::vector<double>& q = ref_.body_w;
   const size_t nb = p.size() / 3;
   auto norm3 = [](double x, double y, double z) { return std::sqrt(x * x + y * y + z * z); };
+  const size_t r = 3 * static_cast<size_t>(robot_.root_body() - 1);  // body_w starts at body 1
   ++eval_frame_;
   double g = 0, l = 0;
   for (size_t b = 0; b < nb; ++b) {
     const double e = norm3(p[3 * b] - q[3 * b], p[3 * b + 1] - q[3 * b + 1], p[3 * b + 2] - q[3 * b + 2]);
     g += e;
     eval_body_[b] += e;
-    // Root-relative: body 0 is the root body.
-    l += norm3(p[3 * b] - p[0] - (q[3 * b] - q[0]), p[3 * b + 1] - p[1] - (q[3 * b + 1] - q[1]),
-               p[3 * b + 2] - p[2] - (q[3 * b + 2] - q[2]));
+    // Root-relative positions.
+    l += norm3(p[3 * b] - p[r] - (q[3 * b] - q[r]), p[3 * b + 1] - p[r + 1] - (q[3 * b + 1] - q[r + 1]),
+               p[3 * b + 2] - p[r + 2] - (q[3 * b + 2] - q[r + 2]));
   }
   eval_.frames += 1;
   eval_.global += g / nb;
@@ -714,6 +725,11 @@ void TrackingEnv::LoadState(const std::string& state) {
   GetVec(is, dr_.kd_scale);
   GetVec(is, dr_.strength);
   Get(is, dr_.delay_substeps);
+  const size_t nj = static_cast<size_t>(robot_.num_joints());
+  if (history_.size() != static_cast<size_t>(cfg_.obs.history) * shared_->layout.proprio_dim || dr_.kp_scale.size() != nj ||
+      dr_.kd_scale.size() != nj || dr_.strength.size() != nj || state_.action.size() != nj || qd.size() != nj ||
+      hand_force_.size() != 3 * shared_->randomizer->hand_bodies().size())
+    throw Error("env " + std::to_string(env_index_) + " state: sizes differ from this task config (saved with another config?)");
   shared_->randomizer->Apply(dr_, own_model_.get(), &gains_);
   // Only the previous action and joint velocities carry into the next Step; everything else it uses is
   // recomputed from the restored physics state. mj_forward may rewrite the solver's warm start, which
