@@ -53,34 +53,44 @@ class PartTimer {
 
 double WrapAngle(double a) { return std::atan2(std::sin(a), std::cos(a)); }
 
-template <typename T>
-void Put(std::ostringstream& os, const T& v) {
-  os.write(reinterpret_cast<const char*>(&v), sizeof(T));
-}
-template <typename T>
-void Get(std::istringstream& is, T& v) {
-  is.read(reinterpret_cast<char*>(&v), sizeof(T));
-  if (!is) throw Error("env state: truncated");
-}
-void PutVec(std::ostringstream& os, const std::vector<double>& v) {
-  Put(os, v.size());
-  os.write(reinterpret_cast<const char*>(v.data()), v.size() * sizeof(double));
-}
-void GetVec(std::istringstream& is, std::vector<double>& v) {
-  size_t n;
-  Get(is, n);
-  if (n > (1u << 24)) throw Error("env state: corrupt vector size");
-  v.resize(n);
-  is.read(reinterpret_cast<char*>(v.data()), n * sizeof(double));
-  if (!is) throw Error("env state: truncated");
-}
-void PutArr(std::ostringstream& os, const double* v, int n) { os.write(reinterpret_cast<const char*>(v), n * sizeof(double)); }
-void GetArr(std::istringstream& is, double* v, int n) {
-  is.read(reinterpret_cast<char*>(v), n * sizeof(double));
-  if (!is) throw Error("env state: truncated");
-}
-
 }  // namespace
+
+// One description of the env's state for both directions: Writing appends the fields to a string,
+// reading takes them back in the same order (and checks the lengths).
+class StateArchive {
+ public:
+  explicit StateArchive(std::string* out) : out_(out) {}
+  explicit StateArchive(const std::string& in) : in_(&in) {}
+  bool reading() const { return in_ != nullptr; }
+  template <typename T>
+  void Value(T& v) {
+    Bytes(&v, sizeof(T));
+  }
+  void Array(double* v, int n) { Bytes(v, n * sizeof(double)); }
+  void Vector(std::vector<double>& v) {
+    uint64_t n = v.size();
+    Value(n);
+    if (reading()) {
+      if (n > (1u << 24)) throw Error("env state: corrupt vector size");
+      v.resize(n);
+    }
+    Bytes(v.data(), n * sizeof(double));
+  }
+
+ private:
+  void Bytes(void* p, size_t n) {
+    if (!reading()) {
+      out_->append(static_cast<const char*>(p), n);
+      return;
+    }
+    if (pos_ + n > in_->size()) throw Error("env state: truncated");
+    std::memcpy(p, in_->data() + pos_, n);
+    pos_ += n;
+  }
+  std::string* out_ = nullptr;
+  const std::string* in_ = nullptr;
+  size_t pos_ = 0;
+};
 
 std::shared_ptr<TrackingShared> MakeTrackingShared(const TrackingConfig& config, std::shared_ptr<MotionLibrary> motions,
                                                    bool load_motions) {
@@ -638,93 +648,68 @@ void TrackingEnv::AfterStep() {
   pending_clip_ = -1;
 }
 
-std::string TrackingEnv::SaveState() const {
-  std::ostringstream os;
-  os << rng_ << '\n';
-  const mjData* d = data_.get();
-  PutArr(os, d->qpos, model_->nq);
-  PutArr(os, d->qvel, model_->nv);
-  PutArr(os, d->qacc_warmstart, model_->nv);
-  PutArr(os, d->ctrl, model_->nu);
-  PutArr(os, d->xfrc_applied, 6 * model_->nbody);
-  Put(os, d->time);
-  Put(os, clip_);
-  Put(os, queued_clip_);
-  Put(os, queued_time_);
-  Put(os, time_);
-  Put(os, start_time_);
-  Put(os, steps_);
-  Put(os, episode_return_);
-  Put(os, episode_terms_);
-  Put(os, past_actions_.size());
-  for (const auto& a : past_actions_) PutVec(os, a);
-  PutVec(os, history_);
-  PutVec(os, prev_foot_xy_);
-  PutVec(os, air_time_);
-  PutVec(os, state_.action);
-  PutVec(os, state_.qd);
-  Put(os, base_push_countdown_);
-  Put(os, hand_push_countdown_);
-  Put(os, hand_push_left_);
-  PutVec(os, hand_force_);
-  Put(os, physics_resets_);
+void TrackingEnv::SerializeState(StateArchive& ar) {
+  mjData* d = data_.get();
+  ar.Array(d->qpos, model_->nq);
+  ar.Array(d->qvel, model_->nv);
+  ar.Array(d->qacc_warmstart, model_->nv);
+  ar.Array(d->ctrl, model_->nu);
+  ar.Array(d->xfrc_applied, 6 * model_->nbody);
+  ar.Value(d->time);
+  ar.Value(clip_);
+  ar.Value(queued_clip_);
+  ar.Value(queued_time_);
+  ar.Value(time_);
+  ar.Value(start_time_);
+  ar.Value(steps_);
+  ar.Value(episode_return_);
+  ar.Value(episode_terms_);
+  uint64_t n = past_actions_.size();
+  ar.Value(n);
+  if (n != past_actions_.size()) throw Error("env state: action history size differs (config changed?)");
+  for (auto& a : past_actions_) ar.Vector(a);
+  ar.Vector(history_);
+  ar.Vector(prev_foot_xy_);
+  ar.Vector(air_time_);
+  ar.Vector(state_.action);
+  ar.Vector(state_.qd);
+  ar.Value(base_push_countdown_);
+  ar.Value(hand_push_countdown_);
+  ar.Value(hand_push_left_);
+  ar.Vector(hand_force_);
+  ar.Value(physics_resets_);
   // The DR sample (re-applied on load).
-  PutArr(os, &dr_.friction, 1);
-  PutArr(os, &dr_.base_mass, 1);
-  PutArr(os, &dr_.link_mass, 1);
-  PutArr(os, dr_.base_com, 3);
-  PutArr(os, dr_.gravity, 3);
-  PutVec(os, dr_.kp_scale);
-  PutVec(os, dr_.kd_scale);
-  PutVec(os, dr_.strength);
-  Put(os, dr_.delay_substeps);
-  return os.str();
+  ar.Value(dr_.friction);
+  ar.Value(dr_.base_mass);
+  ar.Value(dr_.link_mass);
+  ar.Array(dr_.base_com, 3);
+  ar.Array(dr_.gravity, 3);
+  ar.Vector(dr_.kp_scale);
+  ar.Vector(dr_.kd_scale);
+  ar.Vector(dr_.strength);
+  ar.Value(dr_.delay_substeps);
+}
+
+std::string TrackingEnv::SaveState() const {
+  std::ostringstream rng;
+  rng << rng_;
+  std::string out = rng.str() + '\n';
+  StateArchive ar(&out);
+  const_cast<TrackingEnv*>(this)->SerializeState(ar);  // writing does not modify
+  return out;
 }
 
 void TrackingEnv::LoadState(const std::string& state) {
-  std::istringstream is(state);
-  is >> rng_;
-  is.get();
-  if (!is) throw Error("env state: bad RNG state");
+  const size_t newline = state.find('\n');
+  if (newline == std::string::npos) throw Error("env " + std::to_string(env_index_) + " state: bad RNG state");
+  std::istringstream rng(state.substr(0, newline));
+  rng >> rng_;
+  if (!rng) throw Error("env " + std::to_string(env_index_) + " state: bad RNG state");
+  const std::string body = state.substr(newline + 1);
+  StateArchive ar(body);
+  SerializeState(ar);
   mjData* d = data_.get();
-  GetArr(is, d->qpos, model_->nq);
-  GetArr(is, d->qvel, model_->nv);
-  GetArr(is, d->qacc_warmstart, model_->nv);
-  GetArr(is, d->ctrl, model_->nu);
-  GetArr(is, d->xfrc_applied, 6 * model_->nbody);
-  Get(is, d->time);
-  Get(is, clip_);
-  Get(is, queued_clip_);
-  Get(is, queued_time_);
-  Get(is, time_);
-  Get(is, start_time_);
-  Get(is, steps_);
-  Get(is, episode_return_);
-  Get(is, episode_terms_);
-  size_t n;
-  Get(is, n);
-  if (n != past_actions_.size()) throw Error("env state: action history size differs (config changed?)");
-  for (auto& a : past_actions_) GetVec(is, a);
-  GetVec(is, history_);
-  GetVec(is, prev_foot_xy_);
-  GetVec(is, air_time_);
-  GetVec(is, state_.action);
-  std::vector<double> qd;
-  GetVec(is, qd);
-  Get(is, base_push_countdown_);
-  Get(is, hand_push_countdown_);
-  Get(is, hand_push_left_);
-  GetVec(is, hand_force_);
-  Get(is, physics_resets_);
-  GetArr(is, &dr_.friction, 1);
-  GetArr(is, &dr_.base_mass, 1);
-  GetArr(is, &dr_.link_mass, 1);
-  GetArr(is, dr_.base_com, 3);
-  GetArr(is, dr_.gravity, 3);
-  GetVec(is, dr_.kp_scale);
-  GetVec(is, dr_.kd_scale);
-  GetVec(is, dr_.strength);
-  Get(is, dr_.delay_substeps);
+  const std::vector<double> qd = state_.qd;
   const size_t nj = static_cast<size_t>(robot_.num_joints());
   if (history_.size() != static_cast<size_t>(cfg_.obs.history) * shared_->layout.proprio_dim || dr_.kp_scale.size() != nj ||
       dr_.kd_scale.size() != nj || dr_.strength.size() != nj || state_.action.size() != nj || qd.size() != nj ||

@@ -19,6 +19,8 @@
 
 namespace mimicpool {
 
+class StateArchive;
+
 // What every env of one pool shares (read-only during a parallel step, except through AfterStep).
 struct TrackingShared {
   TrackingConfig config;
@@ -92,6 +94,8 @@ class TrackingEnv : public Env {
 
  private:
   void StartEpisode();
+  // Reads or writes everything the next Step depends on (see StateArchive in the .cc).
+  void SerializeState(StateArchive& ar);
   void ApplyPushes();
   bool Simulate(const double* action);
   void ReadState();
