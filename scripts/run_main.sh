@@ -8,14 +8,16 @@ bash scripts/install_deps.sh
 bash scripts/build.sh
 BIN=./build/trainer/mimicpool
 RUN="${RUN:-teacher_quickstart}"
+# ITERATIONS=N shortens the training (e.g. to try the whole pipeline in a minute).
+EXTRA=${ITERATIONS:+run.iterations=$ITERATIONS}
 DATA=runs/data/g1_default.h5
 mkdir -p runs/data
 [ -f "$DATA" ] || "$BIN" motion synth --no-infeasible --out "$DATA"
 "$BIN" motion check "$DATA" > runs/data/g1_default_check.txt
 if [ -f "runs/$RUN/checkpoint.pt" ]; then
-  "$BIN" train --resume "runs/$RUN"
+  "$BIN" train --resume "runs/$RUN" $EXTRA
 else
-  "$BIN" train --config configs/tasks/teacher_quickstart.toml --run "$RUN"
+  "$BIN" train --config configs/tasks/teacher_quickstart.toml --run "$RUN" $EXTRA
 fi
 "$BIN" export "runs/$RUN"
 "$BIN" eval --policy "runs/$RUN/policy.pt" --motions "$DATA" --split test --label "$RUN"

@@ -193,10 +193,13 @@ int Evaluate(const EvalOptions& o) {
   std::printf("| | All sequences | | | | | Successful sequences | | | |\n");
   std::printf("|---|---|---|---|---|---|---|---|---|---|\n");
   std::printf("| Method | Succ ↑ | E_g-mpjpe ↓ | E_mpjpe ↓ | E_acc ↓ | E_vel ↓ | E_g-mpjpe ↓ | E_mpjpe ↓ | E_acc ↓ | E_vel ↓ |\n");
-  std::printf("| %s | %.1f%% | %.1f | %.1f | %.2f | %.2f | %.1f | %.1f | %.2f | %.2f |\n", label.c_str(),
-              100 * a["success_rate"].get<double>(), a["e_g_mpjpe_mm"].get<double>(), a["e_mpjpe_mm"].get<double>(),
-              a["e_acc_mm_per_frame2"].get<double>(), a["e_vel_mm_per_frame"].get<double>(), s["e_g_mpjpe_mm"].get<double>(),
-              s["e_mpjpe_mm"].get<double>(), s["e_acc_mm_per_frame2"].get<double>(), s["e_vel_mm_per_frame"].get<double>());
+  char ok_cols[128] = " - | - | - | - ";  // no successful clip: nothing to average
+  if (ok.clips > 0)
+    std::snprintf(ok_cols, sizeof ok_cols, " %.1f | %.1f | %.2f | %.2f ", s["e_g_mpjpe_mm"].get<double>(),
+                  s["e_mpjpe_mm"].get<double>(), s["e_acc_mm_per_frame2"].get<double>(), s["e_vel_mm_per_frame"].get<double>());
+  std::printf("| %s | %.1f%% | %.1f | %.1f | %.2f | %.2f |%s|\n", label.c_str(), 100 * a["success_rate"].get<double>(),
+              a["e_g_mpjpe_mm"].get<double>(), a["e_mpjpe_mm"].get<double>(), a["e_acc_mm_per_frame2"].get<double>(),
+              a["e_vel_mm_per_frame"].get<double>(), ok_cols);
   std::printf("\n(E_g-mpjpe, E_mpjpe in mm; E_acc in mm/frame^2; E_vel in mm/frame; frames at %.0f Hz)\n", 1.0 / dt);
   return 0;
 }
