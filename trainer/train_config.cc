@@ -3,25 +3,12 @@
 #include "envs/common/error.h"
 
 namespace mimicpool {
-namespace {
-
-std::vector<int> Sizes(const ConfigSection& s, const std::string& key, const std::vector<int>& fallback) {
-  std::vector<double> d(fallback.begin(), fallback.end());
-  std::vector<int> out;
-  for (double v : s.GetDoubles(key, d)) {
-    if (v < 1 || v != static_cast<int>(v)) throw Error(s.Where(key) + ": expected layer sizes (whole numbers >= 1)");
-    out.push_back(static_cast<int>(v));
-  }
-  return out;
-}
-
-}  // namespace
 
 TrainConfig ParseTrainConfig(const Config& config) {
   TrainConfig c;
   const ConfigSection n = config.Section("network");
-  c.network.actor_hidden = Sizes(n, "actor_hidden", c.network.actor_hidden);
-  c.network.critic_hidden = Sizes(n, "critic_hidden", c.network.critic_hidden);
+  c.network.actor_hidden = n.GetPositiveInts("actor_hidden", c.network.actor_hidden, "layer sizes");
+  c.network.critic_hidden = n.GetPositiveInts("critic_hidden", c.network.critic_hidden, "layer sizes");
   c.network.activation = n.GetString("activation", c.network.activation);
   if (c.network.activation != "silu" && c.network.activation != "elu" && c.network.activation != "relu" &&
       c.network.activation != "tanh")

@@ -253,6 +253,16 @@ std::vector<double> ConfigSection::GetDoubles(const std::string& key,
   return GetDoubles(key);
 }
 
+std::vector<int> ConfigSection::GetPositiveInts(const std::string& key, const std::vector<int>& fallback,
+                                                const std::string& what) const {
+  std::vector<int> out;
+  for (double v : GetDoubles(key, std::vector<double>(fallback.begin(), fallback.end()))) {
+    if (v < 1 || v != static_cast<int>(v)) throw Error(Where(key) + ": expected " + what + " (whole numbers >= 1)");
+    out.push_back(static_cast<int>(v));
+  }
+  return out;
+}
+
 std::vector<int> ConfigSection::GetInts(const std::string& key) const {
   std::vector<int> out;
   for (double v : GetDoubles(key)) {

@@ -74,6 +74,9 @@ class ConfigSection {
                                  const std::string& what = "") const;
   std::vector<double> GetDoubles(const std::string& key, const std::vector<double>& fallback) const;
   std::vector<int> GetInts(const std::string& key) const;
+  // Whole numbers >= 1 (sizes, step offsets); `what` names them in the error.
+  std::vector<int> GetPositiveInts(const std::string& key, const std::vector<int>& fallback,
+                                   const std::string& what) const;
   std::vector<std::string> GetStrings(const std::string& key) const;
   // A sub-table; created empty when absent so that defaults can be recorded into it.
   ConfigSection Sub(const std::string& name) const;

@@ -36,11 +36,7 @@ TrackingConfig ParseTrackingConfig(const Config& config) {
   const ConfigSection o = config.Section("observations");
   std::vector<int> steps = {1};
   for (int k = 5; k <= 95; k += 5) steps.push_back(k);
-  std::vector<double> sd(steps.begin(), steps.end());
-  for (double v : o.GetDoubles("future_steps", sd)) {
-    if (v < 1 || v != static_cast<int>(v)) throw Error(o.Where("future_steps") + ": expected whole numbers >= 1");
-    c.obs.future_steps.push_back(static_cast<int>(v));
-  }
+  c.obs.future_steps = o.GetPositiveInts("future_steps", steps, "policy steps ahead");
   c.obs.history = o.GetInt("history", c.obs.history);
   if (c.obs.history < 0) throw Error(o.Where("history") + ": expected >= 0");
   c.obs.projected_gravity = o.GetBool("projected_gravity", c.obs.projected_gravity);
