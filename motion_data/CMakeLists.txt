@@ -14,5 +14,7 @@ add_library(mimicpool_motion
   g1_csv.cc
   motion_check.cc
   motion_synth.cc
+  clean_report.cc
   motion_cli.cc)
-target_link_libraries(mimicpool_motion PUBLIC mimicpool_motion_io mimicpool_robot PRIVATE mimicpool_warnings)
+target_link_libraries(mimicpool_motion PUBLIC mimicpool_motion_io mimicpool_robot
+  PRIVATE nlohmann_json::nlohmann_json mimicpool_warnings)

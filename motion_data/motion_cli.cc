@@ -11,6 +11,7 @@
 #include "envs/common/progress.h"
 #include "envs/robot/robot.h"
 #include "envs/robot/robot_cli.h"
+#include "motion_data/clean_report.h"
 #include "motion_data/g1_csv.h"
 #include "motion_data/motion_check.h"
 #include "motion_data/motion_dataset.h"
@@ -189,10 +190,78 @@ int RunBench(const BenchArgs& a) {
   return 0;
 }
 
+// ---- merge ----
+struct MergeArgs {
+  std::vector<std::string> inputs, reports;
+  std::string out, report_out;
+};
+
+// Joins datasets (for example the outputs of `mimicpool clean --shard i/n`). With the shards' reports the
+// clips keep the order of the dataset they were cleaned from, and the reports are joined too: the result
+// equals one unsharded run.
+int RunMerge(const MergeArgs& a) {
+  if (a.inputs.empty()) throw Error("motion merge: give the datasets to join");
+  if (a.reports.empty() != a.report_out.empty())
+    throw Error("motion merge: --reports and --report-out go together (the shards' report folders and where the joined "
+                "report goes)");
+  MotionDataset out;
+  std::map<std::string, std::string> owner;  // clip -> dataset it came from
+  for (const std::string& path : a.inputs) {
+    MotionDataset ds = ReadDataset(path);
+    if (out.joint_names.empty()) {
+      out.robot = ds.robot;
+      out.joint_names = ds.joint_names;
+    }
+    CheckDatasetRobot(ds, out.robot, out.joint_names, path);
+    for (MotionClip& c : ds.clips) {
+      if (owner.count(c.name)) throw Error(path + ": clip '" + c.name + "' is also in " + owner[c.name]);
+      owner[c.name] = path;
+      out.clips.push_back(std::move(c));
+    }
+  }
+  if (!a.reports.empty()) {
+    std::vector<CleanRow> rows;
+    std::map<int, std::string> index_owner;
+    std::map<std::string, int> index_of;
+    CleanMeta meta;
+    for (size_t k = 0; k < a.reports.size(); ++k) {
+      const std::string& dir = a.reports[k];
+      const CleanMeta m = ReadCleanMeta(dir + "/summary.json");
+      if (k == 0) {
+        meta = m;
+      } else if (m.input != meta.input || m.policy != meta.policy || m.threshold_m != meta.threshold_m) {
+        throw Error(dir + ": cleaned " + m.input + " with " + m.policy + " at " + std::to_string(m.threshold_m) + " m, but " +
+                    a.reports[0] + " cleaned " + meta.input + " with " + meta.policy + " at " +
+                    std::to_string(meta.threshold_m) + " m; only shards of one job can be merged");
+      }
+      for (const CleanRow& r : ReadCleanRows(dir + "/report.csv")) {
+        if (index_owner.count(r.index))
+          throw Error(dir + "/report.csv: clip " + std::to_string(r.index) + " ('" + r.clip + "') is also in " +
+                      index_owner[r.index]);
+        index_owner[r.index] = dir;
+        index_of[r.clip] = r.index;
+        rows.push_back(r);
+      }
+    }
+    for (const MotionClip& c : out.clips)
+      if (!index_of.count(c.name)) throw Error(owner[c.name] + ": clip '" + c.name + "' is in none of the reports");
+    std::stable_sort(out.clips.begin(), out.clips.end(),
+                     [&](const MotionClip& x, const MotionClip& y) { return index_of[x.name] < index_of[y.name]; });
+    meta.output = a.out;
+    meta.shard = "merged from " + std::to_string(a.reports.size()) + " reports";
+    WriteCleanReport(a.report_out, rows, meta);
+    std::printf("%s\n", CleanSummaryText(rows).c_str());
+  }
+  WriteDataset(a.out, out);
+  std::printf("merged %zu datasets: %zu clips -> %s%s\n", a.inputs.size(), out.clips.size(), a.out.c_str(),
+              a.report_out.empty() ? "" : (" (report in " + a.report_out + ")").c_str());
+  return 0;
+}
+
 }  // namespace
 
 void AddMotionCommands(CLI::App& app, CLI::App& bench, Commands& commands) {
-  CLI::App* motion = app.add_subcommand("motion", "motion datasets: import, inspect, check, generate");
+  CLI::App* motion = app.add_subcommand("motion", "motion datasets: import, inspect, check, generate, merge");
   motion->require_subcommand(1);
 
   auto imp = std::make_shared<ImportArgs>();
@@ -230,6 +299,14 @@ void AddMotionCommands(CLI::App& app, CLI::App& bench, Commands& commands) {
   for (const auto& k : SynthKinds()) kinds_help += " " + k;
   c->add_option("--kinds", synth->options.kinds, kinds_help);
   commands.push_back({c, [synth] { return RunSynth(*synth); }});
+
+  auto merge = std::make_shared<MergeArgs>();
+  c = motion->add_subcommand("merge", "join datasets, e.g. the outputs of clean --shard i/n (with their reports)");
+  c->add_option("inputs", merge->inputs, "datasets (.h5)")->required();
+  c->add_option("--out", merge->out, "output dataset (.h5)")->required();
+  c->add_option("--reports", merge->reports, "the shards' report folders (clean --report), to join them too");
+  c->add_option("--report-out", merge->report_out, "where the joined report goes");
+  commands.push_back({c, [merge] { return RunMerge(*merge); }});
 
   auto b = std::make_shared<BenchArgs>();
   c = bench.add_subcommand("motion", "import/derivation rate and batched reference-query rate");

@@ -29,7 +29,8 @@ mimicpool_test(tracking_tests envs/tracking_rewards_test.cc envs/tracking_env_te
 target_link_libraries(tracking_tests PRIVATE mimicpool_tasks)
 mimicpool_test(motion_synth_tests motion_data/motion_synth_test.cc)
 target_link_libraries(motion_synth_tests PRIVATE mimicpool_motion)
-mimicpool_test(trainer_tests trainer/ppo_test.cc trainer/train_e2e_test.cc trainer/learning_smoke_test.cc)
+mimicpool_test(trainer_tests trainer/ppo_test.cc trainer/train_e2e_test.cc trainer/learning_smoke_test.cc
+  trainer/distill_test.cc trainer/clean_test.cc)
 find_package(Torch REQUIRED)
 target_include_directories(trainer_tests SYSTEM PRIVATE ${TORCH_INCLUDE_DIRS})
-target_link_libraries(trainer_tests PRIVATE mimicpool_trainer ${TORCH_LIBRARIES})
+target_link_libraries(trainer_tests PRIVATE mimicpool_trainer mimicpool_motion nlohmann_json::nlohmann_json ${TORCH_LIBRARIES})

@@ -10,7 +10,9 @@ add_library(mimicpool_trainer
   torch/runner.cc
   torch/train.cc
   torch/export.cc
+  torch/clip_player.cc
   torch/eval.cc
+  torch/clean.cc
   torch/bench.cc)
 target_link_libraries(mimicpool_trainer
   PUBLIC mimicpool_tasks CLI11::CLI11

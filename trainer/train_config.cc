@@ -50,6 +50,29 @@ TrainConfig ParseTrainConfig(const Config& config) {
   c.run.deterministic = r.GetBool("deterministic", c.run.deterministic);
   c.run.actor_group = r.GetString("actor_group", c.run.actor_group);
   c.run.critic_group = r.GetString("critic_group", c.run.critic_group);
+
+  const ConfigSection d = config.Section("distill");
+  DistillConfig& dc = c.distill;
+  dc.teacher = d.GetString("teacher", dc.teacher);
+  dc.method = d.GetString("method", dc.method);
+  if (dc.method != "rlkl" && dc.method != "rl" && dc.method != "dagger")
+    throw Error(d.Where("method") + ": expected rlkl, rl or dagger, got \"" + dc.method + "\"");
+  dc.lambda_start = d.GetDouble("lambda_start", dc.lambda_start);
+  dc.lambda_end = d.GetDouble("lambda_end", dc.lambda_end);
+  dc.lambda_iterations = d.GetInt("lambda_iterations", dc.lambda_iterations);
+  dc.lambda_schedule = d.GetString("lambda_schedule", dc.lambda_schedule);
+  if (dc.lambda_schedule != "cosine" && dc.lambda_schedule != "linear")
+    throw Error(d.Where("lambda_schedule") + ": expected cosine or linear, got \"" + dc.lambda_schedule + "\"");
+  if (dc.lambda_start < 0 || dc.lambda_end < 0) throw Error(d.Where("lambda_start") + ": lambda must be >= 0");
+  if (dc.lambda_iterations < 1) throw Error(d.Where("lambda_iterations") + ": expected >= 1");
+
+  const ConfigSection m = config.Section("mining");
+  c.mining.eval_every = m.GetInt("eval_every", c.mining.eval_every);
+  c.mining.boost_per_failure = m.GetDouble("boost_per_failure", c.mining.boost_per_failure);
+  c.mining.num_envs = m.GetInt("num_envs", c.mining.num_envs);
+  if (c.mining.eval_every < 0) throw Error(m.Where("eval_every") + ": expected >= 0 (0: off)");
+  if (c.mining.boost_per_failure < 0) throw Error(m.Where("boost_per_failure") + ": expected >= 0");
+  if (c.mining.num_envs < 1) throw Error(m.Where("num_envs") + ": expected >= 1");
   return c;
 }
 

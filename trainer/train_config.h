@@ -47,10 +47,31 @@ struct RunConfig {
   std::string critic_group = "teacher";
 };
 
+// Student distillation ([distill]); an empty teacher means plain PPO. `mimicpool distill --teacher
+// --method` writes teacher and method here, so a resumed run keeps them.
+struct DistillConfig {
+  std::string teacher;              // the frozen teacher's run directory
+  std::string method = "rlkl";      // rlkl: PPO + lambda KL(student || teacher); rl: lambda = 0; dagger: MSE only
+  // lambda(iteration) falls from lambda_start to lambda_end over lambda_iterations, then stays there.
+  double lambda_start = 0.1, lambda_end = 0.01;
+  int lambda_iterations = 1000;
+  std::string lambda_schedule = "cosine";  // cosine or linear
+};
+
+// Hard-negative mining (PHC, soft mode): every `eval_every` iterations all training clips are played in
+// evaluation mode; a clip's sampling weight becomes 1 + boost_per_failure x (evaluations it failed).
+struct MiningConfig {
+  int eval_every = 0;               // iterations; 0: off
+  double boost_per_failure = 1.0;
+  int num_envs = 64;                // envs of the evaluation pass
+};
+
 struct TrainConfig {
   NetworkConfig network;
   PpoConfig ppo;
   RunConfig run;
+  DistillConfig distill;
+  MiningConfig mining;
 };
 
 TrainConfig ParseTrainConfig(const Config& config);

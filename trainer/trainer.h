@@ -38,6 +38,21 @@ struct EvalOptions {
 };
 int Evaluate(const EvalOptions& options);
 
+// H2O's sim-to-data filter.
+struct CleanOptions {
+  std::string motions;                  // IN.h5 (never modified)
+  std::string out;                      // CLEAN.h5, written atomically
+  std::string policy;                   // an imitator (run dir or policy.pt); empty: train one
+  int train_iterations = -1;            // -1: the imitator config's run.iterations
+  std::string config = "configs/imitator_privileged.toml";
+  std::vector<std::string> overrides;   // KEY=VALUE for the imitator config
+  std::string report_dir;               // default: <out stem>_report beside CLEAN.h5
+  std::string shard = "1/1";
+  double threshold = 0.5;               // m, mean body-position error
+  int num_envs = 64;
+};
+int Clean(const CleanOptions& options);
+
 struct BenchTrainOptions {
   std::string config;
   std::vector<std::string> overrides;

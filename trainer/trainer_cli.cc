@@ -23,13 +23,22 @@ void AddTrainerCommands(CLI::App& app, CLI::App& bench, Commands& commands) {
 
   auto distill = std::make_shared<TrainOptions>();
   c = app.add_subcommand("distill", "train the deployable student from a teacher run (RL + KL, RL only, DAgger)");
-  c->add_option("--teacher", distill->teacher_dir, "the teacher's run directory")->required();
-  c->add_option("--config", distill->config, "student config (TOML)");
-  c->add_option("--method", distill->method, "rlkl, rl or dagger")->required();
-  c->add_option("--run", distill->run_name, "run name");
-  c->add_option("--resume", distill->resume_dir, "continue this run");
-  c->add_option("overrides", distill->overrides, "config overrides KEY=VALUE");
-  commands.push_back({c, [distill] { return Train(*distill); }});
+  c->add_option("--teacher", distill->teacher_dir, "the teacher's run directory (a new run)");
+  c->add_option("--config", distill->config, "student config (TOML), e.g. configs/tasks/student_quickstart.toml");
+  c->add_option("--method", distill->method, "rlkl (PPO + KL to the teacher, TWIST), rl (PPO only) or dagger");
+  c->add_option("--run", distill->run_name, "run name: the run is written to runs/<name>/");
+  c->add_option("--resume", distill->resume_dir, "continue the run in this directory from its checkpoint");
+  c->add_option("--runs-root", distill->runs_root, "where new runs are created")->capture_default_str();
+  c->add_option("overrides", distill->overrides, "config overrides KEY=VALUE, e.g. distill.lambda_iterations=500");
+  commands.push_back({c, [distill] {
+                        if (distill->resume_dir.empty()) {
+                          if (distill->config.empty() || distill->teacher_dir.empty() || distill->method.empty())
+                            throw Error("distill: a new run needs --config, --teacher and --method (or --resume RUN_DIR)");
+                        } else if (!distill->config.empty()) {
+                          throw Error("distill: give --config for a new run or --resume RUN_DIR, not both");
+                        }
+                        return Train(*distill);
+                      }});
 
   auto eval = std::make_shared<EvalOptions>();
   auto dr = std::make_shared<std::string>("off");
@@ -53,6 +62,20 @@ void AddTrainerCommands(CLI::App& app, CLI::App& bench, Commands& commands) {
   c->add_option("--out", exp->out, "output .pt (default: RUN_DIR/policy.pt; the .json goes beside it)");
   c->add_option("--group", exp->group, "observation group of the actor: teacher or student (default: the run's)");
   commands.push_back({c, [exp] { return Export(*exp); }});
+
+  auto cl = std::make_shared<CleanOptions>();
+  c = app.add_subcommand("clean", "H2O sim-to-data filter: drop the clips a privileged imitator cannot track");
+  c->add_option("--motions", cl->motions, "input dataset IN.h5 (never modified)")->required();
+  c->add_option("--out", cl->out, "output dataset with the clips that pass (written atomically)")->required();
+  c->add_option("--policy", cl->policy, "the imitator: a run directory or an exported policy.pt (default: train one)");
+  c->add_option("--train-iterations", cl->train_iterations, "train the imitator for this many iterations first");
+  c->add_option("--config", cl->config, "imitator config when training")->capture_default_str();
+  c->add_option("--report", cl->report_dir, "report folder (default: <out stem>_report beside --out)");
+  c->add_option("--shard", cl->shard, "i/n: this job takes clips i-1, i-1+n, ... of IN (1 <= i <= n)")->capture_default_str();
+  c->add_option("--threshold", cl->threshold, "m: a clip fails when the mean body error exceeds it")->capture_default_str();
+  c->add_option("--envs", cl->num_envs, "parallel envs of the evaluation pass")->capture_default_str();
+  c->add_option("overrides", cl->overrides, "imitator config overrides KEY=VALUE, e.g. ppo.num_envs=64");
+  commands.push_back({c, [cl] { return Clean(*cl); }});
 
   auto bt = std::make_shared<BenchTrainOptions>();
   c = bench.add_subcommand("train", "samples/s of collection, update and the whole loop; update GFLOP/s vs matmul");

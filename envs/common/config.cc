@@ -135,9 +135,14 @@ ConfigSection Config::Section(const std::string& name) const { return Root().Sub
 
 bool Config::HasSection(const std::string& name) const { return Root().HasSub(name); }
 
-void Config::CheckAllUsed() const {
-  std::vector<std::string> unused;
-  CollectUnused(*state_->table, "", state_->used, &unused);
+void Config::CheckAllUsed(const std::vector<std::string>& other_sections) const {
+  std::vector<std::string> all, unused;
+  CollectUnused(*state_->table, "", state_->used, &all);
+  for (const std::string& key : all) {
+    bool other = false;
+    for (const std::string& s : other_sections) other = other || key.rfind(s + ".", 0) == 0;
+    if (!other) unused.push_back(key);
+  }
   if (unused.empty()) return;
   std::string msg = source() + ": unknown key" + (unused.size() > 1 ? "s " : " ");
   for (size_t i = 0; i < unused.size(); ++i) msg += (i ? ", '" : "'") + unused[i] + "'";

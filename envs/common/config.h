@@ -38,8 +38,9 @@ class Config {
   ConfigSection Section(const std::string& name) const;
   bool HasSection(const std::string& name) const;
 
-  // Throws an Error listing every key that no part of the program read.
-  void CheckAllUsed() const;
+  // Throws an Error listing every key that no part of the program read, except those of
+  // `other_sections` (read by another command that shares the file).
+  void CheckAllUsed(const std::vector<std::string>& other_sections = {}) const;
   // The whole document as TOML text.
   std::string Dump() const;
   // The file it came from (or the name given to FromString).

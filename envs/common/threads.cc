@@ -23,9 +23,13 @@ int ConfigureThreads(int threads) {
   // any child process and resize an already-loaded pool through its API (looked up, since envs/ does not
   // link OpenBLAS itself).
   setenv("OPENBLAS_NUM_THREADS", std::to_string(threads).c_str(), 1);
+  SetBlasThreads(threads);
+  return threads;
+}
+
+void SetBlasThreads(int threads) {
   using SetThreads = void (*)(int);
   if (auto fn = reinterpret_cast<SetThreads>(dlsym(RTLD_DEFAULT, "openblas_set_num_threads"))) fn(threads);
-  return threads;
 }
 
 int ConfiguredThreads() { return g_threads; }

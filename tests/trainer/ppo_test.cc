@@ -66,7 +66,7 @@ TEST(GaussianKl, GradientPullsTheStudentTowardsTheTeacher) {
 }
 
 TEST(KlLambda, ScheduleValues) {
-  Distillation d;
+  DistillConfig d;
   d.lambda_start = 0.1;
   d.lambda_end = 0.01;
   d.lambda_iterations = 1000;

@@ -14,11 +14,25 @@ NormalizerImpl::NormalizerImpl(int dim, double eps) : eps_(eps) {
 
 void NormalizerImpl::Update(const torch::Tensor& batch) {
   torch::NoGradGuard no_grad;
-  const torch::Tensor x = batch.to(torch::kFloat64);
-  const double n_b = static_cast<double>(x.size(0));
-  if (n_b == 0) return;
-  const torch::Tensor mean_b = x.mean(0);
-  const torch::Tensor var_b = x.var(0, /*unbiased=*/false);
+  const torch::Tensor x = batch.to(torch::kFloat64).contiguous();
+  const int64_t rows = x.size(0), dim = x.size(1);
+  const double n_b = static_cast<double>(rows);
+  if (rows == 0) return;
+  // Plain loops in a fixed order: ATen's parallel reductions round differently from one process to the
+  // next for wide batches, and a resumed run must continue bit for bit.
+  torch::Tensor mean_b = torch::zeros({dim}, torch::kFloat64), var_b = torch::zeros({dim}, torch::kFloat64);
+  const double* px = x.data_ptr<double>();
+  double* pm = mean_b.data_ptr<double>();
+  double* pv = var_b.data_ptr<double>();
+  for (int64_t r = 0; r < rows; ++r)
+    for (int64_t k = 0; k < dim; ++k) pm[k] += px[r * dim + k];
+  for (int64_t k = 0; k < dim; ++k) pm[k] /= n_b;
+  for (int64_t r = 0; r < rows; ++r)
+    for (int64_t k = 0; k < dim; ++k) {
+      const double d = px[r * dim + k] - pm[k];
+      pv[k] += d * d;
+    }
+  for (int64_t k = 0; k < dim; ++k) pv[k] /= n_b;
   const double n_a = count_.item<double>();
   const double n = n_a + n_b;
   const torch::Tensor delta = mean_b - mean_;

@@ -76,7 +76,8 @@ UpdateStats Ppo::Update(RolloutStorage& s, const ExtraLoss& extra, double rl_sca
         const double kl = GaussianKl(old_mu.index_select(0, idx), old_sigma.index_select(0, idx), mean, std).mean().item<double>();
         if (std::isfinite(kl)) {
           stats.kl += kl;
-          if (config_.adaptive_lr && config_.desired_kl > 0) {
+          // The KL-adaptive rate is PPO's trust region; a pure regression (DAgger, rl_scale 0) keeps its rate.
+          if (config_.adaptive_lr && config_.desired_kl > 0 && rl_scale > 0) {
             if (kl > 2.0 * config_.desired_kl) set_learning_rate(std::max(config_.lr_min, lr_ / 1.5));
             else if (kl < 0.5 * config_.desired_kl && kl > 0.0) set_learning_rate(std::min(config_.lr_max, lr_ * 1.5));
           }
@@ -98,11 +99,10 @@ UpdateStats Ppo::Update(RolloutStorage& s, const ExtraLoss& extra, double rl_sca
       }
       const torch::Tensor entropy = model_->Entropy();
       torch::Tensor loss = rl_scale * (surrogate + config_.value_coef * value_loss - config_.entropy_coef * entropy);
-      double extra_value = 0;
+      ExtraTerms terms;
       if (extra) {
-        auto [extra_loss, logged] = extra(idx, mean, std);
-        loss = loss + extra_loss;
-        extra_value = logged;
+        terms = extra(idx, mean, std);
+        loss = loss + terms.loss;
       }
       ++stats.minibatches;
       optimizer_.zero_grad();
@@ -127,14 +127,16 @@ UpdateStats Ppo::Update(RolloutStorage& s, const ExtraLoss& extra, double rl_sca
       stats.surrogate_loss += surrogate.item<double>();
       stats.value_loss += value_loss.item<double>();
       stats.entropy += entropy.item<double>();
-      stats.extra_loss += extra_value;
+      stats.teacher_kl += terms.teacher_kl;
+      stats.imitation_mse += terms.imitation_mse;
     }
   }
   const int good = std::max(1, stats.minibatches - stats.bad_updates);
   stats.surrogate_loss /= good;
   stats.value_loss /= good;
   stats.entropy /= good;
-  stats.extra_loss /= good;
+  stats.teacher_kl /= good;
+  stats.imitation_mse /= good;
   stats.kl /= std::max(1, stats.minibatches);
   stats.learning_rate = lr_;
   return stats;

@@ -27,15 +27,19 @@ void ComputeGae(const torch::Tensor& rewards, const torch::Tensor& values, const
                 torch::Tensor* advantages);
 
 struct UpdateStats {
-  double value_loss = 0, surrogate_loss = 0, entropy = 0, kl = 0, learning_rate = 0, extra_loss = 0;
+  double value_loss = 0, surrogate_loss = 0, entropy = 0, kl = 0, learning_rate = 0;
+  double teacher_kl = 0, imitation_mse = 0;  // distillation: KL(student || teacher) and mean-action MSE
   int bad_updates = 0;      // minibatches skipped for a NaN/inf loss or gradient
   int minibatches = 0;
 };
 
 // Extra loss for a minibatch (distillation): given flat sample indices and the policy's current mean and
-// std at those samples, returns (loss, value for logging). Its result is added to the PPO loss.
-using ExtraLoss = std::function<std::pair<torch::Tensor, double>(const torch::Tensor& idx, const torch::Tensor& mean,
-                                                                 const torch::Tensor& std)>;
+// std at those samples, returns the loss to add to the (scaled) PPO loss and the values to log.
+struct ExtraTerms {
+  torch::Tensor loss;
+  double teacher_kl = 0, imitation_mse = 0;
+};
+using ExtraLoss = std::function<ExtraTerms(const torch::Tensor& idx, const torch::Tensor& mean, const torch::Tensor& std)>;
 
 class Ppo {
  public:

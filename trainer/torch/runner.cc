@@ -12,6 +12,8 @@
 #include "envs/common/files.h"
 #include "envs/common/progress.h"
 #include "envs/common/threads.h"
+#include "trainer/torch/clip_player.h"
+#include "trainer/torch/export.h"
 
 namespace fs = std::filesystem;
 
@@ -106,18 +108,44 @@ LoadedPolicy LoadRunPolicy(const std::string& run_dir, std::shared_ptr<MotionLib
   return p;
 }
 
-double KlLambda(const Distillation& d, int iteration) {
+double KlLambda(const DistillConfig& d, int iteration) {
   if (d.method == "rl") return 0.0;
   const double s = std::clamp(static_cast<double>(iteration) / std::max(1, d.lambda_iterations), 0.0, 1.0);
   const double w = d.lambda_schedule == "linear" ? 1.0 - s : 0.5 * (1.0 + std::cos(M_PI * s));
   return d.lambda_end + (d.lambda_start - d.lambda_end) * w;
 }
 
-Runner::Runner(RunSetup setup, std::string run_dir, std::unique_ptr<Distillation> distill)
-    : setup_(std::move(setup)), run_dir_(std::move(run_dir)), distill_(std::move(distill)) {
+std::unique_ptr<Distillation> LoadDistillation(const RunSetup& student) {
+  const DistillConfig& dc = student.train.distill;
+  auto d = std::make_unique<Distillation>();
+  d->config = dc;
+  LoadedPolicy teacher = LoadRunPolicy(dc.teacher);
+  d->teacher = teacher.model;
+  const std::string& group = teacher.setup.train.run.actor_group;
+  d->teacher_group = teacher.shared->spec.GroupIndex(group);
+  // The teacher reads its group from the student's envs: the two task configs must agree on it.
+  const auto robot = Robot::Load(student.task.robot);
+  const int student_dim =
+      MakeObsLayout(student.task, static_cast<int>(robot->key_points().size()), DrObservationDim(robot->num_joints()))
+          .group(group)
+          .dim;
+  const int teacher_dim = teacher.shared->spec.obs_groups[d->teacher_group].dim;
+  if (student_dim != teacher_dim)
+    throw Error("distill: the teacher in " + dc.teacher + " reads " + std::to_string(teacher_dim) + " '" + group +
+                "' observations, the student's task gives " + std::to_string(student_dim) +
+                " (use the teacher's [observations] settings in the student config)");
+  if (teacher.shared->spec.action_dim != robot->num_joints())
+    throw Error("distill: the teacher in " + dc.teacher + " acts on " + std::to_string(teacher.shared->spec.action_dim) +
+                " joints, the student's robot has " + std::to_string(robot->num_joints()));
+  return d;
+}
+
+Runner::Runner(RunSetup setup, std::string run_dir) : setup_(std::move(setup)), run_dir_(std::move(run_dir)) {
   const TrainConfig& tc = setup_.train;
+  if (!tc.distill.teacher.empty()) distill_ = LoadDistillation(setup_);
   const int threads = tc.run.threads > 0 ? tc.run.threads : ConfiguredThreads();
   torch::set_num_threads(threads);
+  if (tc.run.deterministic) SetBlasThreads(1);  // see SetBlasThreads: reproducible numbers first
   torch::manual_seed(tc.run.seed);
   shared_ = MakeTrackingShared(setup_.task);
   pool_ = MakeTrackingPool(shared_, tc.ppo.num_envs, threads, tc.run.seed);
@@ -226,6 +254,34 @@ double Runner::CollectOnly() {
 
 UpdateStats Runner::UpdateOnly() { return ppo_->Update(*storage_); }
 
+int Runner::Mine() {
+  const TrainConfig& tc = setup_.train;
+  if (!mining_shared_) {
+    mining_shared_ = MakeTrackingShared(
+        EvalTaskConfig(setup_.config.Dump(), run_dir_, setup_.task.datasets, setup_.task.splits, /*dr=*/false));
+    if (mining_shared_->motions->num_clips() != shared_->motions->num_clips())
+      throw Error("mining: the evaluation library has a different number of clips");
+  }
+  const int clips = shared_->motions->num_clips();
+  std::vector<int> all(clips);
+  for (int c = 0; c < clips; ++c) all[c] = c;
+  torch::jit::Module module = BuildPolicyModule(model_);
+  const std::vector<ClipResult> results =
+      PlayClips(module, tc.run.actor_group, mining_shared_, all, tc.mining.num_envs,
+                tc.run.threads > 0 ? tc.run.threads : ConfiguredThreads());
+  mining_failures_.resize(clips, 0.0);
+  int failed = 0;
+  for (const ClipResult& r : results)
+    if (r.sums.failed > 0) {
+      mining_failures_[r.clip] += 1;
+      ++failed;
+    }
+  std::vector<double> boost(clips);
+  for (int c = 0; c < clips; ++c) boost[c] = 1.0 + tc.mining.boost_per_failure * mining_failures_[c];
+  shared_->motions->set_sampling_boost(boost);
+  return failed;
+}
+
 void Runner::Log(const std::string& line) {
   std::printf("%s\n", line.c_str());
   std::fflush(stdout);
@@ -242,8 +298,8 @@ void Runner::WriteMetricsHeader(bool resume, int iteration) {
   for (int k = 0; k < kNumRewardTerms; ++k) header.push_back(std::string("rew/") + RewardTermName(k));
   header.push_back("term/time_out");
   for (int k = 0; k < kNumTerminationReasons; ++k) header.push_back(std::string("term/") + TerminationName(k));
-  for (const char* h : {"surrogate_loss", "value_loss", "entropy", "distill_loss", "kl_lambda", "learning_rate", "kl",
-                        "action_std", "bad_updates", "physics_resets"})
+  for (const char* h : {"surrogate_loss", "value_loss", "entropy", "teacher_kl", "imitation_mse", "kl_lambda", "learning_rate", "kl",
+                        "action_std", "bad_updates", "physics_resets", "mining_failed_clips"})
     header.push_back(h);
   std::string head;
   for (size_t i = 0; i < header.size(); ++i) head += (i ? "," : "") + header[i];
@@ -287,6 +343,7 @@ void Runner::SaveCheckpoint(int iteration) {
   ar.write("recent_lengths", DoubleTensor(std::vector<double>(recent_lengths_.begin(), recent_lengths_.end())));
   ar.write("recent_returns", DoubleTensor(std::vector<double>(recent_returns_.begin(), recent_returns_.end())));
   ar.write("config", BytesTensor(setup_.config.Dump()));
+  ar.write("mining_failures", DoubleTensor(mining_failures_));
   WriteAtomically(path, [&](const std::string& tmp) { ar.save_to(tmp); });
 }
 
@@ -318,6 +375,16 @@ int Runner::LoadCheckpoint() {
     const auto returns = TensorDoubles(get("recent_returns"));
     recent_lengths_.assign(lengths.begin(), lengths.end());
     recent_returns_.assign(returns.begin(), returns.end());
+    torch::Tensor failures;
+    if (ar.try_read("mining_failures", failures)) mining_failures_ = TensorDoubles(failures);
+    if (!mining_failures_.empty()) {
+      if (static_cast<int>(mining_failures_.size()) != shared_->motions->num_clips())
+        throw Error("mining failure counts are for " + std::to_string(mining_failures_.size()) + " clips, the run has " +
+                    std::to_string(shared_->motions->num_clips()));
+      std::vector<double> boost(mining_failures_.size());
+      for (size_t c = 0; c < boost.size(); ++c) boost[c] = 1.0 + setup_.train.mining.boost_per_failure * mining_failures_[c];
+      shared_->motions->set_sampling_boost(boost);
+    }
     return iteration;
   } catch (const c10::Error& e) {
     throw Error(path + ": cannot restore the checkpoint (" + std::string(e.what_without_backtrace()).substr(0, 300) + ")");
@@ -345,7 +412,8 @@ int Runner::Run(bool resume) {
   Log("training " + run_dir_ + ": " + std::to_string(tc.ppo.num_envs) + " envs x " + std::to_string(tc.ppo.steps_per_env) +
       " steps = " + std::to_string(samples) + " samples per iteration, " + std::to_string(tc.run.iterations) +
       " iterations, actor '" + tc.run.actor_group + "' (" + std::to_string(shared_->spec.obs_groups[actor_group_].dim) +
-      " obs), critic '" + tc.run.critic_group + "', threads " + std::to_string(torch::get_num_threads()));
+      " obs), critic '" + tc.run.critic_group + "', threads " + std::to_string(torch::get_num_threads()) +
+      (distill_ ? ", distilling (" + tc.distill.method + ") from " + tc.distill.teacher : std::string()));
   const auto run_start = std::chrono::steady_clock::now();
   int it = start;
   long physics_total = 0;
@@ -357,32 +425,41 @@ int Runner::Run(bool resume) {
     const double collect_s = Seconds(t0);
     const auto t1 = std::chrono::steady_clock::now();
     ExtraLoss extra;
-    double lambda = 0;
+    double lambda = std::nan("");
     double rl_scale = 1.0;
     if (distill_) {
-      lambda = KlLambda(*distill_, it);
+      const DistillConfig& dc = distill_->config;
+      if (dc.method != "dagger") lambda = KlLambda(dc, it);
       const torch::Tensor tmu = teacher_mu_.reshape({samples, -1}), tsig = teacher_sigma_.reshape({samples, -1});
-      if (distill_->method == "dagger") {
-        rl_scale = 0.0;
-        // The teacher's mean action by MSE; the std follows the teacher's too (nothing else would move it
-        // without the PPO loss, and the student collects with it).
-        extra = [tmu, tsig](const torch::Tensor& idx, const torch::Tensor& mean, const torch::Tensor& std) {
-          const torch::Tensor mse = (mean - tmu.index_select(0, idx)).pow(2).mean();
-          const torch::Tensor std_loss = (std.log() - tsig.index_select(0, idx).log()).pow(2).mean();
-          return std::make_pair(mse + std_loss, mse.item<double>());
-        };
-      } else {
-        extra = [tmu, tsig, lambda](const torch::Tensor& idx, const torch::Tensor& mean, const torch::Tensor& std) {
-          const torch::Tensor kl = GaussianKl(mean, std, tmu.index_select(0, idx), tsig.index_select(0, idx)).mean();
-          return std::make_pair(lambda * kl, kl.item<double>());
-        };
-      }
+      const bool dagger = dc.method == "dagger";
+      if (dagger) rl_scale = 0.0;
+      // Both measures are logged for every method; the loss is the method's.
+      extra = [tmu, tsig, lambda, dagger](const torch::Tensor& idx, const torch::Tensor& mean, const torch::Tensor& std) {
+        const torch::Tensor t_mu = tmu.index_select(0, idx), t_sig = tsig.index_select(0, idx);
+        const torch::Tensor kl = GaussianKl(mean, std, t_mu, t_sig).mean();
+        const torch::Tensor mse = (mean - t_mu).pow(2).mean();
+        ExtraTerms e;
+        e.teacher_kl = kl.item<double>();
+        e.imitation_mse = mse.item<double>();
+        // DAgger regresses the teacher's mean action; the std follows the teacher's too (nothing else would
+        // move it without the PPO loss, and the student collects with it).
+        e.loss = dagger ? mse + (std.log() - t_sig.log()).pow(2).mean() : lambda * kl;
+        return e;
+      };
     }
     const UpdateStats us = ppo_->Update(*storage_, extra, rl_scale);
     const double learn_s = Seconds(t1);
     ++it;
     ++iteration_;
     physics_total += st.physics_resets;
+    double mined = std::nan("");
+    if (tc.mining.eval_every > 0 && it % tc.mining.eval_every == 0) {
+      const auto tm = std::chrono::steady_clock::now();
+      mined = Mine();
+      Log("mining at iteration " + std::to_string(it) + ": " + Fmt(mined) + " of " +
+          std::to_string(shared_->motions->num_clips()) + " training clips failed; their sampling weight grows (" +
+          Fmt(Seconds(tm)) + " s)");
+    }
 
     // Metrics row.
     const double eps = std::max(1, st.episodes);
@@ -399,8 +476,10 @@ int Runner::Run(bool resume) {
     row.push_back(Fmt(st.episodes ? st.time_outs / eps : std::nan("")));
     for (int k = 0; k < kNumTerminationReasons; ++k) row.push_back(Fmt(st.episodes ? st.reasons[k] / eps : std::nan("")));
     const double action_std = model_->Std().mean().item<double>();
-    for (double v : {us.surrogate_loss, us.value_loss, us.entropy, us.extra_loss, lambda, us.learning_rate, us.kl,
-                     action_std, static_cast<double>(us.bad_updates), static_cast<double>(st.physics_resets)})
+    const double no_teacher = std::nan("");
+    for (double v : {us.surrogate_loss, us.value_loss, us.entropy, distill_ ? us.teacher_kl : no_teacher,
+                     distill_ ? us.imitation_mse : no_teacher, lambda, us.learning_rate, us.kl,
+                     action_std, static_cast<double>(us.bad_updates), static_cast<double>(st.physics_resets), mined})
       row.push_back(Fmt(v));
     for (size_t i = 0; i < row.size(); ++i) metrics_ << (i ? "," : "") << row[i];
     metrics_ << "\n";
@@ -408,13 +487,17 @@ int Runner::Run(bool resume) {
 
     const double elapsed = Seconds(run_start);
     const double per_it = elapsed / (it - start);
-    char line[512];
+    std::string distill_text;
+    if (distill_)
+      distill_text = " | teacher kl " + Fmt(us.teacher_kl) + " mse " + Fmt(us.imitation_mse) +
+                     (std::isnan(lambda) ? std::string() : " lambda " + Fmt(lambda));
+    char line[640];
     std::snprintf(line, sizeof line,
                   "it %d/%d | %.0f samples/s (collect %.1fs, learn %.1fs) | reward/step %.4f | ep len %.1f ret %.3f | "
-                  "kl %.4f lr %.2e std %.3f%s | ETA %s",
+                  "kl %.4f lr %.2e std %.3f%s%s | ETA %s",
                   it, tc.run.iterations, samples / (collect_s + learn_s), collect_s, learn_s,
                   st.reward_sum / std::max(1L, st.reward_count), mean_of(recent_lengths_), mean_of(recent_returns_), us.kl,
-                  us.learning_rate, action_std, us.bad_updates ? " | SKIPPED bad updates" : "",
+                  us.learning_rate, action_std, distill_text.c_str(), us.bad_updates ? " | SKIPPED bad updates" : "",
                   FormatDuration(per_it * (tc.run.iterations - it)).c_str());
     Log(line);
     if (us.bad_updates) Log("warning: " + std::to_string(us.bad_updates) + " minibatch updates skipped (NaN/inf loss or gradient)");

@@ -43,16 +43,18 @@ LoadedPolicy LoadRunPolicy(const std::string& run_dir, std::shared_ptr<MotionLib
 struct Distillation {
   ActorCritic teacher{nullptr};
   int teacher_group = 0;             // observation group the teacher reads
-  std::string method = "rlkl";       // rlkl | rl | dagger
-  double lambda_start = 0.1, lambda_end = 0.01;
-  int lambda_iterations = 1000;
-  std::string lambda_schedule = "cosine";
+  DistillConfig config;
 };
-double KlLambda(const Distillation& d, int iteration);
+// Loads the frozen teacher of `config.distill.teacher` and checks that the student's task gives it the
+// observations it was trained on.
+std::unique_ptr<Distillation> LoadDistillation(const RunSetup& student);
+// lambda of TWIST's equation 1 at an iteration: a function of the iteration only (0 for rl).
+double KlLambda(const DistillConfig& d, int iteration);
 
 class Runner {
  public:
-  Runner(RunSetup setup, std::string run_dir, std::unique_ptr<Distillation> distill = nullptr);
+  // Distils a student when setup.train.distill.teacher names a teacher run.
+  Runner(RunSetup setup, std::string run_dir);
   // Trains until run.iterations (or a signal); resumes from RUN_DIR/checkpoint.pt when `resume`.
   int Run(bool resume);
   // One iteration's parts, for `bench train`.
@@ -61,12 +63,18 @@ class Runner {
   const TrackingShared& shared() const { return *shared_; }
   ActorCritic model() { return model_; }
   long samples_per_iteration() const;
+  // The last rollout, and the teacher's labels of it when distilling (for tests).
+  const RolloutStorage& storage() const { return *storage_; }
+  const torch::Tensor& teacher_mu() const { return teacher_mu_; }
+  EnvPool& pool() { return *pool_; }
 
   static std::atomic<bool>& StopRequested();
 
  private:
   struct EpisodeStats;
   void Collect(EpisodeStats* stats);
+  // Hard-negative mining: plays every training clip, boosts the failed ones; returns how many failed.
+  int Mine();
   void SaveCheckpoint(int iteration);
   int LoadCheckpoint();
   void WriteMetricsHeader(bool resume, int iteration);
@@ -86,6 +94,8 @@ class Runner {
   int iteration_ = 0;
   long env_steps_ = 0;
   std::deque<double> recent_lengths_, recent_returns_;
+  std::shared_ptr<TrackingShared> mining_shared_;  // the training clips in evaluation mode
+  std::vector<double> mining_failures_;            // per training clip: evaluations it failed
   std::ofstream log_, metrics_;
 };
 

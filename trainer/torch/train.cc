@@ -23,46 +23,40 @@ std::string DefaultRunName(const std::string& config) {
 }  // namespace
 
 int Train(const TrainOptions& o) {
+  // `distill --teacher --method` are settings of the run ([distill]), so that a resumed run keeps them.
+  std::vector<std::string> overrides = o.overrides;
+  if (!o.method.empty() && o.method != "rlkl" && o.method != "rl" && o.method != "dagger")
+    throw Error("distill: --method must be rlkl, rl or dagger, got '" + o.method + "'");
+  if (!o.teacher_dir.empty()) {
+    if (!fs::exists(o.teacher_dir + "/config.toml"))
+      throw Error("distill --teacher " + o.teacher_dir + ": not a run directory (no config.toml)");
+    overrides.push_back("distill.teacher=\"" + o.teacher_dir + "\"");
+  }
+  if (!o.method.empty()) overrides.push_back("distill.method=" + o.method);
+
   std::string run_dir;
   RunSetup setup;
   bool resume = false;
   if (!o.resume_dir.empty()) {
-    // A resumed run uses its own resolved config; overrides may extend it (e.g. run.iterations=...).
+    // A resumed run uses its own resolved config; overrides may extend it (e.g. run.iterations=...), but
+    // the teacher and method of a distillation are fixed at its start.
     run_dir = o.resume_dir;
     if (!fs::exists(run_dir + "/config.toml")) throw Error(run_dir + ": not a run directory (no config.toml)");
-    setup = LoadRunSetup(run_dir + "/config.toml", o.overrides);
+    const RunSetup saved = LoadRunSetup(run_dir + "/config.toml", {});
+    setup = LoadRunSetup(run_dir + "/config.toml", overrides);
+    if (setup.train.distill.teacher != saved.train.distill.teacher || setup.train.distill.method != saved.train.distill.method)
+      throw Error(run_dir + ": was started with teacher '" + saved.train.distill.teacher + "' and method '" +
+                  saved.train.distill.method + "'; a resumed run cannot change them");
     if (!o.overrides.empty()) WriteTextAtomically(run_dir + "/config.toml", setup.config.Dump());
     resume = true;
   } else {
-    if (o.config.empty()) throw Error("train: --config is required (e.g. configs/tasks/teacher_quickstart.toml)");
-    setup = LoadRunSetup(o.config, o.overrides);
+    if (o.config.empty()) throw Error("--config is required (e.g. configs/tasks/teacher_quickstart.toml)");
+    setup = LoadRunSetup(o.config, overrides);
     run_dir = o.runs_root + "/" + (o.run_name.empty() ? DefaultRunName(o.config) : o.run_name);
     if (fs::exists(run_dir + "/checkpoint.pt"))
       throw Error(run_dir + ": already holds a run; use --resume " + run_dir + " or another --run name");
   }
-  std::unique_ptr<Distillation> distill;
-  if (!o.teacher_dir.empty()) {
-    if (o.method != "rlkl" && o.method != "rl" && o.method != "dagger")
-      throw Error("distill: --method must be rlkl, rl or dagger, got '" + o.method + "'");
-    distill = std::make_unique<Distillation>();
-    LoadedPolicy teacher = LoadRunPolicy(o.teacher_dir);
-    distill->teacher = teacher.model;
-    distill->method = o.method;
-    distill->teacher_group = teacher.shared->spec.GroupIndex(teacher.setup.train.run.actor_group);
-    // The teacher reads its group from the student's envs: the two task configs must agree on it.
-    const TrackingConfig& student_task = setup.task;
-    const auto student_robot = Robot::Load(student_task.robot);
-    const int student_dim = MakeObsLayout(student_task, static_cast<int>(student_robot->key_points().size()),
-                                          DrObservationDim(student_robot->num_joints()))
-                                .group(teacher.setup.train.run.actor_group)
-                                .dim;
-    const int teacher_dim = teacher.shared->spec.obs_groups[distill->teacher_group].dim;
-    if (student_dim != teacher_dim)
-      throw Error("distill: the teacher in " + o.teacher_dir + " reads " + std::to_string(teacher_dim) + " '" +
-                  teacher.setup.train.run.actor_group + "' observations, the student's task gives " +
-                  std::to_string(student_dim) + " (use the teacher's [observations] settings in the student config)");
-  }
-  Runner runner(std::move(setup), run_dir, std::move(distill));
+  Runner runner(std::move(setup), run_dir);
   return runner.Run(resume);
 }
 

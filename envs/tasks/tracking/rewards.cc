@@ -95,11 +95,14 @@ double MaxPointError(const std::vector<double>& a, const std::vector<double>& b)
 
 int CheckTermination(const TrackedState& s, const ReferenceState& r, const TerminationConfig& c, bool eval_mode) {
   if (eval_mode) return MeanBodyError(s.body_w, r.body_w) > c.eval_body_error ? kTermBodyError : kTermNone;
+  // A threshold <= 0 turns its test off.
   if (c.torso_contact && s.torso_contact) return kTermTorsoContact;
-  if (std::abs(s.root_pos[2] - r.root_pos[2]) > c.height_error) return kTermHeight;
-  if (std::abs(s.rpy[0]) > c.roll_pitch || std::abs(s.rpy[1]) > c.roll_pitch) return kTermOrientation;
-  if (std::sqrt(Sq(s.lin_vel_w[0]) + Sq(s.lin_vel_w[1]) + Sq(s.lin_vel_w[2])) > c.root_speed) return kTermRootSpeed;
-  if (MaxPointError(s.point_w, r.point_w) > c.key_body_error) return kTermKeyBody;
+  if (c.height_error > 0 && std::abs(s.root_pos[2] - r.root_pos[2]) > c.height_error) return kTermHeight;
+  if (c.roll_pitch > 0 && (std::abs(s.rpy[0]) > c.roll_pitch || std::abs(s.rpy[1]) > c.roll_pitch)) return kTermOrientation;
+  if (c.root_speed > 0 && std::sqrt(Sq(s.lin_vel_w[0]) + Sq(s.lin_vel_w[1]) + Sq(s.lin_vel_w[2])) > c.root_speed)
+    return kTermRootSpeed;
+  if (c.key_body_error > 0 && MaxPointError(s.point_w, r.point_w) > c.key_body_error) return kTermKeyBody;
+  if (c.max_body_error > 0 && MaxPointError(s.body_w, r.body_w) > c.max_body_error) return kTermBodyError;
   return kTermNone;
 }
 

@@ -98,7 +98,9 @@ TrackingConfig ParseTrackingConfig(const Config& config) {
   tc.roll_pitch = e.GetDouble("roll_pitch", tc.roll_pitch);
   tc.root_speed = e.GetDouble("root_speed", tc.root_speed);
   tc.key_body_error = e.GetDouble("key_body_error", tc.key_body_error);
+  tc.max_body_error = e.GetDouble("max_body_error", tc.max_body_error);
   tc.eval_body_error = e.GetDouble("eval_body_error", tc.eval_body_error);
+  if (tc.eval_body_error <= 0) throw Error(e.Where("eval_body_error") + ": expected > 0 (m)");
 
   c.dr = ParseDrConfig(config.Section("domain_randomization"));
   return c;
@@ -108,7 +110,8 @@ TrackingConfig LoadTrackingConfig(const std::string& path, const std::vector<std
   Config config = Config::Load(ResolveDataPath(path));
   config.ApplyOverrides(overrides);
   TrackingConfig c = ParseTrackingConfig(config);
-  config.CheckAllUsed();
+  // A task file may also hold the trainer's settings (configs/tasks/teacher_*.toml).
+  config.CheckAllUsed({"ppo", "network", "run", "distill", "mining"});
   return c;
 }
 

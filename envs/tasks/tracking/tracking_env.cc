@@ -286,12 +286,9 @@ void TrackingEnv::StartEpisode() {
     prev_foot_xy_[2 * f + 1] = d->xpos[3 * robot_.feet()[f] + 1];
   }
   state_.foot_speed_xy.assign(robot_.feet().size(), 0.0);
-  // The history starts filled with the first frame.
-  const int pd = shared_->layout.proprio_dim;
-  std::vector<float> first(pd);
-  WriteProprio(first.data(), true);
-  for (int h = 0; h < cfg_.obs.history; ++h)
-    for (int k = 0; k < pd; ++k) history_[h * pd + k] = first[k];
+  // The history starts filled with the first frame as fed (written by the next WriteObservations, within
+  // the same step, so the flag never needs saving).
+  fill_history_ = true;
   ApplyPushes();  // an active hand push continues into the new episode
 }
 
@@ -438,6 +435,10 @@ void TrackingEnv::WriteObservations(const StepSlot& slot) {
   WriteProprio(proprio, true);
   k += pd;
   const int h = cfg_.obs.history;
+  if (fill_history_) {
+    for (int i = 0; i < h * pd; ++i) history_[i] = proprio[i % pd];
+    fill_history_ = false;
+  }
   for (int i = 0; i < h * pd; ++i) s[k + i] = static_cast<float>(history_[i]);
   k += h * pd;
   if (k != layout.groups[1].dim) throw Error("student observation: wrote " + std::to_string(k) + " floats, layout says " + std::to_string(layout.groups[1].dim));
@@ -590,7 +591,7 @@ void TrackingEnv::Step(const float* action, const StepSlot& slot) {
 }
 
 void EvalSums::Write(float* out) const {
-  const double v[kCount] = {frames, global, local, vel_frames, vel, acc_frames, acc, failed, fail_frame, fail_error, 0};
+  const double v[kCount] = {frames, global, local, vel_frames, vel, acc_frames, acc, failed, fail_frame, fail_error, action_rate};
   for (int k = 0; k < kCount; ++k) out[k] = static_cast<float>(v[k]);
 }
 
@@ -631,6 +632,10 @@ void TrackingEnv::AccumulateEval(bool failed) {
   if (eval_frame_ >= 2) {
     eval_.acc_frames += 1;
     eval_.acc += a / nb;
+    // Joint-target change per control step (the first step's jump from the zero action is left out).
+    double rate = 0;
+    for (size_t j = 0; j < state_.action.size(); ++j) rate += std::abs(state_.action[j] - state_.action_prev[j]);
+    eval_.action_rate += cfg_.robot.action_scale * rate / std::max<size_t>(1, state_.action.size());
   }
   if (failed && eval_.failed == 0) {
     eval_.failed = 1;
@@ -708,6 +713,7 @@ void TrackingEnv::LoadState(const std::string& state) {
   const std::string body = state.substr(newline + 1);
   StateArchive ar(body);
   SerializeState(ar);
+  fill_history_ = false;
   mjData* d = data_.get();
   const std::vector<double> qd = state_.qd;
   const size_t nj = static_cast<size_t>(robot_.num_joints());

@@ -60,6 +60,7 @@ struct EvalSums {
   double failed = 0;        // 1 when the H2O criterion ended the clip
   double fail_frame = -1;   // frame index of the failure
   double fail_error = 0;    // mean body error at the failure (m)
+  double action_rate = 0;   // sum over frames 2.. (acc_frames of them) of mean_j |q*_t - q*_t-1| (rad): smoothness
   static constexpr int kCount = 11;
   void Write(float* out) const;
 };
@@ -126,6 +127,7 @@ class TrackingEnv : public Env {
   std::array<double, kNumRewardTerms> episode_terms_{};
   std::vector<std::vector<double>> past_actions_;  // [0] = current, for the control delay
   std::vector<double> history_;                    // proprio frames, oldest first
+  bool fill_history_ = false;                      // set by a reset: fill history_ with the next frame
   std::vector<double> prev_foot_xy_, air_time_;
   TrackedState state_;
   ReferenceState ref_, scratch_ref_;

@@ -1,0 +1,218 @@
+// Student distillation (TWIST): DAgger's data flow, the KL falling in a short run, resume of a distillation,
+// and the exported student driven frame by frame as a deployment would.
+#include <cmath>
+#include <filesystem>
+#include <sstream>
+
+#include <gtest/gtest.h>
+#include <torch/script.h>
+
+#include "envs/common/files.h"
+#include "test_util.h"
+#include "trainer/torch/runner.h"
+
+namespace fs = std::filesystem;
+
+namespace mimicpool {
+namespace {
+
+using ::mimicpool::testing::RunCommand;
+
+// A dataset, a short teacher run and one student run per method, shared by the tests of this file.
+class Distill : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    root_ = (fs::temp_directory_path() / ("mimicpool_distill_" + std::to_string(::getpid()))).string();
+    fs::remove_all(root_);
+    fs::create_directories(root_);
+    dataset_ = root_ + "/motions.h5";
+    std::string out;
+    ASSERT_EQ(RunCommand(Bin() + " motion synth --clips-per-kind 1 --no-infeasible --out " + dataset_, &out), 0) << out;
+    ASSERT_EQ(RunCommand(Bin() + " -j2 train --config " + Data("teacher_smoke.toml") + " --runs-root " + root_ +
+                             " --run teacher " + Motions() +
+                             // A fast, fixed learning rate moves the teacher's actions well away from the student's
+                             // initial ones in a few iterations, so that there is something to distil.
+                             " run.iterations=15 ppo.learning_rate=0.01 ppo.adaptive_lr=false",
+                         &out),
+              0)
+        << out;
+    for (const char* m : {"rlkl", "dagger"})
+      ASSERT_EQ(RunCommand(Distil(m, m, " run.iterations=20"), &out), 0) << out;
+  }
+  static void TearDownTestSuite() { fs::remove_all(root_); }
+  static std::string Bin() { return MIMICPOOL_BINARY; }
+  static std::string Data(const std::string& f) { return ResolveDataPath("tests/testdata/" + f); }
+  static std::string Motions() { return "'motion.datasets=[\"" + dataset_ + "\"]'"; }
+  static std::string Distil(const std::string& method, const std::string& run, const std::string& extra) {
+    return Bin() + " -j2 distill --teacher " + root_ + "/teacher --method " + method + " --config " +
+           Data("student_smoke.toml") + " --runs-root " + root_ + " --run " + run + " " + Motions() + extra;
+  }
+  // One metrics column as numbers.
+  static std::vector<double> Column(const std::string& run, const std::string& name) {
+    std::istringstream in(ReadText(root_ + "/" + run + "/metrics.csv"));
+    std::string line, cell;
+    std::getline(in, line);
+    std::stringstream hs(line);
+    int col = -1;
+    for (int k = 0; std::getline(hs, cell, ','); ++k)
+      if (cell == name) col = k;
+    EXPECT_GE(col, 0) << name;
+    std::vector<double> v;
+    while (std::getline(in, line)) {
+      std::stringstream ss(line);
+      for (int k = 0; std::getline(ss, cell, ','); ++k)
+        if (k == col) v.push_back(cell == "nan" ? std::nan("") : std::stod(cell));
+    }
+    return v;
+  }
+  static double Mean(const std::vector<double>& v, size_t from, size_t to) {
+    double s = 0;
+    for (size_t i = from; i < to; ++i) s += v[i];
+    return s / (to - from);
+  }
+  static std::string root_, dataset_;
+};
+std::string Distill::root_, Distill::dataset_;
+
+TEST_F(Distill, KlToTheTeacherFallsInAShortRlKlRun) {
+  const auto kl = Column("rlkl", "teacher_kl");
+  ASSERT_EQ(kl.size(), 20u);
+  const double early = Mean(kl, 0, 4), late = Mean(kl, 16, 20);
+  EXPECT_LT(late, 0.8 * early) << "teacher KL " << early << " -> " << late;
+  const auto lambda = Column("rlkl", "kl_lambda");
+  EXPECT_NEAR(lambda[0], 1.0, 1e-9);  // tests/testdata/student_smoke.toml: 1.0 -> 0.1 over 20 iterations
+  EXPECT_LT(lambda[19], lambda[0]);
+  EXPECT_GE(lambda[19], 0.1);
+}
+
+TEST_F(Distill, DaggerRegressesTheTeachersMeanAction) {
+  const auto mse = Column("dagger", "imitation_mse");
+  ASSERT_EQ(mse.size(), 20u);
+  EXPECT_LT(Mean(mse, 16, 20), 0.5 * Mean(mse, 0, 4));
+  EXPECT_TRUE(std::isnan(Column("dagger", "kl_lambda")[0])) << "no lambda in DAgger";
+  EXPECT_TRUE(std::isnan(Column("teacher", "teacher_kl")[0])) << "a teacher run has no teacher";
+}
+
+TEST_F(Distill, TheStudentNotTheTeacherChoosesTheSteppedActions) {
+  RunSetup setup = LoadRunSetup(Data("student_smoke.toml"),
+                                {"motion.datasets=[\"" + dataset_ + "\"]", "distill.teacher=\"" + root_ + "/teacher\"",
+                                 "distill.method=\"dagger\"", "ppo.num_envs=8", "ppo.steps_per_env=6"});
+  Runner runner(setup, root_ + "/dataflow");
+  runner.CollectOnly();
+  const RolloutStorage& s = runner.storage();
+  torch::NoGradGuard ng;
+  // The stored means are the student's own, from the student's observations.
+  const torch::Tensor student_mu = runner.model()->ActionMean(s.actor_obs.reshape({-1, s.actor_obs.size(-1)}));
+  EXPECT_LT((student_mu - s.mu.reshape({-1, s.mu.size(-1)})).abs().max().item<double>(), 1e-5);
+  EXPECT_GT((s.mu - runner.teacher_mu()).abs().mean().item<double>(), 1e-3) << "teacher and student differ";
+  // The env stepped the student's sampled action: it reappears as last_action in the next observation.
+  const TrackingShared& sh = runner.shared();
+  const int g = sh.spec.GroupIndex("student");
+  const int off = sh.layout.group("student").Offset("last_action");
+  const BatchView v = runner.pool().view();
+  const int a = sh.spec.action_dim;
+  int compared = 0;
+  for (int i = 0; i < 8; ++i) {
+    if (v.info[static_cast<size_t>(i) * v.info_dim + sh.info_done] > 0) continue;  // reset: last_action is zero
+    const float* obs = v.obs[g] + static_cast<size_t>(i) * v.obs_dim[g] + off;
+    const torch::Tensor stepped = torch::from_blob(const_cast<float*>(obs), {a}).clone();
+    EXPECT_LT((stepped - s.actions[s.steps - 1][i]).abs().max().item<double>(), 1e-6) << "env " << i;
+    EXPECT_GT((stepped - runner.teacher_mu()[s.steps - 1][i]).abs().max().item<double>(), 1e-3) << "env " << i;
+    ++compared;
+  }
+  EXPECT_GT(compared, 0);
+}
+
+TEST_F(Distill, ResumedDistillationContinuesExactlyAndKeepsItsTeacher) {
+  std::string out;
+  // Known open defect: with every DR term on at once, a resumed student drifts in the 7th digit from the
+  // second iteration after the resume (each DR group alone resumes exactly); this test runs without DR.
+  std::string no_dr;
+  for (const char* t : {"friction", "base_mass", "link_mass", "base_com", "kp", "kd", "motor_strength", "gravity",
+                        "torque_noise", "control_delay", "push_interval", "hand_push_interval"})
+    no_dr += std::string(" domain_randomization.") + t + ".enabled=false";
+  ASSERT_EQ(RunCommand(Distil("rlkl", "full_nodr", " run.iterations=20" + no_dr), &out), 0) << out;
+  ASSERT_EQ(RunCommand(Distil("rlkl", "half", " run.iterations=10" + no_dr), &out), 0) << out;
+  ASSERT_EQ(RunCommand(Bin() + " -j2 distill --resume " + root_ + "/half run.iterations=20", &out), 0) << out;
+  EXPECT_NE(out.find("distilling (rlkl)"), std::string::npos) << out;
+  for (const char* col : {"teacher_kl", "imitation_mse", "kl_lambda", "mean_reward", "value_loss"}) {
+    const auto full = Column("full_nodr", col), resumed = Column("half", col);
+    ASSERT_EQ(full.size(), resumed.size()) << col;
+    for (size_t i = 0; i < full.size(); ++i) EXPECT_EQ(full[i], resumed[i]) << col << " row " << i;
+  }
+  EXPECT_EQ(RunCommand(Bin() + " distill --resume " + root_ + "/half --method dagger", &out), 1);
+  EXPECT_NE(out.find("cannot change them"), std::string::npos) << out;
+}
+
+TEST_F(Distill, BadArgumentsGiveClearErrors) {
+  std::string out;
+  EXPECT_EQ(RunCommand(Distil("ppo", "bad1", ""), &out), 1);
+  EXPECT_NE(out.find("--method must be rlkl, rl or dagger"), std::string::npos) << out;
+  EXPECT_EQ(RunCommand(Bin() + " distill --teacher " + root_ + "/nope --method rl --config " + Data("student_smoke.toml"), &out), 1);
+  EXPECT_NE(out.find("not a run directory"), std::string::npos) << out;
+  // A teacher trained on other observations than the student's task gives it.
+  EXPECT_EQ(RunCommand(Distil("rl", "bad2", " 'observations.future_steps=[1,2]'"), &out), 1);
+  EXPECT_NE(out.find("use the teacher's [observations] settings"), std::string::npos) << out;
+}
+
+// The exported student with its history kept by the caller, as policy.json describes: fed frame by frame
+// (reference frame + current proprioception), it reproduces the trainer's observations and actions.
+TEST_F(Distill, ExportedStudentDrivenFrameByFrameMatchesTheTrainer) {
+  std::string out;
+  const std::string pt = root_ + "/student.pt";
+  ASSERT_EQ(RunCommand(Bin() + " export " + root_ + "/rlkl --group student --out " + pt, &out), 0) << out;
+  EXPECT_NE(ReadText(root_ + "/student.json").find("proprio_history"), std::string::npos);
+  torch::jit::Module module = torch::jit::load(pt);
+  LoadedPolicy p = LoadRunPolicy(root_ + "/rlkl");
+  RunSetup setup = p.setup;
+  setup.task.datasets = {dataset_};
+  auto shared = MakeTrackingShared(setup.task);
+  const int n = 4;
+  auto pool = MakeTrackingPool(shared, n, 1, 7);
+  pool->Reset();
+  const ObsGroup& sg = shared->layout.group("student");
+  const int g = shared->spec.GroupIndex("student");
+  const int dim = sg.dim, pd = shared->layout.proprio_dim, hist_off = sg.Offset("proprio_history");
+  const int history = (dim - hist_off) / pd;
+  ASSERT_EQ(hist_off + history * pd, dim);
+  const int frame_dim = hist_off, proprio_off = hist_off - pd;  // the current proprio frame ends the frame part
+  std::vector<std::vector<float>> hist(n);
+  std::vector<bool> fresh(n, true);
+  const BatchView v = pool->view();
+  torch::NoGradGuard ng;
+  int resets = 0;
+  for (int t = 0; t < 120; ++t) {
+    torch::Tensor fed = torch::zeros({n, dim});
+    for (int i = 0; i < n; ++i) {
+      const float* obs = v.obs[g] + static_cast<size_t>(i) * dim;
+      const float* frame = obs;                      // what the robot's sensors and the reference give now
+      if (fresh[i]) {                                // start of an episode: every slot holds the first frame
+        hist[i].clear();
+        for (int h = 0; h < history; ++h) hist[i].insert(hist[i].end(), frame + proprio_off, frame + proprio_off + pd);
+        fresh[i] = false;
+      }
+      float* f = fed[i].data_ptr<float>();
+      std::copy(frame, frame + frame_dim, f);
+      std::copy(hist[i].begin(), hist[i].end(), f + hist_off);
+      for (int k = 0; k < dim; ++k) ASSERT_EQ(f[k], obs[k]) << "t " << t << " env " << i << " index " << k;
+      // After the step the current frame joins the history (oldest dropped).
+      hist[i].erase(hist[i].begin(), hist[i].begin() + pd);
+      hist[i].insert(hist[i].end(), frame + proprio_off, frame + proprio_off + pd);
+    }
+    const torch::Tensor deployed = module.forward({fed}).toTensor();
+    const torch::Tensor pool_obs = torch::from_blob(const_cast<float*>(v.obs[g]), {n, dim});
+    const torch::Tensor trainer = p.model->ActionMean(p.model->actor_norm->forward(pool_obs));
+    ASSERT_LT((deployed - trainer).abs().max().item<double>(), 1e-5) << "t " << t;
+    const torch::Tensor action = trainer.contiguous();
+    pool->Step(action.data_ptr<float>());
+    for (int i = 0; i < n; ++i)
+      if (v.info[static_cast<size_t>(i) * v.info_dim + shared->info_done] > 0) {
+        fresh[i] = true;
+        ++resets;
+      }
+  }
+  std::printf("frame-by-frame: 120 steps x %d envs, %d episode starts after the first\n", n, resets);
+}
+
+}  // namespace
+}  // namespace mimicpool

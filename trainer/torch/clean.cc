@@ -1,0 +1,195 @@
+// `mimicpool clean`: H2O's sim-to-data filter. Trains (or takes) a privileged imitator, plays every clip of
+// the input from its first frame in evaluation mode, and keeps the clips it tracks. Verdicts go to a journal
+// as they come, so an interrupted job restarts where it stopped; --shard i/n splits the clips between jobs.
+#include <algorithm>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <map>
+
+#include <torch/torch.h>
+
+#include "envs/common/error.h"
+#include "envs/common/files.h"
+#include "envs/common/progress.h"
+#include "envs/common/threads.h"
+#include "motion_data/clean_report.h"
+#include "motion_data/motion_dataset.h"
+#include "trainer/torch/clip_player.h"
+#include "trainer/torch/runner.h"
+#include "trainer/trainer.h"
+
+namespace fs = std::filesystem;
+
+namespace mimicpool {
+namespace {
+
+// "i/n" with 1 <= i <= n.
+std::pair<int, int> ParseShard(const std::string& s) {
+  const size_t slash = s.find('/');
+  int i = 0, n = 0;
+  try {
+    size_t a = 0, b = 0;
+    if (slash == std::string::npos) throw std::invalid_argument("no slash");
+    i = std::stoi(s.substr(0, slash), &a);
+    n = std::stoi(s.substr(slash + 1), &b);
+    if (a != slash || b != s.size() - slash - 1) throw std::invalid_argument("trailing text");
+  } catch (const std::exception&) {
+    throw Error("clean --shard '" + s + "': expected i/n, e.g. 2/8 (this job takes every n-th clip, starting at the i-th)");
+  }
+  if (n < 1 || i < 1 || i > n)
+    throw Error("clean --shard '" + s + "': expected 1 <= i <= n, got i = " + std::to_string(i) + ", n = " + std::to_string(n));
+  return {i, n};
+}
+
+std::string Quoted(const std::string& s) { return "\"" + s + "\""; }
+
+}  // namespace
+
+int Clean(const CleanOptions& o) {
+  torch::set_num_threads(ConfiguredThreads());
+  const auto [shard_i, shard_n] = ParseShard(o.shard);
+  if (!(o.threshold > 0)) throw Error("clean --threshold: expected a positive distance in m, got " + std::to_string(o.threshold));
+  if (o.motions.empty() || o.out.empty()) throw Error("clean: --motions IN.h5 and --out CLEAN.h5 are required");
+  if (fs::absolute(o.motions).lexically_normal() == fs::absolute(o.out).lexically_normal())
+    throw Error("clean --out " + o.out + ": is the input; the input is never modified, write elsewhere");
+  if (!o.policy.empty() && o.train_iterations >= 0)
+    throw Error("clean: give --policy (use that imitator) or --train-iterations (train one), not both");
+  if (o.policy.empty() && shard_n > 1)
+    throw Error("clean --shard " + o.shard + ": shards must share one imitator; train it first (mimicpool train --config " +
+                o.config + ") and pass it with --policy");
+  const MotionDataset in = ReadDataset(o.motions);
+  const std::string report_dir =
+      o.report_dir.empty() ? (fs::path(o.out).parent_path() / (fs::path(o.out).stem().string() + "_report")).string()
+                           : o.report_dir;
+  fs::create_directories(report_dir);
+
+  // The imitator: given, or trained here on every clip of the input (and resumed by a rerun).
+  std::string policy_path = o.policy;
+  if (policy_path.empty()) {
+    TrainOptions t;
+    t.runs_root = report_dir;
+    t.run_name = "imitator";
+    const std::string run_dir = report_dir + "/imitator";
+    t.overrides = {"motion.datasets=[" + Quoted(o.motions) + "]", "motion.splits=[]"};
+    if (o.train_iterations >= 0) t.overrides.push_back("run.iterations=" + std::to_string(o.train_iterations));
+    t.overrides.insert(t.overrides.end(), o.overrides.begin(), o.overrides.end());
+    const RunSetup setup = LoadRunSetup(fs::exists(run_dir + "/checkpoint.pt") ? run_dir + "/config.toml" : o.config,
+                                        fs::exists(run_dir + "/checkpoint.pt") ? std::vector<std::string>{} : t.overrides);
+    CheckDatasetRobot(in, setup.task.robot.name, setup.task.robot.joint_names, o.motions);
+    if (fs::exists(run_dir + "/checkpoint.pt")) {
+      t.resume_dir = run_dir;
+      if (o.train_iterations >= 0) t.overrides = {"run.iterations=" + std::to_string(o.train_iterations)};
+      else t.overrides.clear();
+      std::fprintf(stderr, "clean: continuing the imitator in %s\n", run_dir.c_str());
+    } else {
+      t.config = o.config;
+      std::fprintf(stderr, "clean: training the privileged imitator on all %zu clips of %s (%s)\n", in.clips.size(),
+                   o.motions.c_str(), o.config.c_str());
+    }
+    const int status = Train(t);
+    if (status != 0) return status;
+    if (Runner::StopRequested()) {
+      std::fprintf(stderr, "clean: interrupted while training the imitator (checkpoint saved); run the same command "
+                           "again to continue\n");
+      return 130;
+    }
+    policy_path = run_dir;
+  }
+  torch::NoGradGuard ng;
+  PlayablePolicy policy = LoadPlayablePolicy(policy_path);
+  char threshold[32];
+  std::snprintf(threshold, sizeof threshold, "%.17g", o.threshold);
+  const TrackingConfig task =
+      EvalTaskConfig(policy.config_text, policy.source, {o.motions}, {}, /*dr=*/false,
+                     {std::string("termination.eval_body_error=") + threshold});
+  CheckDatasetRobot(in, task.robot.name, task.robot.joint_names, o.motions);
+  auto shared = MakeTrackingShared(task);
+  const MotionLibrary& lib = *shared->motions;
+  if (lib.num_clips() != static_cast<int>(in.clips.size()))
+    throw Error(o.motions + ": the library holds " + std::to_string(lib.num_clips()) + " clips, the file " +
+                std::to_string(in.clips.size()));
+
+  // This shard's clips, less those the journal already holds.
+  const CleanMeta meta{o.motions, o.out, policy_path, o.shard, o.threshold};
+  const std::string journal = report_dir + "/progress.csv";
+  std::vector<CleanRow> rows;
+  if (fs::exists(journal)) {
+    rows = ReadCleanRows(journal, /*journal=*/true);
+    for (const CleanRow& r : rows)
+      if (r.index < 0 || r.index >= lib.num_clips() || lib.info(r.index).name != r.clip || (r.index % shard_n) != shard_i - 1)
+        throw Error(journal + ": clip " + std::to_string(r.index) + " ('" + r.clip + "') is not clip " +
+                    std::to_string(r.index) + " of shard " + o.shard + " of " + o.motions +
+                    " (a report of another job? use another --report folder)");
+    const std::string summary = report_dir + "/summary.json";
+    if (fs::exists(summary)) {
+      const CleanMeta old = ReadCleanMeta(summary);
+      if (old.policy != meta.policy || old.threshold_m != meta.threshold_m || old.input != meta.input)
+        throw Error(report_dir + ": holds the report of cleaning " + old.input + " with " + old.policy + " at " +
+                    std::to_string(old.threshold_m) + " m; use another --report folder");
+    }
+  }
+  // Written back without a damaged last line, then appended to clip by clip.
+  std::string kept_text = CleanCsvHeader() + "\n";
+  std::map<int, bool> done;
+  for (const CleanRow& r : rows) {
+    kept_text += FormatCleanRow(r) + "\n";
+    done[r.index] = true;
+  }
+  WriteTextAtomically(journal, kept_text);
+  WriteTextAtomically(report_dir + "/summary.json", CleanSummaryJson(rows, meta));  // who owns this folder
+  std::vector<int> todo;
+  int shard_clips = 0;
+  for (int c = shard_i - 1; c < lib.num_clips(); c += shard_n) {
+    ++shard_clips;
+    if (!done.count(c)) todo.push_back(c);
+  }
+  if (!rows.empty())
+    std::fprintf(stderr, "clean: %zu of %d clips of shard %s are in %s already; playing the other %zu\n", rows.size(),
+                 shard_clips, o.shard.c_str(), journal.c_str(), todo.size());
+
+  std::ofstream log(journal, std::ios::app);
+  if (!log) throw Error(journal + ": cannot open for appending");
+  const double dt = task.robot.control_dt();
+  Progress progress("clean", static_cast<int64_t>(todo.size()), "clips");
+  long frames = 0;
+  int played = 0;
+  PlayClips(policy.module, policy.group, shared, todo, o.num_envs, ConfiguredThreads(), [&](const ClipResult& r) {
+    const EvalSums& s = r.sums;
+    const ClipInfo& ci = lib.info(r.clip);
+    auto mm = [](double sum, double k) { return k > 0 ? 1000 * sum / k : 0.0; };
+    CleanRow row;
+    row.index = r.clip;
+    row.clip = ci.name;
+    row.split = ci.split;
+    row.label = ci.label;
+    row.frames = static_cast<int>(s.frames) + 1;
+    row.duration_s = in.clips[r.clip].duration();
+    row.kept = s.failed == 0;
+    row.fail_frame = static_cast<int>(s.fail_frame);
+    row.fail_time_s = s.fail_frame >= 0 ? s.fail_frame * dt : -1.0;
+    row.fail_error_m = s.fail_error;
+    row.e_g_mpjpe_mm = mm(s.global, s.frames);
+    row.e_mpjpe_mm = mm(s.local, s.frames);
+    row.e_vel_mm_per_frame = mm(s.vel, s.vel_frames);
+    row.e_acc_mm_per_frame2 = mm(s.acc, s.acc_frames);
+    log << FormatCleanRow(row) << "\n";
+    log.flush();
+    rows.push_back(row);
+    frames += row.frames;
+    progress.Update(++played);
+  });
+  progress.Finish();
+  log.close();
+
+  WriteDataset(o.out, KeptClips(in, rows));
+  WriteCleanReport(report_dir, rows, meta);
+  const double seconds = progress.ElapsedSeconds();
+  std::printf("%s\n", CleanSummaryText(rows).c_str());
+  std::printf("played %d clips, %ld frames in %.1f s (%.2f clips/s, %.0f frames/s, %d threads); wrote %s and %s/report.csv\n",
+              played, frames, seconds, seconds > 0 ? played / seconds : 0.0, seconds > 0 ? frames / seconds : 0.0,
+              ConfiguredThreads(), o.out.c_str(), report_dir.c_str());
+  return 0;
+}
+
+}  // namespace mimicpool

@@ -1,0 +1,121 @@
+#include "trainer/torch/clip_player.h"
+
+#include <algorithm>
+#include <filesystem>
+
+#include <nlohmann/json.hpp>
+
+#include "envs/common/error.h"
+#include "envs/common/files.h"
+#include "trainer/torch/export.h"
+
+namespace fs = std::filesystem;
+
+namespace mimicpool {
+
+PlayablePolicy LoadPlayablePolicy(const std::string& path) {
+  PlayablePolicy p;
+  p.source = path;
+  if (fs::is_directory(path)) {
+    LoadedPolicy lp = LoadRunPolicy(path);
+    p.module = BuildPolicyModule(lp.model);
+    p.config_text = lp.setup.config.Dump();
+    p.group = lp.setup.train.run.actor_group;
+    p.run_dir = path;
+    return p;
+  }
+  if (!fs::exists(path)) throw Error(path + ": policy not found (a run directory or an exported policy.pt)");
+  const std::string json_path = fs::path(path).replace_extension(".json").string();
+  if (!fs::exists(json_path)) throw Error(json_path + ": the JSON written beside an exported policy is missing");
+  try {
+    const nlohmann::json j = nlohmann::json::parse(ReadText(json_path));
+    p.config_text = j.at("config_toml").get<std::string>();
+    p.group = j.at("observation_group").get<std::string>();
+  } catch (const nlohmann::json::exception& e) {
+    throw Error(json_path + ": not a mimicpool policy description (" + e.what() + ")");
+  }
+  try {
+    p.module = torch::jit::load(path);
+  } catch (const c10::Error& e) {
+    throw Error(path + ": cannot load TorchScript (" + std::string(e.what_without_backtrace()).substr(0, 200) + ")");
+  }
+  return p;
+}
+
+TrackingConfig EvalTaskConfig(const std::string& config_text, const std::string& source,
+                              const std::vector<std::string>& datasets, const std::vector<std::string>& splits, bool dr,
+                              const std::vector<std::string>& overrides) {
+  Config cfg = Config::FromString(config_text, source + " (training config)");
+  cfg.ApplyOverride("task.mode=\"eval\"");
+  if (!dr) {
+    for (const char* t : {"friction", "base_mass", "link_mass", "base_com", "kp", "kd", "motor_strength", "gravity",
+                          "torque_noise", "control_delay", "push_interval", "hand_push_interval"})
+      cfg.ApplyOverride(std::string("domain_randomization.") + t + ".enabled=false");
+    cfg.ApplyOverride("observations.noise=false");
+  }
+  cfg.ApplyOverrides(overrides);
+  TrackingConfig task = ParseTrackingConfig(cfg);
+  task.datasets = datasets;
+  task.splits = splits;
+  return task;
+}
+
+std::vector<ClipResult> PlayClips(torch::jit::Module& module, const std::string& group,
+                                  const std::shared_ptr<TrackingShared>& shared, const std::vector<int>& clips,
+                                  int num_envs, int threads, const std::function<void(const ClipResult&)>& on_result) {
+  torch::NoGradGuard ng;
+  std::vector<ClipResult> results;
+  const int total = static_cast<int>(clips.size());
+  if (total == 0) return results;
+  const int g = shared->spec.GroupIndex(group);
+  if (g < 0) throw Error("the policy reads observation group '" + group + "', which the task does not have");
+  {
+    const torch::Tensor probe = module.forward({torch::zeros({1, shared->spec.obs_groups[g].dim})}).toTensor();
+    if (probe.dim() != 2 || probe.size(1) != shared->spec.action_dim)
+      throw Error("the policy gives " + std::to_string(probe.size(-1)) + " actions, the task expects " +
+                  std::to_string(shared->spec.action_dim));
+  }
+  for (int c : clips)
+    if (c < 0 || c >= shared->motions->num_clips()) throw Error("clip index " + std::to_string(c) + " out of range");
+  const int n = std::min(total, std::max(1, num_envs));
+  auto pool = MakeTrackingPool(shared, n, threads, 12345);
+  const BatchView v = pool->view();
+  // Env i plays list entries i, i + n, i + 2n, ...
+  std::vector<int> next(n);
+  std::vector<bool> active(n, true);
+  for (int i = 0; i < n; ++i) {
+    static_cast<TrackingEnv&>(pool->env(i)).QueueClip(clips[i], 0.0);
+    next[i] = i + n;
+  }
+  pool->Reset();
+  for (int i = 0; i < n; ++i)
+    if (next[i] < total) static_cast<TrackingEnv&>(pool->env(i)).QueueClip(clips[next[i]], 0.0);
+  const int nb = shared->robot->model()->nbody - 1;
+  while (std::any_of(active.begin(), active.end(), [](bool a) { return a; })) {
+    const torch::Tensor obs = torch::from_blob(const_cast<float*>(v.obs[g]), {n, v.obs_dim[g]});
+    const torch::Tensor actions = module.forward({obs}).toTensor().contiguous();
+    pool->Step(actions.data_ptr<float>());
+    for (int i = 0; i < n; ++i) {
+      const float* info = v.info + static_cast<size_t>(i) * v.info_dim;
+      if (!active[i] || info[shared->info_done] == 0) continue;
+      ClipResult r;
+      r.clip = static_cast<int>(info[shared->info_clip]);
+      const float* e = info + shared->info_eval0;
+      r.sums = EvalSums{e[0], e[1], e[2], e[3], e[4], e[5], e[6], e[7], e[8], e[9], e[10]};
+      r.body.assign(info + shared->info_eval_body0, info + shared->info_eval_body0 + nb);
+      results.push_back(r);
+      if (on_result) on_result(results.back());
+      // The finished env has started its queued clip (if any); queue the one after.
+      if (next[i] >= total) {
+        active[i] = false;
+      } else {
+        next[i] += n;
+        if (next[i] < total) static_cast<TrackingEnv&>(pool->env(i)).QueueClip(clips[next[i]], 0.0);
+      }
+    }
+  }
+  std::sort(results.begin(), results.end(), [](const ClipResult& a, const ClipResult& b) { return a.clip < b.clip; });
+  return results;
+}
+
+}  // namespace mimicpool
