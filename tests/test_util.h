@@ -2,6 +2,7 @@
 #pragma once
 
 #include <filesystem>
+#include <unistd.h>
 #include <functional>
 #include <string>
 
@@ -44,6 +45,14 @@ class TempDir {
   std::filesystem::path path_;
   static inline int counter_ = 0;
 };
+
+// A fresh, empty directory for a whole test suite (its fixtures share files): temp/mimicpool_<name>_<pid>.
+inline std::string FreshSuiteDir(const std::string& name) {
+  const auto dir = std::filesystem::temp_directory_path() / ("mimicpool_" + name + "_" + std::to_string(::getpid()));
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir);
+  return dir.string();
+}
 
 // The message of the mimicpool::Error that `f` throws, "" when it throws none.
 inline std::string ErrorOf(const std::function<void()>& f) {

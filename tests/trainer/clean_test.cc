@@ -31,9 +31,7 @@ constexpr double kRiseMps = 0.5;  // root rise speed of the lifted clip (m/s)
 class Clean : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
-    root_ = (fs::temp_directory_path() / ("mimicpool_clean_" + std::to_string(::getpid()))).string();
-    fs::remove_all(root_);
-    fs::create_directories(root_);
+    root_ = ::mimicpool::testing::FreshSuiteDir("clean");
     std::string out;
     const std::string synth = root_ + "/synth.h5";
     ASSERT_EQ(RunCommand(Bin() + " motion synth --kinds stand arm_raise_one --clips-per-kind 2 --infeasible-per-kind 1 --out " +

@@ -22,9 +22,7 @@ using ::mimicpool::testing::RunCommand;
 class Distill : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
-    root_ = (fs::temp_directory_path() / ("mimicpool_distill_" + std::to_string(::getpid()))).string();
-    fs::remove_all(root_);
-    fs::create_directories(root_);
+    root_ = ::mimicpool::testing::FreshSuiteDir("distill");
     dataset_ = root_ + "/motions.h5";
     std::string out;
     ASSERT_EQ(RunCommand(Bin() + " motion synth --clips-per-kind 1 --no-infeasible --out " + dataset_, &out), 0) << out;

@@ -23,9 +23,7 @@ using ::mimicpool::testing::RunCommand;
 class TrainE2E : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
-    root_ = (fs::temp_directory_path() / ("mimicpool_e2e_" + std::to_string(::getpid()))).string();
-    fs::remove_all(root_);
-    fs::create_directories(root_);
+    root_ = ::mimicpool::testing::FreshSuiteDir("e2e");
     dataset_ = root_ + "/motions.h5";
     std::string out;
     ASSERT_EQ(RunCommand(Bin() + " motion synth --clips-per-kind 1 --infeasible-per-kind 1 --out " + dataset_, &out), 0) << out;
