@@ -315,5 +315,66 @@ TEST(EnvPool, SaveAndLoadStateContinuesExactly) {
   EXPECT_EQ(std::memcmp(straight.data(), resumed.data(), straight.size() * sizeof(float)), 0);
 }
 
+// Like the trainer's resume: a fresh pool, reset, then the saved state loaded; many envs and episodes with
+// every DR term and push, random actions. The restored model and physics state equal the saved ones, and
+// every buffer is compared at every step after the load. (mj_forward's quaternion renormalisation on load
+// once broke this in the last bit, which training amplified within two iterations.)
+TEST(EnvPool, ResumedPoolMatchesStepByStepOverManyEpisodes) {
+  const int envs = 32, before = 160, after = 240;
+  auto actions_at = [&](int step) {
+    std::mt19937_64 rng(1000 + step);
+    std::vector<float> a(static_cast<size_t>(envs) * 29);
+    for (float& x : a) x = static_cast<float>(2 * Uniform01(rng) - 1);
+    return a;
+  };
+  auto shared = TestShared();
+  auto pool = MakeTrackingPool(shared, envs, 2, 21);
+  pool->Reset();
+  for (int s = 0; s < before; ++s) pool->Step(actions_at(s).data());
+  const std::string state = pool->SaveState();
+  const std::vector<double> difficulty = shared->motions->difficulty();
+  auto shared2 = TestShared();
+  auto pool2 = MakeTrackingPool(shared2, envs, 2, 999);
+  pool2->Reset();
+  pool2->LoadState(state);
+  shared2->motions->set_difficulty(difficulty);
+  for (int i = 0; i < envs; ++i) {
+    const auto& e1 = static_cast<const TrackingEnv&>(pool->env(i));
+    const auto& e2 = static_cast<const TrackingEnv&>(pool2->env(i));
+    const mjModel *m1 = e1.model(), *m2 = e2.model();
+    const mjData *d1 = e1.data(), *d2 = e2.data();
+    auto same = [&](const char* what, const double* x, const double* y, int n) {
+      for (int k = 0; k < n; ++k) EXPECT_EQ(x[k], y[k]) << "env " << i << " " << what << "[" << k << "]";
+    };
+    same("body_mass", m1->body_mass, m2->body_mass, m1->nbody);
+    same("body_inertia", m1->body_inertia, m2->body_inertia, 3 * m1->nbody);
+    same("body_ipos", m1->body_ipos, m2->body_ipos, 3 * m1->nbody);
+    same("geom_friction", m1->geom_friction, m2->geom_friction, 3 * m1->ngeom);
+    same("ctrlrange", m1->actuator_ctrlrange, m2->actuator_ctrlrange, 2 * m1->nu);
+    same("gravity", m1->opt.gravity, m2->opt.gravity, 3);
+    same("dof_damping", m1->dof_damping, m2->dof_damping, m1->nv);
+    same("body_subtreemass", m1->body_subtreemass, m2->body_subtreemass, m1->nbody);
+    same("dof_invweight0", m1->dof_invweight0, m2->dof_invweight0, m1->nv);
+    same("body_invweight0", m1->body_invweight0, m2->body_invweight0, 2 * m1->nbody);
+    same("qpos", d1->qpos, d2->qpos, m1->nq);
+    same("qvel", d1->qvel, d2->qvel, m1->nv);
+    same("qacc_warmstart", d1->qacc_warmstart, d2->qacc_warmstart, m1->nv);
+    same("ctrl", d1->ctrl, d2->ctrl, m1->nu);
+    same("qfrc_applied", d1->qfrc_applied, d2->qfrc_applied, m1->nv);
+    same("xfrc_applied", d1->xfrc_applied, d2->xfrc_applied, 6 * m1->nbody);
+  }
+  const BatchView a = pool->view(), b = pool2->view();
+  for (int s = before; s < before + after; ++s) {
+    const auto act = actions_at(s);
+    pool->Step(act.data());
+    pool2->Step(act.data());
+    for (size_t g = 0; g < a.obs.size(); ++g)
+      for (int i = 0; i < envs * a.obs_dim[g]; ++i)
+        ASSERT_EQ(a.obs[g][i], b.obs[g][i]) << "step " << s << " group " << g << " env " << i / a.obs_dim[g] << " index "
+                                            << i % a.obs_dim[g];
+    for (int i = 0; i < envs; ++i) ASSERT_EQ(a.reward[i], b.reward[i]) << "step " << s << " env " << i;
+  }
+}
+
 }  // namespace
 }  // namespace mimicpool

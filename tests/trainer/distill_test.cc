@@ -123,18 +123,11 @@ TEST_F(Distill, TheStudentNotTheTeacherChoosesTheSteppedActions) {
 
 TEST_F(Distill, ResumedDistillationContinuesExactlyAndKeepsItsTeacher) {
   std::string out;
-  // Known open defect: with every DR term on at once, a resumed student drifts in the 7th digit from the
-  // second iteration after the resume (each DR group alone resumes exactly); this test runs without DR.
-  std::string no_dr;
-  for (const char* t : {"friction", "base_mass", "link_mass", "base_com", "kp", "kd", "motor_strength", "gravity",
-                        "torque_noise", "control_delay", "push_interval", "hand_push_interval"})
-    no_dr += std::string(" domain_randomization.") + t + ".enabled=false";
-  ASSERT_EQ(RunCommand(Distil("rlkl", "full_nodr", " run.iterations=20" + no_dr), &out), 0) << out;
-  ASSERT_EQ(RunCommand(Distil("rlkl", "half", " run.iterations=10" + no_dr), &out), 0) << out;
+  ASSERT_EQ(RunCommand(Distil("rlkl", "half", " run.iterations=10"), &out), 0) << out;
   ASSERT_EQ(RunCommand(Bin() + " -j2 distill --resume " + root_ + "/half run.iterations=20", &out), 0) << out;
   EXPECT_NE(out.find("distilling (rlkl)"), std::string::npos) << out;
   for (const char* col : {"teacher_kl", "imitation_mse", "kl_lambda", "mean_reward", "value_loss"}) {
-    const auto full = Column("full_nodr", col), resumed = Column("half", col);
+    const auto full = Column("rlkl", col), resumed = Column("half", col);
     ASSERT_EQ(full.size(), resumed.size()) << col;
     for (size_t i = 0; i < full.size(); ++i) EXPECT_EQ(full[i], resumed[i]) << col << " row " << i;
   }

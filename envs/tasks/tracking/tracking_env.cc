@@ -723,11 +723,14 @@ void TrackingEnv::LoadState(const std::string& state) {
     throw Error("env " + std::to_string(env_index_) + " state: sizes differ from this task config (saved with another config?)");
   shared_->randomizer->Apply(dr_, own_model_.get(), &gains_);
   // Only the previous action and joint velocities carry into the next Step; everything else it uses is
-  // recomputed from the restored physics state. mj_forward may rewrite the solver's warm start, which
-  // the next mj_step starts from: put the saved one back so the continuation is bitwise exact.
+  // recomputed from the restored physics state. mj_forward rewrites the solver's warm start and
+  // renormalises the root quaternion in qpos (a last-bit change), both of which the next mj_step starts
+  // from: put the saved values back so the continuation is bitwise exact.
   std::vector<double> warmstart(d->qacc_warmstart, d->qacc_warmstart + model_->nv);
+  std::vector<double> qpos(d->qpos, d->qpos + model_->nq);
   mj_forward(model_, d);
   std::copy(warmstart.begin(), warmstart.end(), d->qacc_warmstart);
+  std::copy(qpos.begin(), qpos.end(), d->qpos);
   ReadState();
   state_.qd = qd;
 }
