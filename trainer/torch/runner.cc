@@ -503,6 +503,9 @@ int Runner::Run(bool resume) {
     if (us.bad_updates) Log("warning: " + std::to_string(us.bad_updates) + " minibatch updates skipped (NaN/inf loss or gradient)");
     if (it % tc.run.checkpoint_every == 0 || it == tc.run.iterations || StopRequested()) SaveCheckpoint(it);
   }
+  // Ctrl-C means "stop" again for whatever the process does next (clean's evaluation pass, for example).
+  std::signal(SIGINT, SIG_DFL);
+  std::signal(SIGTERM, SIG_DFL);
   if (StopRequested() && it < tc.run.iterations) {
     Log("interrupted at iteration " + std::to_string(it) + ": checkpoint saved; continue with --resume " + run_dir_);
   } else {
