@@ -42,6 +42,12 @@ struct DrConfig {
   // Terms that write model fields need an env-owned mjModel copy: motor strength widens the actuators'
   // ctrlrange (else MuJoCo would clip a stronger motor back to the nominal limit), and Kd lives in the
   // model's joint damping when the PD damping is implicit.
+  // Every term off (evaluation without randomisation).
+  void DisableAll() {
+    for (RangeTerm* t : {&friction, &base_mass, &link_mass, &base_com, &kp, &kd, &motor_strength, &gravity, &torque_noise,
+                         &control_delay, &push_interval, &hand_push_interval})
+      t->enabled = false;
+  }
   bool ModifiesModel() const {
     return friction.enabled || base_mass.enabled || link_mass.enabled || base_com.enabled || gravity.enabled ||
            motor_strength.enabled || kd.enabled;

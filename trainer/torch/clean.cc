@@ -74,13 +74,13 @@ int Clean(const CleanOptions& o) {
     t.overrides = {"motion.datasets=[" + Quoted(o.motions) + "]", "motion.splits=[]"};
     if (o.train_iterations >= 0) t.overrides.push_back("run.iterations=" + std::to_string(o.train_iterations));
     t.overrides.insert(t.overrides.end(), o.overrides.begin(), o.overrides.end());
-    const RunSetup setup = LoadRunSetup(fs::exists(run_dir + "/checkpoint.pt") ? run_dir + "/config.toml" : o.config,
-                                        fs::exists(run_dir + "/checkpoint.pt") ? std::vector<std::string>{} : t.overrides);
+    const bool resume = fs::exists(run_dir + "/checkpoint.pt");
+    const RunSetup setup = resume ? LoadRunSetup(run_dir + "/config.toml", {}) : LoadRunSetup(o.config, t.overrides);
     CheckDatasetRobot(in, setup.task.robot.name, setup.task.robot.joint_names, o.motions);
-    if (fs::exists(run_dir + "/checkpoint.pt")) {
+    if (resume) {
       t.resume_dir = run_dir;
-      if (o.train_iterations >= 0) t.overrides = {"run.iterations=" + std::to_string(o.train_iterations)};
-      else t.overrides.clear();
+      t.overrides.clear();
+      if (o.train_iterations >= 0) t.overrides.push_back("run.iterations=" + std::to_string(o.train_iterations));
       std::fprintf(stderr, "clean: continuing the imitator in %s\n", run_dir.c_str());
     } else {
       t.config = o.config;

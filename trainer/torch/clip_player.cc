@@ -47,14 +47,12 @@ TrackingConfig EvalTaskConfig(const std::string& config_text, const std::string&
                               const std::vector<std::string>& overrides) {
   Config cfg = Config::FromString(config_text, source + " (training config)");
   cfg.ApplyOverride("task.mode=\"eval\"");
-  if (!dr) {
-    for (const char* t : {"friction", "base_mass", "link_mass", "base_com", "kp", "kd", "motor_strength", "gravity",
-                          "torque_noise", "control_delay", "push_interval", "hand_push_interval"})
-      cfg.ApplyOverride(std::string("domain_randomization.") + t + ".enabled=false");
-    cfg.ApplyOverride("observations.noise=false");
-  }
   cfg.ApplyOverrides(overrides);
   TrackingConfig task = ParseTrackingConfig(cfg);
+  if (!dr) {
+    task.dr.DisableAll();
+    task.obs.noise = false;
+  }
   task.datasets = datasets;
   task.splits = splits;
   return task;

@@ -276,10 +276,14 @@ int Runner::Mine() {
       mining_failures_[r.clip] += 1;
       ++failed;
     }
-  std::vector<double> boost(clips);
-  for (int c = 0; c < clips; ++c) boost[c] = 1.0 + tc.mining.boost_per_failure * mining_failures_[c];
-  shared_->motions->set_sampling_boost(boost);
+  ApplyMiningBoost();
   return failed;
+}
+
+void Runner::ApplyMiningBoost() {
+  std::vector<double> boost(mining_failures_.size());
+  for (size_t c = 0; c < boost.size(); ++c) boost[c] = 1.0 + setup_.train.mining.boost_per_failure * mining_failures_[c];
+  shared_->motions->set_sampling_boost(boost);
 }
 
 void Runner::Log(const std::string& line) {
@@ -381,9 +385,7 @@ int Runner::LoadCheckpoint() {
       if (static_cast<int>(mining_failures_.size()) != shared_->motions->num_clips())
         throw Error("mining failure counts are for " + std::to_string(mining_failures_.size()) + " clips, the run has " +
                     std::to_string(shared_->motions->num_clips()));
-      std::vector<double> boost(mining_failures_.size());
-      for (size_t c = 0; c < boost.size(); ++c) boost[c] = 1.0 + setup_.train.mining.boost_per_failure * mining_failures_[c];
-      shared_->motions->set_sampling_boost(boost);
+      ApplyMiningBoost();
     }
     return iteration;
   } catch (const c10::Error& e) {

@@ -75,6 +75,8 @@ class Runner {
   void Collect(EpisodeStats* stats);
   // Hard-negative mining: plays every training clip, boosts the failed ones; returns how many failed.
   int Mine();
+  // Sampling weights from mining_failures_ (PHC's soft mode).
+  void ApplyMiningBoost();
   void SaveCheckpoint(int iteration);
   int LoadCheckpoint();
   void WriteMetricsHeader(bool resume, int iteration);
