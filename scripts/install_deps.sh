@@ -8,6 +8,7 @@ PACKAGES=(
   libmujoco-dev          # MuJoCo 2.2.2 physics
   libeigen3-dev          # small dense linear algebra (IK, kinematics)
   libtorch-dev           # LibTorch 1.13 (CPU), trainer/ only
+  libgloo-dev            # Gloo headers for LibTorch's c10d (multi-process training)
   libopenblas0-pthread   # fast BLAS for LibTorch (reference BLAS is ~10x slower)
   libtbb-dev             # worker thread arena of the env pool
   libhdf5-dev            # motion dataset files

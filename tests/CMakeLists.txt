@@ -34,3 +34,7 @@ mimicpool_test(trainer_tests trainer/ppo_test.cc trainer/train_e2e_test.cc train
 find_package(Torch REQUIRED)
 target_include_directories(trainer_tests SYSTEM PRIVATE ${TORCH_INCLUDE_DIRS})
 target_link_libraries(trainer_tests PRIVATE mimicpool_trainer mimicpool_motion nlohmann_json::nlohmann_json ${TORCH_LIBRARIES})
+
+mimicpool_test(distributed_tests trainer/distributed_test.cc)
+target_include_directories(distributed_tests SYSTEM PRIVATE ${TORCH_INCLUDE_DIRS})
+target_link_libraries(distributed_tests PRIVATE mimicpool_trainer mimicpool_motion ${TORCH_LIBRARIES})

@@ -15,6 +15,11 @@ struct TrainOptions {
   // Distillation (issue 6): a frozen teacher run and the method; empty teacher = plain PPO.
   std::string teacher_dir;
   std::string method;                   // rlkl | rl | dagger
+  // Multi-process runs: the subcommand (train or distill) that --processes starts K local ranks of, and
+  // how long a rank waits for a peer before it gives up on the run.
+  std::string command = "train";
+  int processes = 1;
+  double dist_timeout_s = 60;
 };
 
 // Trains; returns the process exit status (0 also after Ctrl-C, once the checkpoint is saved).
@@ -50,6 +55,7 @@ struct CleanOptions {
   std::string shard = "1/1";
   double threshold = 0.5;               // m, mean body-position error
   int num_envs = 64;
+  double dist_timeout_s = 60;           // launched as ranks: how long a rank waits for a peer
 };
 int Clean(const CleanOptions& options);
 
@@ -60,5 +66,14 @@ struct BenchTrainOptions {
   int iterations = 3;
 };
 int BenchTrain(const BenchTrainOptions& options);
+
+// `bench dist`: the whole loop on K local processes and the cost of the data-parallel collectives.
+struct BenchDistOptions {
+  std::string config;
+  std::vector<std::string> overrides;
+  int processes = 1;
+  int iterations = 5;
+};
+int BenchDist(const BenchDistOptions& options);
 
 }  // namespace mimicpool

@@ -6,6 +6,19 @@
 #include "trainer/trainer.h"
 
 namespace mimicpool {
+namespace {
+
+void AddDistributedOptions(CLI::App* c, TrainOptions& o) {
+  c->add_option("--processes", o.processes,
+                "start this many local ranks of one data-parallel run (each with its share of -j); "
+                "launchers (torchrun, srun) set RANK/WORLD_SIZE instead")
+      ->capture_default_str();
+  c->add_option("--dist-timeout", o.dist_timeout_s,
+                "s: a rank waiting longer for a peer (dead or hung) ends the run with a message naming it")
+      ->capture_default_str();
+}
+
+}  // namespace
 
 void AddTrainerCommands(CLI::App& app, CLI::App& bench, Commands& commands) {
   auto train = std::make_shared<TrainOptions>();
@@ -15,6 +28,7 @@ void AddTrainerCommands(CLI::App& app, CLI::App& bench, Commands& commands) {
   c->add_option("--resume", train->resume_dir, "continue the run in this directory from its checkpoint");
   c->add_option("--runs-root", train->runs_root, "where new runs are created")->capture_default_str();
   c->add_option("overrides", train->overrides, "config overrides KEY=VALUE, e.g. ppo.num_envs=128 run.iterations=500");
+  AddDistributedOptions(c, *train);
   commands.push_back({c, [train] {
                         if (train->config.empty() == train->resume_dir.empty())
                           throw Error("train: give exactly one of --config (a new run) or --resume RUN_DIR");
@@ -30,6 +44,8 @@ void AddTrainerCommands(CLI::App& app, CLI::App& bench, Commands& commands) {
   c->add_option("--resume", distill->resume_dir, "continue the run in this directory from its checkpoint");
   c->add_option("--runs-root", distill->runs_root, "where new runs are created")->capture_default_str();
   c->add_option("overrides", distill->overrides, "config overrides KEY=VALUE, e.g. distill.lambda_iterations=500");
+  distill->command = "distill";
+  AddDistributedOptions(c, *distill);
   commands.push_back({c, [distill] {
                         if (distill->resume_dir.empty()) {
                           if (distill->config.empty() || distill->teacher_dir.empty() || distill->method.empty())
@@ -75,6 +91,9 @@ void AddTrainerCommands(CLI::App& app, CLI::App& bench, Commands& commands) {
   c->add_option("--threshold", cl->threshold, "m: a clip fails when the mean body error exceeds it")->capture_default_str();
   c->add_option("--envs", cl->num_envs, "parallel envs of the evaluation pass")->capture_default_str();
   c->add_option("overrides", cl->overrides, "imitator config overrides KEY=VALUE, e.g. ppo.num_envs=64");
+  c->add_option("--dist-timeout", cl->dist_timeout_s,
+                "s: launched as ranks (torchrun, srun), a rank waiting longer for a peer ends the job naming it")
+      ->capture_default_str();
   commands.push_back({c, [cl] { return Clean(*cl); }});
 
   auto bt = std::make_shared<BenchTrainOptions>();
@@ -84,6 +103,14 @@ void AddTrainerCommands(CLI::App& app, CLI::App& bench, Commands& commands) {
   c->add_option("--iterations", bt->iterations, "measured iterations")->capture_default_str();
   c->add_option("--set", bt->overrides, "config overrides KEY=VALUE (repeatable)");
   commands.push_back({c, [bt] { return BenchTrain(*bt); }});
+
+  auto bd = std::make_shared<BenchDistOptions>();
+  c = bench.add_subcommand("dist", "whole-loop samples/s on K local processes; cost of the gradient and normaliser all-reduces");
+  c->add_option("--config", bd->config, "task + trainer config")->required();
+  c->add_option("--processes", bd->processes, "local ranks (each gets -j / K threads)")->capture_default_str();
+  c->add_option("--iterations", bd->iterations, "measured iterations")->capture_default_str();
+  c->add_option("--set", bd->overrides, "config overrides KEY=VALUE (repeatable)");
+  commands.push_back({c, [bd] { return BenchDist(*bd); }});
 }
 
 }  // namespace mimicpool

@@ -16,6 +16,7 @@
 #include "motion_data/clean_report.h"
 #include "motion_data/motion_dataset.h"
 #include "trainer/torch/clip_player.h"
+#include "trainer/torch/distributed.h"
 #include "trainer/torch/runner.h"
 #include "trainer/trainer.h"
 
@@ -48,14 +49,21 @@ std::string Quoted(const std::string& s) { return "\"" + s + "\""; }
 
 int Clean(const CleanOptions& o) {
   torch::set_num_threads(ConfiguredThreads());
-  const auto [shard_i, shard_n] = ParseShard(o.shard);
+  // Launched as ranks (torchrun, srun, by hand): rank r takes shard r+1 of WORLD_SIZE, and rank 0 joins the
+  // verdicts of all ranks into one output, the same as an unsharded run.
+  Distributed* dist = JoinWorld(o.dist_timeout_s);
+  if (dist && o.shard != "1/1")
+    throw Error("clean --shard " + o.shard + ": this process is rank " + std::to_string(dist->rank()) + " of " +
+                std::to_string(dist->world()) + " and takes its shard from the launcher; give --shard or launch ranks, not both");
+  const auto [shard_i, shard_n] = dist ? std::pair<int, int>{dist->rank() + 1, dist->world()} : ParseShard(o.shard);
+  const std::string shard = dist ? std::to_string(shard_i) + "/" + std::to_string(shard_n) : o.shard;
   if (!(o.threshold > 0)) throw Error("clean --threshold: expected a positive distance in m, got " + std::to_string(o.threshold));
   if (o.motions.empty() || o.out.empty()) throw Error("clean: --motions IN.h5 and --out CLEAN.h5 are required");
   if (fs::absolute(o.motions).lexically_normal() == fs::absolute(o.out).lexically_normal())
     throw Error("clean --out " + o.out + ": is the input; the input is never modified, write elsewhere");
   if (!o.policy.empty() && o.train_iterations >= 0)
     throw Error("clean: give --policy (use that imitator) or --train-iterations (train one), not both");
-  if (o.policy.empty() && shard_n > 1)
+  if (o.policy.empty() && shard_n > 1 && !dist)
     throw Error("clean --shard " + o.shard + ": shards must share one imitator; train it first (mimicpool train --config " +
                 o.config + ") and pass it with --policy");
   const MotionDataset in = ReadDataset(o.motions);
@@ -63,6 +71,9 @@ int Clean(const CleanOptions& o) {
       o.report_dir.empty() ? (fs::path(o.out).parent_path() / (fs::path(o.out).stem().string() + "_report")).string()
                            : o.report_dir;
   fs::create_directories(report_dir);
+  // Each rank keeps its own journal (restartable as a shard is); the joined report is rank 0's.
+  const std::string shard_dir = dist ? report_dir + "/rank-" + std::to_string(dist->rank()) : report_dir;
+  fs::create_directories(shard_dir);
 
   // The imitator: given, or trained here on every clip of the input (and resumed by a rerun).
   std::string policy_path = o.policy;
@@ -111,21 +122,21 @@ int Clean(const CleanOptions& o) {
                 std::to_string(in.clips.size()));
 
   // This shard's clips, less those the journal already holds.
-  const CleanMeta meta{o.motions, o.out, policy_path, o.shard, o.threshold};
-  const std::string journal = report_dir + "/progress.csv";
+  const CleanMeta meta{o.motions, o.out, policy_path, shard, o.threshold};
+  const std::string journal = shard_dir + "/progress.csv";
   std::vector<CleanRow> rows;
   if (fs::exists(journal)) {
     rows = ReadCleanRows(journal, /*journal=*/true);
     for (const CleanRow& r : rows)
       if (r.index < 0 || r.index >= lib.num_clips() || lib.info(r.index).name != r.clip || (r.index % shard_n) != shard_i - 1)
         throw Error(journal + ": clip " + std::to_string(r.index) + " ('" + r.clip + "') is not clip " +
-                    std::to_string(r.index) + " of shard " + o.shard + " of " + o.motions +
+                    std::to_string(r.index) + " of shard " + shard + " of " + o.motions +
                     " (a report of another job? use another --report folder)");
-    const std::string summary = report_dir + "/summary.json";
+    const std::string summary = shard_dir + "/summary.json";
     if (fs::exists(summary)) {
       const CleanMeta old = ReadCleanMeta(summary);
       if (old.policy != meta.policy || old.threshold_m != meta.threshold_m || old.input != meta.input)
-        throw Error(report_dir + ": holds the report of cleaning " + old.input + " with " + old.policy + " at " +
+        throw Error(shard_dir + ": holds the report of cleaning " + old.input + " with " + old.policy + " at " +
                     std::to_string(old.threshold_m) + " m; use another --report folder");
     }
   }
@@ -137,7 +148,7 @@ int Clean(const CleanOptions& o) {
     done[r.index] = true;
   }
   WriteTextAtomically(journal, kept_text);
-  WriteTextAtomically(report_dir + "/summary.json", CleanSummaryJson(rows, meta));  // who owns this folder
+  WriteTextAtomically(shard_dir + "/summary.json", CleanSummaryJson(rows, meta));  // who owns this folder
   std::vector<int> todo;
   int shard_clips = 0;
   for (int c = shard_i - 1; c < lib.num_clips(); c += shard_n) {
@@ -146,12 +157,13 @@ int Clean(const CleanOptions& o) {
   }
   if (!rows.empty())
     std::fprintf(stderr, "clean: %zu of %d clips of shard %s are in %s already; playing the other %zu\n", rows.size(),
-                 shard_clips, o.shard.c_str(), journal.c_str(), todo.size());
+                 shard_clips, shard.c_str(), journal.c_str(), todo.size());
 
   std::ofstream log(journal, std::ios::app);
   if (!log) throw Error(journal + ": cannot open for appending");
   const double dt = task.robot.control_dt();
-  Progress progress("clean", static_cast<int64_t>(todo.size()), "clips");
+  Progress progress(dist ? "clean (rank " + std::to_string(dist->rank()) + ")" : std::string("clean"),
+                    static_cast<int64_t>(todo.size()), "clips");
   long frames = 0;
   int played = 0;
   PlayClips(policy.module, policy.group, shared, todo, o.num_envs, ConfiguredThreads(), [&](const ClipResult& r) {
@@ -182,13 +194,42 @@ int Clean(const CleanOptions& o) {
   progress.Finish();
   log.close();
 
+  if (dist) {
+    // Rank 0 receives every rank's verdicts (no shared file system needed) and writes the joined output.
+    WriteCleanReport(shard_dir, rows, meta);
+    const std::vector<std::string> all = dist->GatherBytes(ReadText(shard_dir + "/report.csv"));
+    const int my_played = played;
+    torch::Tensor counts = torch::tensor({static_cast<double>(played), static_cast<double>(frames)}, torch::kFloat64);
+    dist->AllReduceSum(counts);
+    played = static_cast<int>(counts[0].item<double>());
+    frames = static_cast<long>(counts[1].item<double>());
+    if (!dist->is_root()) {
+      std::fprintf(stderr, "clean: rank %d played %d clips of shard %s; rank 0 writes %s\n", dist->rank(), my_played,
+                   shard.c_str(), o.out.c_str());
+      return 0;
+    }
+    rows.clear();
+    for (size_t r = 0; r < all.size(); ++r) {
+      const std::string tmp = TempPathFor(report_dir + "/rank-" + std::to_string(r) + ".csv");
+      WriteTextAtomically(tmp, all[r]);
+      std::vector<CleanRow> part = ReadCleanRows(tmp);
+      fs::remove(tmp);
+      rows.insert(rows.end(), part.begin(), part.end());
+    }
+    if (static_cast<int>(rows.size()) != lib.num_clips())
+      throw Error("clean: the ranks returned " + std::to_string(rows.size()) + " verdicts for " +
+                  std::to_string(lib.num_clips()) + " clips");
+  }
+  CleanMeta joined = meta;
+  joined.shard = dist ? "1/1" : shard;
   WriteDataset(o.out, KeptClips(in, rows));
-  WriteCleanReport(report_dir, rows, meta);
+  WriteCleanReport(report_dir, rows, joined);
   const double seconds = progress.ElapsedSeconds();
   std::printf("%s\n", CleanSummaryText(rows).c_str());
-  std::printf("played %d clips, %ld frames in %.1f s (%.2f clips/s, %.0f frames/s, %d threads); wrote %s and %s/report.csv\n",
+  std::printf("played %d clips, %ld frames in %.1f s (%.2f clips/s, %.0f frames/s, %d threads x %d process(es)); wrote %s and "
+              "%s/report.csv\n",
               played, frames, seconds, seconds > 0 ? played / seconds : 0.0, seconds > 0 ? frames / seconds : 0.0,
-              ConfiguredThreads(), o.out.c_str(), report_dir.c_str());
+              ConfiguredThreads(), dist ? dist->world() : 1, o.out.c_str(), report_dir.c_str());
   return 0;
 }
 

@@ -3,6 +3,7 @@
 #include <cmath>
 
 #include "envs/common/error.h"
+#include "trainer/torch/distributed.h"
 
 namespace mimicpool {
 
@@ -12,12 +13,27 @@ NormalizerImpl::NormalizerImpl(int dim, double eps) : eps_(eps) {
   count_ = register_buffer("count", torch::zeros({1}, torch::kFloat64));
 }
 
-void NormalizerImpl::Update(const torch::Tensor& batch) {
+namespace {
+
+// Chan et al.'s combination of the (count, mean, variance) of two sets, in place into a.
+void CombineMoments(double* n_a, torch::Tensor& mean_a, torch::Tensor& var_a, double n_b, const torch::Tensor& mean_b,
+                    const torch::Tensor& var_b) {
+  const double n = *n_a + n_b;
+  const torch::Tensor delta = mean_b - mean_a;
+  const torch::Tensor m2 = var_a * *n_a + var_b * n_b + delta * delta * (*n_a * n_b / n);
+  mean_a.add_(delta * (n_b / n));
+  var_a.copy_(m2 / n);
+  *n_a = n;
+}
+
+}  // namespace
+
+void NormalizerImpl::Update(const torch::Tensor& batch, Distributed* dist) {
   torch::NoGradGuard no_grad;
   const torch::Tensor x = batch.to(torch::kFloat64).contiguous();
   const int64_t rows = x.size(0), dim = x.size(1);
-  const double n_b = static_cast<double>(rows);
-  if (rows == 0) return;
+  double n_b = static_cast<double>(rows);
+  if (rows == 0 && !dist) return;
   // Plain loops in a fixed order: ATen's parallel reductions round differently from one process to the
   // next for wide batches, and a resumed run must continue bit for bit.
   torch::Tensor mean_b = torch::zeros({dim}, torch::kFloat64), var_b = torch::zeros({dim}, torch::kFloat64);
@@ -26,21 +42,31 @@ void NormalizerImpl::Update(const torch::Tensor& batch) {
   double* pv = var_b.data_ptr<double>();
   for (int64_t r = 0; r < rows; ++r)
     for (int64_t k = 0; k < dim; ++k) pm[k] += px[r * dim + k];
-  for (int64_t k = 0; k < dim; ++k) pm[k] /= n_b;
+  for (int64_t k = 0; k < dim; ++k) pm[k] /= std::max(1.0, n_b);
   for (int64_t r = 0; r < rows; ++r)
     for (int64_t k = 0; k < dim; ++k) {
       const double d = px[r * dim + k] - pm[k];
       pv[k] += d * d;
     }
-  for (int64_t k = 0; k < dim; ++k) pv[k] /= n_b;
-  const double n_a = count_.item<double>();
-  const double n = n_a + n_b;
-  const torch::Tensor delta = mean_b - mean_;
-  // Chan's parallel combination of (mean, M2) of two sets.
-  const torch::Tensor m2 = var_ * n_a + var_b * n_b + delta * delta * (n_a * n_b / n);
-  mean_.add_(delta * (n_b / n));
-  var_.copy_(m2 / n);
-  count_.fill_(n);
+  for (int64_t k = 0; k < dim; ++k) pv[k] /= std::max(1.0, n_b);
+  if (dist) {
+    // The moments of all ranks' batches together, in two all-reduces of 1 + dim numbers (whatever the
+    // number of ranks): the count-weighted mean first, then the sum of squared deviations from it (the
+    // exact parallel formula). The all-reduced sums are bitwise the same on every rank.
+    torch::Tensor first = torch::cat({torch::tensor({n_b}, torch::kFloat64), mean_b * n_b});
+    dist->AllReduceSum(first);
+    const double n = first[0].item<double>();
+    if (n == 0) return;
+    const torch::Tensor mean = first.slice(0, 1) / n;
+    torch::Tensor second = var_b * n_b + (mean_b - mean).pow(2) * n_b;
+    dist->AllReduceSum(second);
+    n_b = n;
+    mean_b = mean;
+    var_b = second / n;
+  }
+  double n_a = count_.item<double>();
+  CombineMoments(&n_a, mean_, var_, n_b, mean_b, var_b);
+  count_.fill_(n_a);
 }
 
 torch::Tensor NormalizerImpl::std() const { return (var_ + eps_ * eps_).sqrt(); }

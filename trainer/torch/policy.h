@@ -11,12 +11,15 @@
 
 namespace mimicpool {
 
+class Distributed;
+
 // Running mean/variance of observations (Chan et al.'s parallel update), frozen on request.
 class NormalizerImpl : public torch::nn::Module {
  public:
   explicit NormalizerImpl(int dim, double eps = 1e-2);
-  // Folds a batch (B x dim) into the statistics.
-  void Update(const torch::Tensor& batch);
+  // Folds a batch (B x dim) into the statistics; with `dist`, the batches of all its ranks (every rank
+  // calls it, and every rank ends with the same statistics).
+  void Update(const torch::Tensor& batch, Distributed* dist = nullptr);
   torch::Tensor forward(const torch::Tensor& x) const;
   torch::Tensor mean() const { return mean_; }
   torch::Tensor std() const;

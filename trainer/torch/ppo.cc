@@ -3,6 +3,7 @@
 #include <cmath>
 
 #include "envs/common/error.h"
+#include "trainer/torch/distributed.h"
 
 namespace mimicpool {
 
@@ -35,10 +36,10 @@ void ComputeGae(const torch::Tensor& rewards, const torch::Tensor& values, const
   *returns = *advantages + values;
 }
 
-Ppo::Ppo(ActorCritic model, const PpoConfig& config)
+Ppo::Ppo(ActorCritic model, const PpoConfig& config, Distributed* dist)
     : model_(model), config_(config),
       optimizer_(model->parameters(), torch::optim::AdamOptions(config.learning_rate)),
-      lr_(config.learning_rate) {}
+      lr_(config.learning_rate), dist_(dist), params_(model->parameters()) {}
 
 void Ppo::set_learning_rate(double lr) {
   lr_ = lr;
@@ -58,7 +59,7 @@ UpdateStats Ppo::Update(RolloutStorage& s, const ExtraLoss& extra, double rl_sca
   const torch::Tensor old_values = s.values.reshape({total});
   const torch::Tensor returns = s.returns.reshape({total});
   torch::Tensor advantages = s.advantages.reshape({total});
-  advantages = (advantages - advantages.mean()) / (advantages.std() + 1e-8);
+  advantages = dist_ ? NormalizeAdvantagesGlobally(advantages) : (advantages - advantages.mean()) / (advantages.std() + 1e-8);
   const torch::Tensor old_mu = flat(s.mu), old_sigma = flat(s.sigma);
 
   for (int epoch = 0; epoch < config_.epochs; ++epoch) {
@@ -70,18 +71,11 @@ UpdateStats Ppo::Update(RolloutStorage& s, const ExtraLoss& extra, double rl_sca
       const torch::Tensor log_prob = model_->LogProb(mean, actions.index_select(0, idx));
       const torch::Tensor value = model_->Value(critic_obs.index_select(0, idx));
 
-      // Adaptive learning rate from the KL between the rollout policy and the current one.
+      // KL between the rollout policy and the current one, for the adaptive learning rate.
+      double kl = 0;
       {
         torch::NoGradGuard ng;
-        const double kl = GaussianKl(old_mu.index_select(0, idx), old_sigma.index_select(0, idx), mean, std).mean().item<double>();
-        if (std::isfinite(kl)) {
-          stats.kl += kl;
-          // The KL-adaptive rate is PPO's trust region; a pure regression (DAgger, rl_scale 0) keeps its rate.
-          if (config_.adaptive_lr && config_.desired_kl > 0 && rl_scale > 0) {
-            if (kl > 2.0 * config_.desired_kl) set_learning_rate(std::max(config_.lr_min, lr_ / 1.5));
-            else if (kl < 0.5 * config_.desired_kl && kl > 0.0) set_learning_rate(std::min(config_.lr_max, lr_ * 1.5));
-          }
-        }
+        kl = GaussianKl(old_mu.index_select(0, idx), old_sigma.index_select(0, idx), mean, std).mean().item<double>();
       }
 
       const torch::Tensor adv = advantages.index_select(0, idx);
@@ -107,8 +101,19 @@ UpdateStats Ppo::Update(RolloutStorage& s, const ExtraLoss& extra, double rl_sca
       ++stats.minibatches;
       optimizer_.zero_grad();
       bool bad = !std::isfinite(loss.item<double>());
+      if (!bad) loss.backward();
+      bool kl_ok = std::isfinite(kl);
+      // Across processes: average the gradients and agree on the KL and on skipping (one all-reduce).
+      if (dist_) SyncGradients(&kl, &kl_ok, &bad);
+      if (kl_ok) {
+        stats.kl += kl;
+        // The KL-adaptive rate is PPO's trust region; a pure regression (DAgger, rl_scale 0) keeps its rate.
+        if (config_.adaptive_lr && config_.desired_kl > 0 && rl_scale > 0) {
+          if (kl > 2.0 * config_.desired_kl) set_learning_rate(std::max(config_.lr_min, lr_ / 1.5));
+          else if (kl < 0.5 * config_.desired_kl && kl > 0.0) set_learning_rate(std::min(config_.lr_max, lr_ * 1.5));
+        }
+      }
       if (!bad) {
-        loss.backward();
         const double norm = torch::nn::utils::clip_grad_norm_(model_->parameters(), config_.max_grad_norm);
         bad = !std::isfinite(norm);
       }
@@ -139,7 +144,54 @@ UpdateStats Ppo::Update(RolloutStorage& s, const ExtraLoss& extra, double rl_sca
   stats.imitation_mse /= good;
   stats.kl /= std::max(1, stats.minibatches);
   stats.learning_rate = lr_;
+  if (dist_) {
+    // The logged losses are the means over ranks (KL, rate and skips are already global).
+    torch::Tensor v = torch::tensor({stats.surrogate_loss, stats.value_loss, stats.entropy, stats.teacher_kl, stats.imitation_mse},
+                                    torch::kFloat64);
+    dist_->AllReduceSum(v);
+    v /= dist_->world();
+    stats.surrogate_loss = v[0].item<double>();
+    stats.value_loss = v[1].item<double>();
+    stats.entropy = v[2].item<double>();
+    stats.teacher_kl = v[3].item<double>();
+    stats.imitation_mse = v[4].item<double>();
+  }
   return stats;
+}
+
+torch::Tensor Ppo::NormalizeAdvantagesGlobally(const torch::Tensor& a) {
+  // Mean and unbiased std of all ranks' advantages together, in two exact passes.
+  torch::Tensor sums = torch::stack({a.to(torch::kFloat64).sum(), torch::tensor(static_cast<double>(a.numel()), torch::kFloat64)});
+  dist_->AllReduceSum(sums);
+  const double n = sums[1].item<double>(), mean = sums[0].item<double>() / n;
+  torch::Tensor sq = (a.to(torch::kFloat64) - mean).pow(2).sum().reshape({1});
+  dist_->AllReduceSum(sq);
+  const double std = std::sqrt(sq.item<double>() / std::max(1.0, n - 1));
+  return (a - mean) / (std + 1e-8);
+}
+
+void Ppo::SyncGradients(double* kl, bool* kl_ok, bool* bad) {
+  std::vector<torch::Tensor> parts;
+  for (const torch::Tensor& p : params_)
+    parts.push_back(!*bad && p.grad().defined() ? p.grad().reshape({-1}) : torch::zeros({p.numel()}, p.options()));
+  // The KL, whether it was finite, and whether this rank's loss or gradient was bad ride in the same bucket.
+  parts.push_back(torch::tensor({*kl_ok ? static_cast<float>(*kl) : 0.0f, *kl_ok ? 1.0f : 0.0f, *bad ? 1.0f : 0.0f}));
+  torch::Tensor bucket = torch::cat(parts);
+  dist_->AllReduceSum(bucket);
+  const int64_t n = bucket.numel();
+  const float kl_count = bucket[n - 2].item<float>();
+  *kl_ok = kl_count > 0;
+  *kl = *kl_ok ? bucket[n - 3].item<float>() / kl_count : 0.0;
+  *bad = bucket[n - 1].item<float>() > 0;
+  if (*bad) return;
+  bucket.div_(static_cast<double>(dist_->world()));
+  int64_t offset = 0;
+  for (torch::Tensor& p : params_) {
+    const int64_t k = p.numel();
+    if (!p.grad().defined()) p.mutable_grad() = torch::zeros_like(p);
+    p.mutable_grad().copy_(bucket.slice(0, offset, offset + k).view_as(p));
+    offset += k;
+  }
 }
 
 }  // namespace mimicpool

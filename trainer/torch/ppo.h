@@ -41,9 +41,13 @@ struct ExtraTerms {
 };
 using ExtraLoss = std::function<ExtraTerms(const torch::Tensor& idx, const torch::Tensor& mean, const torch::Tensor& std)>;
 
+class Distributed;
+
 class Ppo {
  public:
-  Ppo(ActorCritic model, const PpoConfig& config);
+  // With `dist`, gradients are averaged over its ranks before every step, the KL-adaptive rate follows the
+  // global mean KL and advantages are normalised over all ranks' samples.
+  Ppo(ActorCritic model, const PpoConfig& config, Distributed* dist = nullptr);
   // `rl_scale` multiplies the PPO loss (0 turns PPO off, as in DAgger).
   UpdateStats Update(RolloutStorage& storage, const ExtraLoss& extra = nullptr, double rl_scale = 1.0);
   double learning_rate() const { return lr_; }
@@ -58,6 +62,11 @@ class Ppo {
   torch::optim::Adam optimizer_;
   double lr_;
   int consecutive_bad_ = 0;
+  Distributed* dist_;
+  std::vector<torch::Tensor> params_;
+
+  torch::Tensor NormalizeAdvantagesGlobally(const torch::Tensor& advantages);
+  void SyncGradients(double* kl, bool* kl_ok, bool* bad);
 };
 
 }  // namespace mimicpool

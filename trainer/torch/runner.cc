@@ -11,8 +11,10 @@
 #include "envs/common/error.h"
 #include "envs/common/files.h"
 #include "envs/common/progress.h"
+#include "envs/common/seed.h"
 #include "envs/common/threads.h"
 #include "trainer/torch/clip_player.h"
+#include "trainer/torch/distributed.h"
 #include "trainer/torch/export.h"
 
 namespace fs = std::filesystem;
@@ -43,6 +45,24 @@ double Seconds(std::chrono::steady_clock::time_point t0) {
 
 void OnSignal(int) { Runner::StopRequested() = true; }
 
+// A hash of every parameter's bits (FNV-1a over the float words, 62 bits so that it can be negated).
+int64_t ParameterChecksum(ActorCritic& model) {
+  uint64_t h = 1469598103934665603ULL;
+  for (const torch::Tensor& p : model->parameters()) {
+    const torch::Tensor c = p.detach().contiguous();
+    const uint32_t* w = reinterpret_cast<const uint32_t*>(c.data_ptr<float>());
+    for (int64_t i = 0; i < c.numel(); ++i) h = (h ^ w[i]) * 1099511628211ULL;
+  }
+  return static_cast<int64_t>(h >> 2);
+}
+
+double MeanOf(const std::deque<double>& d) {
+  if (d.empty()) return std::nan("");
+  double s = 0;
+  for (double v : d) s += v;
+  return s / d.size();
+}
+
 std::string Fmt(double v) {
   if (!std::isfinite(v)) return "nan";
   char buf[32];
@@ -59,6 +79,7 @@ struct Runner::EpisodeStats {
   double reward_sum = 0;
   long reward_count = 0;
   long physics_resets = 0;
+  double recent_length = 0, recent_return = 0;  // means over the last episodes (of every rank)
 };
 
 std::atomic<bool>& Runner::StopRequested() {
@@ -66,14 +87,22 @@ std::atomic<bool>& Runner::StopRequested() {
   return stop;
 }
 
-RunSetup LoadRunSetup(const std::string& path, const std::vector<std::string>& overrides) {
-  RunSetup s{Config::Load(ResolveDataPath(path)), {}, {}};
+namespace {
+RunSetup SetupFrom(Config config, const std::vector<std::string>& overrides) {
+  RunSetup s{std::move(config), {}, {}};
   s.config.ApplyOverrides(overrides);
   s.task = ParseTrackingConfig(s.config);
   s.train = ParseTrainConfig(s.config);
   s.config.CheckAllUsed();
   return s;
 }
+}  // namespace
+
+RunSetup LoadRunSetup(const std::string& path, const std::vector<std::string>& overrides) {
+  return SetupFrom(Config::Load(ResolveDataPath(path)), overrides);
+}
+
+RunSetup RunSetupFromText(const std::string& text, const std::string& name) { return SetupFrom(Config::FromString(text, name), {}); }
 
 ActorCritic MakeActorCritic(const TrackingShared& shared, const TrainConfig& train) {
   const int a = shared.spec.GroupIndex(train.run.actor_group), c = shared.spec.GroupIndex(train.run.critic_group);
@@ -147,12 +176,21 @@ Runner::Runner(RunSetup setup, std::string run_dir) : setup_(std::move(setup)), 
   torch::set_num_threads(threads);
   if (tc.run.deterministic) SetBlasThreads(1);  // see SetBlasThreads: reproducible numbers first
   torch::manual_seed(tc.run.seed);
+  dist_ = World();
+  const int rank = dist_ ? dist_->rank() : 0;
   shared_ = MakeTrackingShared(setup_.task);
-  pool_ = MakeTrackingPool(shared_, tc.ppo.num_envs, threads, tc.run.seed);
+  pool_ = MakeTrackingPool(shared_, tc.ppo.num_envs, threads, tc.run.seed, rank * tc.ppo.num_envs);
   model_ = MakeActorCritic(*shared_, tc);
+  if (dist_) {
+    // One set of weights for all ranks (rank 0's), then a random stream per rank for actions and minibatches.
+    torch::NoGradGuard ng;
+    for (torch::Tensor p : model_->parameters()) dist_->Broadcast(p);
+    for (torch::Tensor b : model_->buffers()) dist_->Broadcast(b);
+    torch::manual_seed(MixSeed(tc.run.seed, static_cast<uint64_t>(rank)));
+  }
   actor_group_ = shared_->spec.GroupIndex(tc.run.actor_group);
   critic_group_ = shared_->spec.GroupIndex(tc.run.critic_group);
-  ppo_ = std::make_unique<Ppo>(model_, tc.ppo);
+  ppo_ = std::make_unique<Ppo>(model_, tc.ppo, dist_);
   storage_ = std::make_unique<RolloutStorage>(tc.ppo.steps_per_env, tc.ppo.num_envs, shared_->spec.obs_groups[actor_group_].dim,
                                               shared_->spec.obs_groups[critic_group_].dim, shared_->spec.action_dim,
                                               actor_group_ == critic_group_);
@@ -164,8 +202,11 @@ Runner::Runner(RunSetup setup, std::string run_dir) : setup_(std::move(setup)), 
 }
 
 long Runner::samples_per_iteration() const {
-  return static_cast<long>(setup_.train.ppo.num_envs) * setup_.train.ppo.steps_per_env;
+  return static_cast<long>(setup_.train.ppo.num_envs) * setup_.train.ppo.steps_per_env * world();
 }
+
+int Runner::world() const { return dist_ ? dist_->world() : 1; }
+bool Runner::is_root() const { return !dist_ || dist_->is_root(); }
 
 void Runner::Collect(EpisodeStats* st) {
   torch::NoGradGuard no_grad;
@@ -182,8 +223,8 @@ void Runner::Collect(EpisodeStats* st) {
     const torch::Tensor a_obs = torch::from_blob(const_cast<float*>(v.obs[actor_group_]), {n, a_dim});
     const torch::Tensor c_obs = shared_obs ? a_obs : torch::from_blob(const_cast<float*>(v.obs[critic_group_]), {n, c_dim});
     if (update_normalizer_) {
-      model_->actor_norm->Update(a_obs);
-      if (!shared_obs) model_->critic_norm->Update(c_obs);
+      model_->actor_norm->Update(a_obs, dist_);
+      if (!shared_obs) model_->critic_norm->Update(c_obs, dist_);
     }
     // Stored normalised with the statistics the actions were drawn with, so that the update's ratios and
     // KL compare the same inputs.
@@ -208,7 +249,7 @@ void Runner::Collect(EpisodeStats* st) {
     }
 
     pool_->Step(actions.data_ptr<float>());
-    env_steps_ += n;
+    env_steps_ += static_cast<long>(n) * world();
 
     const torch::Tensor reward = torch::from_blob(const_cast<float*>(v.reward), {n}).clone();
     const torch::Tensor term = torch::from_blob(const_cast<uint8_t*>(v.terminated), {n}, torch::kUInt8).to(torch::kFloat32);
@@ -263,17 +304,22 @@ int Runner::Mine() {
       throw Error("mining: the evaluation library has a different number of clips");
   }
   const int clips = shared_->motions->num_clips();
-  std::vector<int> all(clips);
-  for (int c = 0; c < clips; ++c) all[c] = c;
+  // Each rank plays every world()-th clip; the verdicts are summed over ranks.
+  std::vector<int> mine;
+  for (int c = dist_ ? dist_->rank() : 0; c < clips; c += world()) mine.push_back(c);
   torch::jit::Module module = BuildPolicyModule(model_);
   const std::vector<ClipResult> results =
-      PlayClips(module, tc.run.actor_group, mining_shared_, all, tc.mining.num_envs,
+      PlayClips(module, tc.run.actor_group, mining_shared_, mine, tc.mining.num_envs,
                 tc.run.threads > 0 ? tc.run.threads : ConfiguredThreads());
+  torch::Tensor failed_now = torch::zeros({clips}, torch::kFloat64);
+  for (const ClipResult& r : results)
+    if (r.sums.failed > 0) failed_now[r.clip] = 1.0;
+  if (dist_) dist_->AllReduceSum(failed_now);
   mining_failures_.resize(clips, 0.0);
   int failed = 0;
-  for (const ClipResult& r : results)
-    if (r.sums.failed > 0) {
-      mining_failures_[r.clip] += 1;
+  for (int c = 0; c < clips; ++c)
+    if (failed_now[c].item<double>() > 0) {
+      mining_failures_[c] += 1;
       ++failed;
     }
   ApplyMiningBoost();
@@ -287,6 +333,7 @@ void Runner::ApplyMiningBoost() {
 }
 
 void Runner::Log(const std::string& line) {
+  if (!is_root()) return;
   std::printf("%s\n", line.c_str());
   std::fflush(stdout);
   if (log_) {
@@ -332,6 +379,35 @@ void Runner::WriteMetricsHeader(bool resume, int iteration) {
 
 void Runner::SaveCheckpoint(int iteration) {
   const std::string path = run_dir_ + "/checkpoint.pt";
+  // What each process owns alone: its envs, its clip sampler, its random stream, its recent episodes.
+  auto write_local = [&](torch::serialize::OutputArchive& ar) {
+    ar.write("pool_state", BytesTensor(pool_->SaveState()));
+    ar.write("difficulty", DoubleTensor(shared_->motions->difficulty()));
+    ar.write("generator", at::detail::getDefaultCPUGenerator().get_state());
+    ar.write("recent_lengths", DoubleTensor(std::vector<double>(recent_lengths_.begin(), recent_lengths_.end())));
+    ar.write("recent_returns", DoubleTensor(std::vector<double>(recent_returns_.begin(), recent_returns_.end())));
+  };
+  std::vector<std::string> rank_states;
+  if (dist_) {
+    // Data parallelism keeps one set of weights on every rank, bit for bit; prove it at every checkpoint.
+    const int64_t h = ParameterChecksum(model_);
+    torch::Tensor hs = torch::tensor({h, -h}, torch::kInt64);
+    dist_->AllReduceMax(hs);
+    if (hs[0].item<int64_t>() != h || hs[1].item<int64_t>() != -h)
+      throw Error("iteration " + std::to_string(iteration) + ": the ranks' parameters differ (checksums " +
+                  std::to_string(h) + " here, up to " + std::to_string(hs[0].item<int64_t>()) +
+                  " elsewhere); the data-parallel update lost sync");
+    char line[160];
+    std::snprintf(line, sizeof line, "iteration %d: parameters identical on all %d ranks (checksum %016llx)", iteration,
+                  world(), static_cast<unsigned long long>(h));
+    Log(line);
+    torch::serialize::OutputArchive local;
+    write_local(local);
+    std::ostringstream os;
+    local.save_to(os);
+    rank_states = dist_->GatherBytes(os.str());
+    if (!dist_->is_root()) return;
+  }
   torch::serialize::OutputArchive ar;
   torch::serialize::OutputArchive m, opt;
   model_->save(m);
@@ -341,11 +417,12 @@ void Runner::SaveCheckpoint(int iteration) {
   ar.write("iteration", torch::tensor(static_cast<int64_t>(iteration)));
   ar.write("env_steps", torch::tensor(static_cast<int64_t>(env_steps_)));
   ar.write("learning_rate", torch::tensor(ppo_->learning_rate(), torch::kFloat64));
-  ar.write("pool_state", BytesTensor(pool_->SaveState()));
-  ar.write("difficulty", DoubleTensor(shared_->motions->difficulty()));
-  ar.write("generator", at::detail::getDefaultCPUGenerator().get_state());
-  ar.write("recent_lengths", DoubleTensor(std::vector<double>(recent_lengths_.begin(), recent_lengths_.end())));
-  ar.write("recent_returns", DoubleTensor(std::vector<double>(recent_returns_.begin(), recent_returns_.end())));
+  if (dist_) {
+    ar.write("world_size", torch::tensor(static_cast<int64_t>(world())));
+    for (int r = 0; r < world(); ++r) ar.write("rank_state_" + std::to_string(r), BytesTensor(rank_states[r]));
+  } else {
+    write_local(ar);
+  }
   ar.write("config", BytesTensor(setup_.config.Dump()));
   ar.write("mining_failures", DoubleTensor(mining_failures_));
   WriteAtomically(path, [&](const std::string& tmp) { ar.save_to(tmp); });
@@ -353,30 +430,53 @@ void Runner::SaveCheckpoint(int iteration) {
 
 int Runner::LoadCheckpoint() {
   const std::string path = run_dir_ + "/checkpoint.pt";
-  if (!fs::exists(path)) throw Error(run_dir_ + ": no checkpoint.pt to resume from");
+  // Rank 0 reads the file and sends it to the others: they need no shared file system.
+  std::string bytes, problem;
+  if (is_root()) {
+    if (!fs::exists(path)) problem = run_dir_ + ": no checkpoint.pt to resume from";
+    else bytes = ReadText(path);
+  }
+  if (dist_) {
+    problem = dist_->BroadcastBytes(problem);
+    if (problem.empty()) bytes = dist_->BroadcastBytes(bytes);
+  }
+  if (!problem.empty()) throw Error(problem);
   try {
     torch::serialize::InputArchive ar;
-    ar.load_from(path);
+    ar.load_from(bytes.data(), bytes.size());
     torch::serialize::InputArchive m, opt;
     ar.read("model", m);
     model_->load(m);
     ar.read("optimizer", opt);
     ppo_->optimizer().load(opt);
     // A fresh tensor per entry: read() into a defined tensor would try to resize its storage.
-    auto get = [&](const char* key) {
+    auto get = [](torch::serialize::InputArchive& a, const std::string& key) {
       torch::Tensor t;
-      ar.read(key, t);
+      a.read(key, t);
       return t;
     };
-    const int iteration = static_cast<int>(get("iteration").item<int64_t>());
-    env_steps_ = get("env_steps").item<int64_t>();
-    ppo_->set_learning_rate(get("learning_rate").item<double>());
-    pool_->LoadState(TensorBytes(get("pool_state")));
-    shared_->motions->set_difficulty(TensorDoubles(get("difficulty")));
+    const int iteration = static_cast<int>(get(ar, "iteration").item<int64_t>());
+    env_steps_ = get(ar, "env_steps").item<int64_t>();
+    ppo_->set_learning_rate(get(ar, "learning_rate").item<double>());
+    torch::Tensor saved_world;
+    const int64_t processes = ar.try_read("world_size", saved_world) ? saved_world.item<int64_t>() : 1;
+    if (processes != world())
+      throw Error("written by a run of " + std::to_string(processes) + " process(es), this run has " + std::to_string(world()) +
+                  "; resume it with " + std::to_string(processes) +
+                  " (--processes, or the launcher's WORLD_SIZE): each process's envs and random stream are part of "
+                  "the exact resume");
+    torch::serialize::InputArchive rank_ar;
+    if (dist_) {
+      const std::string mine = TensorBytes(get(ar, "rank_state_" + std::to_string(dist_->rank())));
+      rank_ar.load_from(mine.data(), mine.size());
+    }
+    torch::serialize::InputArchive& local = dist_ ? rank_ar : ar;
+    pool_->LoadState(TensorBytes(get(local, "pool_state")));
+    shared_->motions->set_difficulty(TensorDoubles(get(local, "difficulty")));
     at::Generator gen = at::detail::getDefaultCPUGenerator();
-    gen.set_state(get("generator"));
-    const auto lengths = TensorDoubles(get("recent_lengths"));
-    const auto returns = TensorDoubles(get("recent_returns"));
+    gen.set_state(get(local, "generator"));
+    const auto lengths = TensorDoubles(get(local, "recent_lengths"));
+    const auto returns = TensorDoubles(get(local, "recent_returns"));
     recent_lengths_.assign(lengths.begin(), lengths.end());
     recent_returns_.assign(returns.begin(), returns.end());
     torch::Tensor failures;
@@ -395,31 +495,64 @@ int Runner::LoadCheckpoint() {
   }
 }
 
+bool Runner::AggregateOverRanks(EpisodeStats* st, bool stop) {
+  std::vector<double> v = {static_cast<double>(st->episodes), static_cast<double>(st->time_outs), st->length, st->ret,
+                           st->reward_sum, static_cast<double>(st->reward_count), static_cast<double>(st->physics_resets)};
+  v.insert(v.end(), st->terms.begin(), st->terms.end());
+  v.insert(v.end(), st->reasons.begin(), st->reasons.end());
+  double len_sum = 0, ret_sum = 0;
+  for (double x : recent_lengths_) len_sum += x;
+  for (double x : recent_returns_) ret_sum += x;
+  v.insert(v.end(), {len_sum, ret_sum, static_cast<double>(recent_lengths_.size()), stop ? 1.0 : 0.0});
+  torch::Tensor t = torch::tensor(v, torch::kFloat64);
+  dist_->AllReduceSum(t);
+  const double* g = t.data_ptr<double>();
+  st->episodes = static_cast<int>(g[0]);
+  st->time_outs = static_cast<int>(g[1]);
+  st->length = g[2];
+  st->ret = g[3];
+  st->reward_sum = g[4];
+  st->reward_count = static_cast<long>(g[5]);
+  st->physics_resets = static_cast<long>(g[6]);
+  size_t k = 7;
+  for (double& x : st->terms) x = g[k++];
+  for (double& x : st->reasons) x = g[k++];
+  st->recent_length = g[k + 2] > 0 ? g[k] / g[k + 2] : std::nan("");
+  st->recent_return = g[k + 2] > 0 ? g[k + 1] / g[k + 2] : std::nan("");
+  return g[k + 3] > 0;
+}
+
 int Runner::Run(bool resume) {
   const TrainConfig& tc = setup_.train;
-  fs::create_directories(run_dir_);
-  if (!resume) WriteTextAtomically(run_dir_ + "/config.toml", setup_.config.Dump());
-  log_.open(run_dir_ + "/train.log", std::ios::app);
+  // Rank 0 owns the run directory; the other ranks of a multi-process run write nothing.
+  if (is_root()) {
+    fs::create_directories(run_dir_);
+    if (!resume) WriteTextAtomically(run_dir_ + "/config.toml", setup_.config.Dump());
+    log_.open(run_dir_ + "/train.log", std::ios::app);
+  }
   int start = 0;
   if (resume) {
     start = LoadCheckpoint();
     Log("resumed " + run_dir_ + " at iteration " + std::to_string(start));
   }
-  WriteMetricsHeader(resume, start);
+  if (is_root()) WriteMetricsHeader(resume, start);
   std::signal(SIGINT, OnSignal);
   std::signal(SIGTERM, OnSignal);
   StopRequested() = false;
 
   const long samples = samples_per_iteration();
-  Log("training " + run_dir_ + ": " + std::to_string(tc.ppo.num_envs) + " envs x " + std::to_string(tc.ppo.steps_per_env) +
-      " steps = " + std::to_string(samples) + " samples per iteration, " + std::to_string(tc.run.iterations) +
+  const std::string processes =
+      dist_ ? std::to_string(world()) + " processes x " : std::string();
+  Log("training " + run_dir_ + ": " + processes + std::to_string(tc.ppo.num_envs) + " envs x " +
+      std::to_string(tc.ppo.steps_per_env) + " steps = " + std::to_string(samples) + " samples per iteration, " + std::to_string(tc.run.iterations) +
       " iterations, actor '" + tc.run.actor_group + "' (" + std::to_string(shared_->spec.obs_groups[actor_group_].dim) +
       " obs), critic '" + tc.run.critic_group + "', threads " + std::to_string(torch::get_num_threads()) +
       (distill_ ? ", distilling (" + tc.distill.method + ") from " + tc.distill.teacher : std::string()));
   const auto run_start = std::chrono::steady_clock::now();
   int it = start;
   long physics_total = 0;
-  while (it < tc.run.iterations && !StopRequested()) {
+  bool stop = false;
+  while (it < tc.run.iterations && !stop) {
     update_normalizer_ = it < tc.network.normalizer_freeze_iterations;
     EpisodeStats st;
     const auto t0 = std::chrono::steady_clock::now();
@@ -432,7 +565,8 @@ int Runner::Run(bool resume) {
     if (distill_) {
       const DistillConfig& dc = distill_->config;
       if (dc.method != "dagger") lambda = KlLambda(dc, it);
-      const torch::Tensor tmu = teacher_mu_.reshape({samples, -1}), tsig = teacher_sigma_.reshape({samples, -1});
+      const int64_t local = static_cast<int64_t>(storage_->steps) * storage_->envs;  // this rank's samples
+      const torch::Tensor tmu = teacher_mu_.reshape({local, -1}), tsig = teacher_sigma_.reshape({local, -1});
       const bool dagger = dc.method == "dagger";
       if (dagger) rl_scale = 0.0;
       // Both measures are logged for every method; the loss is the method's.
@@ -453,6 +587,14 @@ int Runner::Run(bool resume) {
     const double learn_s = Seconds(t1);
     ++it;
     ++iteration_;
+    // A stop asked of any rank stops every rank after this iteration, with one checkpoint.
+    stop = StopRequested();
+    if (dist_) {
+      stop = AggregateOverRanks(&st, stop);
+    } else {
+      st.recent_length = MeanOf(recent_lengths_);
+      st.recent_return = MeanOf(recent_returns_);
+    }
     physics_total += st.physics_resets;
     double mined = std::nan("");
     if (tc.mining.eval_every > 0 && it % tc.mining.eval_every == 0) {
@@ -463,17 +605,15 @@ int Runner::Run(bool resume) {
           Fmt(Seconds(tm)) + " s)");
     }
 
+    if (!is_root()) {
+      if (it % tc.run.checkpoint_every == 0 || it == tc.run.iterations || stop) SaveCheckpoint(it);
+      continue;
+    }
     // Metrics row.
     const double eps = std::max(1, st.episodes);
-    auto mean_of = [](const std::deque<double>& d) {
-      if (d.empty()) return std::nan("");
-      double s = 0;
-      for (double v : d) s += v;
-      return s / d.size();
-    };
     std::vector<std::string> row = {std::to_string(it), std::to_string(env_steps_), Fmt(samples / (collect_s + learn_s)),
                                     Fmt(collect_s), Fmt(learn_s), Fmt(st.reward_sum / std::max(1L, st.reward_count)),
-                                    std::to_string(st.episodes), Fmt(mean_of(recent_lengths_)), Fmt(mean_of(recent_returns_))};
+                                    std::to_string(st.episodes), Fmt(st.recent_length), Fmt(st.recent_return)};
     for (int k = 0; k < kNumRewardTerms; ++k) row.push_back(Fmt(st.episodes ? st.terms[k] / eps : std::nan("")));
     row.push_back(Fmt(st.episodes ? st.time_outs / eps : std::nan("")));
     for (int k = 0; k < kNumTerminationReasons; ++k) row.push_back(Fmt(st.episodes ? st.reasons[k] / eps : std::nan("")));
@@ -498,17 +638,18 @@ int Runner::Run(bool resume) {
                   "it %d/%d | %.0f samples/s (collect %.1fs, learn %.1fs) | reward/step %.4f | ep len %.1f ret %.3f | "
                   "kl %.4f lr %.2e std %.3f%s%s | ETA %s",
                   it, tc.run.iterations, samples / (collect_s + learn_s), collect_s, learn_s,
-                  st.reward_sum / std::max(1L, st.reward_count), mean_of(recent_lengths_), mean_of(recent_returns_), us.kl,
+                  st.reward_sum / std::max(1L, st.reward_count), st.recent_length, st.recent_return, us.kl,
                   us.learning_rate, action_std, distill_text.c_str(), us.bad_updates ? " | SKIPPED bad updates" : "",
                   FormatDuration(per_it * (tc.run.iterations - it)).c_str());
     Log(line);
     if (us.bad_updates) Log("warning: " + std::to_string(us.bad_updates) + " minibatch updates skipped (NaN/inf loss or gradient)");
-    if (it % tc.run.checkpoint_every == 0 || it == tc.run.iterations || StopRequested()) SaveCheckpoint(it);
+    if (it % tc.run.checkpoint_every == 0 || it == tc.run.iterations || stop) SaveCheckpoint(it);
   }
+  if (dist_) dist_->Barrier();  // no rank leaves (and takes the store with it) while another still works
   // Ctrl-C means "stop" again for whatever the process does next (clean's evaluation pass, for example).
   std::signal(SIGINT, SIG_DFL);
   std::signal(SIGTERM, SIG_DFL);
-  if (StopRequested() && it < tc.run.iterations) {
+  if (stop && it < tc.run.iterations) {
     Log("interrupted at iteration " + std::to_string(it) + ": checkpoint saved; continue with --resume " + run_dir_);
   } else {
     Log("done: " + std::to_string(it) + " iterations, " + std::to_string(env_steps_) + " env steps in " +

@@ -18,6 +18,8 @@
 
 namespace mimicpool {
 
+class Distributed;
+
 // Everything a run is built from, resolved from one config file.
 struct RunSetup {
   Config config;             // the resolved document (written to RUN_DIR/config.toml)
@@ -25,6 +27,8 @@ struct RunSetup {
   TrainConfig train;
 };
 RunSetup LoadRunSetup(const std::string& path, const std::vector<std::string>& overrides);
+// The same from a resolved document's text (what rank 0 sends the other ranks); `name` stands for its file.
+RunSetup RunSetupFromText(const std::string& text, const std::string& name);
 
 // Builds the actor-critic for a task's observation groups.
 ActorCritic MakeActorCritic(const TrackingShared& shared, const TrainConfig& train);
@@ -62,7 +66,10 @@ class Runner {
   UpdateStats UpdateOnly();
   const TrackingShared& shared() const { return *shared_; }
   ActorCritic model() { return model_; }
+  // Over all ranks of a multi-process run.
   long samples_per_iteration() const;
+  int world() const;
+  bool is_root() const;
   // The last rollout, and the teacher's labels of it when distilling (for tests).
   const RolloutStorage& storage() const { return *storage_; }
   const torch::Tensor& teacher_mu() const { return teacher_mu_; }
@@ -77,6 +84,9 @@ class Runner {
   int Mine();
   // Sampling weights from mining_failures_ (PHC's soft mode).
   void ApplyMiningBoost();
+  // Sums this iteration's episode statistics over the ranks; returns whether any rank asked to stop.
+  bool AggregateOverRanks(EpisodeStats* stats, bool stop);
+  // Collective in a multi-process run (every rank calls it; rank 0 writes).
   void SaveCheckpoint(int iteration);
   int LoadCheckpoint();
   void WriteMetricsHeader(bool resume, int iteration);
@@ -85,6 +95,7 @@ class Runner {
   RunSetup setup_;
   std::string run_dir_;
   std::unique_ptr<Distillation> distill_;
+  Distributed* dist_ = nullptr;  // null in a single-process run
   std::shared_ptr<TrackingShared> shared_;
   std::unique_ptr<EnvPool> pool_;
   ActorCritic model_{nullptr};

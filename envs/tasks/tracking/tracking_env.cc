@@ -7,6 +7,7 @@
 #include <sstream>
 
 #include "envs/common/error.h"
+#include "envs/common/seed.h"
 #include "envs/core/env_pool.h"
 #include "envs/mujoco/quat.h"
 
@@ -14,14 +15,6 @@ namespace mimicpool {
 namespace {
 
 inline double U01(std::mt19937_64& rng) { return (rng() >> 11) * (1.0 / 9007199254740992.0); }
-
-// SplitMix64: decorrelates the per-env streams derived from (seed, env index).
-uint64_t MixSeed(uint64_t seed, uint64_t index) {
-  uint64_t z = seed + 0x9e3779b97f4a7c15ULL * (index + 1);
-  z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;
-  z = (z ^ (z >> 27)) * 0x94d049bb133111ebULL;
-  return z ^ (z >> 31);
-}
 
 // Key points relative to the root, rotated into the root's heading (yaw-only) frame.
 void RelativeToHeading(const double* root_pos, const double* root_quat, const std::vector<double>& w,
@@ -740,10 +733,10 @@ void TrackingEnv::LoadState(const std::string& state) {
 namespace mimicpool {
 
 std::unique_ptr<EnvPool> MakeTrackingPool(std::shared_ptr<TrackingShared> shared, int num_envs, int num_threads,
-                                          uint64_t seed) {
+                                          uint64_t seed, int first_env_index) {
   const EnvSpec spec = shared->spec;
-  return std::make_unique<EnvPool>(spec, num_envs, num_threads, [shared, seed](int i) {
-    return std::make_unique<TrackingEnv>(shared, seed, i);
+  return std::make_unique<EnvPool>(spec, num_envs, num_threads, [shared, seed, first_env_index](int i) {
+    return std::make_unique<TrackingEnv>(shared, seed, first_env_index + i);
   });
 }
 

@@ -149,8 +149,9 @@ class TrackingEnv : public Env {
   int eval_frame_ = 0;
 };
 
-// A pool of tracking envs; env i seeds its RNG from (seed, i).
+// A pool of tracking envs; env i seeds its RNG from (seed, first_env_index + i). A training process of a
+// multi-process run passes rank x num_envs, so that every env of the run has its own stream.
 std::unique_ptr<EnvPool> MakeTrackingPool(std::shared_ptr<TrackingShared> shared, int num_envs, int num_threads,
-                                                uint64_t seed);
+                                          uint64_t seed, int first_env_index = 0);
 
 }  // namespace mimicpool
