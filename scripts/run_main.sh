@@ -14,10 +14,14 @@ DATA=runs/data/g1_default.h5
 mkdir -p runs/data
 [ -f "$DATA" ] || "$BIN" motion synth --no-infeasible --out "$DATA"
 "$BIN" motion check "$DATA" > runs/data/g1_default_check.txt
+# Two processes x 1 thread train faster than one process x 2 threads on 2 cores (docs/benchmarks.md).
+# ppo.num_envs is per process: 128 / PROCESSES keeps the quick-start's 3072 samples per iteration.
+PROCESSES="${PROCESSES:-2}"
 if [ -f "runs/$RUN/checkpoint.pt" ]; then
-  "$BIN" train --resume "runs/$RUN" $EXTRA
+  "$BIN" train --processes "$PROCESSES" --resume "runs/$RUN" $EXTRA
 else
-  "$BIN" train --config configs/tasks/teacher_quickstart.toml --run "$RUN" $EXTRA
+  "$BIN" train --processes "$PROCESSES" --config configs/tasks/teacher_quickstart.toml --run "$RUN" \
+    ppo.num_envs=$((128 / PROCESSES)) $EXTRA
 fi
 "$BIN" export "runs/$RUN"
 "$BIN" eval --policy "runs/$RUN/policy.pt" --motions "$DATA" --split test --label "$RUN"

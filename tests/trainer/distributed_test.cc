@@ -351,6 +351,20 @@ TEST_F(DistributedRuns, TwoRanksReproduceThemselvesResumeExactlyAndStayIdentical
   EXPECT_NE(DeterministicRows(root_ + "/single/metrics.csv")[1], a[1]);
 }
 
+TEST_F(DistributedRuns, TorchrunStartsTheSameRunAsProcesses) {
+  // torchrun's agent hosts the store (TORCHELASTIC_USE_AGENT_STORE); the run is the same as --processes'.
+  // `--redirects 1 --tee 1`: Debian 12's torchrun (torch 1.13 on Python 3.11) cannot parse the default "0".
+  std::string out;
+  const std::string run_args = " --runs-root " + root_ + " " + Common() + " run.iterations=3";
+  ASSERT_EQ(RunCommand(Bin() + " -j2 train --processes 2 --config " + Config() + " --run own" + run_args, &out), 0) << out;
+  ASSERT_EQ(RunCommand("torchrun --no_python --nnodes 1 --nproc_per_node 2 --master_port " + std::to_string(FreePort()) +
+                           " --redirects 1 --tee 1 " + Bin() + " -j1 train --config " + Config() + " --run torchrun" + run_args,
+                       &out),
+            0)
+      << out;
+  EXPECT_EQ(DeterministicRows(root_ + "/own/metrics.csv"), DeterministicRows(root_ + "/torchrun/metrics.csv"));
+}
+
 TEST_F(DistributedRuns, ResumingWithAnotherNumberOfProcessesIsRefused) {
   std::string out;
   ASSERT_EQ(RunCommand(Train("ws", "--processes 2 run.iterations=2"), &out), 0) << out;

@@ -17,19 +17,12 @@ double Seconds(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
 
-// Mean seconds of one call of `op` (after a warm-up call), repeated for about 0.5 s; every rank runs the
-// same number of repetitions (rank 0 decides).
-double TimeCollective(Distributed& d, const std::function<void()>& op) {
-  op();
+// Mean seconds of one call of `op`, over a fixed number of calls after a warm-up (every rank makes the
+// same calls).
+double TimeCollective(const std::function<void()>& op, int reps) {
+  for (int i = 0; i < 3; ++i) op();
   const auto t0 = std::chrono::steady_clock::now();
-  int reps = 0;
-  for (;;) {
-    op();
-    ++reps;
-    torch::Tensor more = torch::tensor({d.is_root() && Seconds(t0) < 0.5 ? 1.0 : 0.0}, torch::kFloat64);
-    d.AllReduceSum(more);
-    if (more.item<double>() == 0) break;
-  }
+  for (int i = 0; i < reps; ++i) op();
   return Seconds(t0) / reps;
 }
 
@@ -65,12 +58,14 @@ int BenchDist(const BenchDistOptions& o) {
   int64_t params = 0;
   for (const torch::Tensor& p : runner.model()->parameters()) params += p.numel();
   const int obs = runner.shared().spec.obs_groups[runner.shared().spec.GroupIndex(tc.run.actor_group)].dim;
-  double grad_s = 0, norm_s = 0;
+  double grad_s = 0, norm_s = 0, tiny_s = 0;
   if (dist) {
+    torch::Tensor one = torch::zeros({1});
+    tiny_s = TimeCollective([&] { dist->AllReduceSum(one); }, 300);
     torch::Tensor bucket = torch::randn({params + 3});
-    torch::Tensor moments = torch::randn({obs + 1}, torch::kFloat64);
-    grad_s = TimeCollective(*dist, [&] { dist->AllReduceSum(bucket); });
-    norm_s = TimeCollective(*dist, [&] { dist->AllReduceSum(moments); });
+    torch::Tensor moments = torch::randn({2 * obs + 1}, torch::kFloat64);
+    grad_s = TimeCollective([&] { dist->AllReduceSum(bucket); }, 100);
+    norm_s = TimeCollective([&] { dist->AllReduceSum(moments); }, 300);
   }
   if (dist && !dist->is_root()) return 0;
   std::printf("bench dist: %s, %d process(es) x %d thread(s), %d envs x %d steps per process = %ld samples per "
@@ -81,15 +76,16 @@ int BenchDist(const BenchDistOptions& o) {
               learn / o.iterations);
   if (dist) {
     const int per_it_grad = tc.ppo.epochs * tc.ppo.minibatches;
-    // Two all-reduces per observation group and env step (mean, then squared deviations).
+    // One all-reduce per observation group and env step.
     const int groups = tc.run.actor_group == tc.run.critic_group ? 1 : 2;
-    const int per_it_norm = 2 * groups * tc.ppo.steps_per_env;
+    const int per_it_norm = groups * tc.ppo.steps_per_env;
     const double comm = per_it_grad * grad_s + per_it_norm * norm_s;
     std::printf("\n| collective (Gloo, loopback) | size | per call | calls per iteration | per iteration |\n|---|---|---|---|---|\n");
     std::printf("| gradient bucket all-reduce | %lld floats (%.2f MB) | %.3f ms | %d | %.1f ms |\n",
                 static_cast<long long>(params + 3), (params + 3) * 4 / 1e6, 1e3 * grad_s, per_it_grad, 1e3 * per_it_grad * grad_s);
-    std::printf("| normaliser moments all-reduce | %d doubles | %.3f ms | %d | %.1f ms |\n", obs + 1, 1e3 * norm_s,
+    std::printf("| normaliser moments all-reduce | %d doubles | %.3f ms | %d | %.1f ms |\n", 2 * obs + 1, 1e3 * norm_s,
                 per_it_norm, 1e3 * per_it_norm * norm_s);
+    std::printf("| one float (latency) | 4 bytes | %.3f ms | | |\n", 1e3 * tiny_s);
     std::printf("\ncollectives: %.1f ms of %.1f ms per iteration (%.1f%%)\n", 1e3 * comm, 1e3 * total / o.iterations,
                 100 * comm / (total / o.iterations));
   }

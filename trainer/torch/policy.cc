@@ -50,19 +50,20 @@ void NormalizerImpl::Update(const torch::Tensor& batch, Distributed* dist) {
     }
   for (int64_t k = 0; k < dim; ++k) pv[k] /= std::max(1.0, n_b);
   if (dist) {
-    // The moments of all ranks' batches together, in two all-reduces of 1 + dim numbers (whatever the
-    // number of ranks): the count-weighted mean first, then the sum of squared deviations from it (the
-    // exact parallel formula). The all-reduced sums are bitwise the same on every rank.
-    torch::Tensor first = torch::cat({torch::tensor({n_b}, torch::kFloat64), mean_b * n_b});
-    dist->AllReduceSum(first);
-    const double n = first[0].item<double>();
+    // The moments of all ranks' batches together in one all-reduce of 1 + 2 dim numbers (whatever the
+    // number of ranks): counts, sums and squared deviations, the latter two shifted by the running mean,
+    // which every rank holds alike and which is close to the data (so the shifted formula loses no
+    // precision). The all-reduced sums are bitwise the same on every rank.
+    const torch::Tensor shift = mean_.clone();
+    const torch::Tensor d = mean_b - shift;
+    torch::Tensor sums = torch::cat({torch::tensor({n_b}, torch::kFloat64), d * n_b, var_b * n_b + d * d * n_b});
+    dist->AllReduceSum(sums);
+    const double n = sums[0].item<double>();
     if (n == 0) return;
-    const torch::Tensor mean = first.slice(0, 1) / n;
-    torch::Tensor second = var_b * n_b + (mean_b - mean).pow(2) * n_b;
-    dist->AllReduceSum(second);
+    const torch::Tensor mean_d = sums.slice(0, 1, 1 + dim) / n;  // global mean - shift
+    mean_b = shift + mean_d;
+    var_b = (sums.slice(0, 1 + dim) / n - mean_d * mean_d).clamp_min(0.0);
     n_b = n;
-    mean_b = mean;
-    var_b = second / n;
   }
   double n_a = count_.item<double>();
   CombineMoments(&n_a, mean_, var_, n_b, mean_b, var_b);
