@@ -22,6 +22,7 @@
 #include "envs/common/files.h"
 #include "motion_data/motion_dataset.h"
 #include "test_util.h"
+#include "trainer/metrics_csv.h"
 #include "trainer/torch/distributed.h"
 #include "trainer/torch/policy.h"
 #include "trainer/torch/ppo.h"
@@ -31,7 +32,9 @@ namespace fs = std::filesystem;
 namespace mimicpool {
 namespace {
 
+using ::mimicpool::testing::DeterministicRows;
 using ::mimicpool::testing::ErrorOf;
+using ::mimicpool::testing::ExpectSmokeRunLearned;
 using ::mimicpool::testing::RunCommand;
 using Clock = std::chrono::steady_clock;
 
@@ -237,21 +240,6 @@ TEST(DistributedGroup, AnUnreachableRendezvousNamesAddressAndPort) {
 // ---- whole runs through the binary ----
 
 std::string Bin() { return MIMICPOOL_BINARY; }
-
-// metrics.csv without the wall-clock columns.
-std::vector<std::string> DeterministicRows(const std::string& path) {
-  std::istringstream in(ReadText(path));
-  std::string line;
-  std::vector<std::string> rows;
-  while (std::getline(in, line)) {
-    std::stringstream ss(line);
-    std::string cell, kept;
-    for (int col = 0; std::getline(ss, cell, ','); ++col)
-      if (col < 2 || col > 4) kept += cell + ",";
-    rows.push_back(kept);
-  }
-  return rows;
-}
 
 int CountLines(const std::string& path) {
   std::ifstream in(path);
@@ -464,6 +452,18 @@ TEST_F(DistributedRuns, SigintToOneRankStopsEveryRankWithOneCheckpoint) {
   EXPECT_NE(out.find("resumed " + run + " at iteration " + std::to_string(rows)), std::string::npos) << out;
 }
 
+TEST_F(DistributedRuns, SigintToTheLocalLauncherStopsItsRanksWithOneCheckpoint) {
+  const std::string run = root_ + "/launched";
+  Child launcher(Train("launched", "--processes 2 run.iterations=400 run.checkpoint_every=1000") + " > " + root_ +
+                 "/launched.txt 2>&1");
+  ASSERT_TRUE(WaitForLines(run + "/metrics.csv", 3, 120, launcher));
+  kill(launcher.pid, SIGINT);
+  EXPECT_EQ(launcher.Wait(60), 0) << ReadText(root_ + "/launched.txt");
+  const int rows = CountLines(run + "/metrics.csv") - 1;
+  EXPECT_LT(rows, 400);
+  EXPECT_NE(ReadText(run + "/train.log").find("interrupted at iteration " + std::to_string(rows)), std::string::npos);
+}
+
 TEST_F(DistributedRuns, DistillationAndCleanRunOverRanks) {
   std::string out;
   ASSERT_EQ(RunCommand(Train("teacher", "run.iterations=3"), &out), 0) << out;
@@ -498,55 +498,19 @@ TEST_F(DistributedRuns, DistillationAndCleanRunOverRanks) {
   EXPECT_TRUE(fs::exists(root_ + "/two_report/rank-1/report.csv"));
 }
 
-// Column -> values of a metrics.csv.
-std::map<std::string, std::vector<double>> ReadMetrics(const std::string& path) {
-  std::istringstream in(ReadText(path));
-  std::string line, cell;
-  std::getline(in, line);
-  std::vector<std::string> header;
-  for (std::stringstream ss(line); std::getline(ss, cell, ',');) header.push_back(cell);
-  std::map<std::string, std::vector<double>> cols;
-  while (std::getline(in, line)) {
-    std::stringstream ss(line);
-    for (size_t c = 0; std::getline(ss, cell, ','); ++c) cols[header[c]].push_back(cell == "nan" ? NAN : std::stod(cell));
-  }
-  return cols;
-}
-
-double WindowMean(const std::vector<double>& v, size_t from, size_t to) {
-  double sum = 0;
-  int n = 0;
-  for (size_t i = from; i < std::min(to, v.size()); ++i)
-    if (std::isfinite(v[i])) {
-      sum += v[i];
-      ++n;
-    }
-  return n ? sum / n : NAN;
-}
-
 // The learning smoke test's run and criteria, on two ranks of 16 envs (the same global batch as its 32).
 TEST(DistributedLearning, TwoRanksLearnAsOneProcessDoes) {
   const std::string root = ::mimicpool::testing::FreshSuiteDir("dist_smoke");
   const std::string data = root + "/stand.h5";
   std::string out;
   ASSERT_EQ(RunCommand(Bin() + " motion synth --kinds stand --kinds weight_shift --no-infeasible --out " + data, &out), 0) << out;
-  const int iterations = 500;
   ASSERT_EQ(RunCommand(Bin() + " -j2 train --processes 2 --config " + ResolveDataPath("tests/testdata/teacher_smoke.toml") +
                            " --runs-root " + root + " --run smoke 'motion.datasets=[\"" + data +
-                           "\"]' ppo.num_envs=16 run.iterations=" + std::to_string(iterations),
+                           "\"]' ppo.num_envs=16 run.iterations=500",
                        &out),
             0)
       << out;
-  auto m = ReadMetrics(root + "/smoke/metrics.csv");
-  ASSERT_EQ(m["iteration"].size(), static_cast<size_t>(iterations));
-  const double len0 = WindowMean(m["mean_episode_length"], 10, 60), len1 = WindowMean(m["mean_episode_length"], 400, 500);
-  const double ret0 = WindowMean(m["mean_episode_return"], 10, 60), ret1 = WindowMean(m["mean_episode_return"], 400, 500);
-  const double kb0 = WindowMean(m["rew/key_body"], 10, 60), kb1 = WindowMean(m["rew/key_body"], 400, 500);
-  std::printf("2 ranks: episode length %.1f -> %.1f, return %.3f -> %.3f, key-body reward %.3f -> %.3f\n", len0, len1, ret0,
-              ret1, kb0, kb1);
-  EXPECT_GT(len1, 1.04 * len0) << "episodes should get longer";
-  EXPECT_GT(ret1, 1.10 * ret0) << "episodes should earn more reward";
-  EXPECT_GT(kb1, 1.05 * kb0) << "key bodies should be tracked better";
+  ExpectSmokeRunLearned(root + "/smoke/metrics.csv", "2 ranks");
   fs::remove_all(root);
 }
 

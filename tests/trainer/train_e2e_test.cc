@@ -9,6 +9,7 @@
 
 #include "envs/common/files.h"
 #include "test_util.h"
+#include "trainer/metrics_csv.h"
 #include "trainer/torch/export.h"
 #include "trainer/torch/runner.h"
 
@@ -17,6 +18,7 @@ namespace fs = std::filesystem;
 namespace mimicpool {
 namespace {
 
+using ::mimicpool::testing::DeterministicRows;
 using ::mimicpool::testing::RunCommand;
 
 // One dataset and one short teacher run, shared by the tests of this file.
@@ -40,21 +42,6 @@ class TrainE2E : public ::testing::Test {
   static std::string root_, dataset_;
 };
 std::string TrainE2E::root_, TrainE2E::dataset_;
-
-// metrics.csv without the wall-clock columns (samples/s and seconds differ between runs by nature).
-std::vector<std::string> DeterministicRows(const std::string& path) {
-  std::istringstream in(ReadText(path));
-  std::string line;
-  std::vector<std::string> rows;
-  while (std::getline(in, line)) {
-    std::stringstream ss(line);
-    std::string cell, kept;
-    for (int col = 0; std::getline(ss, cell, ','); ++col)
-      if (col < 2 || col > 4) kept += cell + ",";
-    rows.push_back(kept);
-  }
-  return rows;
-}
 
 TEST_F(TrainE2E, RunDirectoryHoldsConfigMetricsCheckpointAndLog) {
   for (const char* f : {"config.toml", "metrics.csv", "checkpoint.pt", "train.log"})
