@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The main job on the embedded defaults: install, build, generate the default motion dataset, train the
-# privileged teacher with the quick-start config (about 30 minutes on 2 cores), export it for deployment,
+# privileged teacher with the quick-start config (about 18 minutes on 2 cores, 2 processes), export it for deployment,
 # and evaluate it on the held-out clips (H2O's metrics, printed as a table).
 set -euo pipefail
 cd "$(dirname "$0")/.."
