@@ -11,6 +11,7 @@ add_library(mimicpool_trainer
   torch/policy.cc
   torch/ppo.cc
   torch/runner.cc
+  torch/runner_checkpoint.cc
   torch/train.cc
   torch/export.cc
   torch/clip_player.cc
