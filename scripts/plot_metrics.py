@@ -2,6 +2,7 @@
 """Learning curves of a mimicpool run: metrics.csv -> PNG (Debian's python3-matplotlib).
 
 usage: scripts/plot_metrics.py RUN_DIR [OUT.png] [--label NAME]
+       scripts/plot_metrics.py --compare OUT.png RUN_DIR RUN_DIR...   (runs against wall-clock minutes)
 """
 import csv
 import math
@@ -13,12 +14,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 
-def main():
-    args = [a for a in sys.argv[1:] if not a.startswith("--")]
-    if not args:
-        sys.exit(__doc__)
-    run = args[0].rstrip("/")
-    out = args[1] if len(args) > 1 else run + "/learning_curve.png"
+def read_rows(run):
     try:
         with open(run + "/metrics.csv") as f:
             rows = list(csv.DictReader(f))
@@ -26,6 +22,39 @@ def main():
         sys.exit(f"{run}/metrics.csv: {e.strerror}")
     if not rows:
         sys.exit(f"{run}/metrics.csv: no rows yet")
+    return rows
+
+
+def compare(out, runs):
+    """Learning at equal wall-clock time: each run's curves against its training minutes (collect + learn)."""
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4))
+    for run in runs:
+        rows = read_rows(run.rstrip("/"))
+        minutes, t = [], 0.0
+        for r in rows:
+            t += float(r["collect_s"]) + float(r["learn_s"])
+            minutes.append(t / 60)
+        for ax, name in zip(axes, ["mean_episode_length", "mean_reward"]):
+            ax.plot(minutes, [float(r[name]) if r[name] != "nan" else math.nan for r in rows], label=run.rstrip("/").split("/")[-1])
+    for ax, title in zip(axes, ["mean episode length (steps, last 200 episodes)", "mean reward per step"]):
+        ax.set_title(title, fontsize=10)
+        ax.set_xlabel("training wall-clock minutes")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out, dpi=90)
+    print("wrote", out)
+
+
+def main():
+    if len(sys.argv) > 3 and sys.argv[1] == "--compare":
+        return compare(sys.argv[2], sys.argv[3:])
+    args = [a for a in sys.argv[1:] if not a.startswith("--")]
+    if not args:
+        sys.exit(__doc__)
+    run = args[0].rstrip("/")
+    out = args[1] if len(args) > 1 else run + "/learning_curve.png"
+    rows = read_rows(run)
 
     def col(name):
         return [float(r[name]) if r[name] not in ("", "nan") else math.nan for r in rows]
