@@ -15,6 +15,11 @@ add_library(mimicpool_motion
   motion_check.cc
   motion_synth.cc
   clean_report.cc
+  retarget/bvh.cc
+  retarget/skeleton_map.cc
+  retarget/body_ik.cc
+  retarget/retargeter.cc
+  retarget/retarget_cli.cc
   motion_cli.cc)
 target_link_libraries(mimicpool_motion PUBLIC mimicpool_motion_io mimicpool_robot
   PRIVATE nlohmann_json::nlohmann_json mimicpool_warnings)

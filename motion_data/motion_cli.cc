@@ -17,6 +17,7 @@
 #include "motion_data/motion_dataset.h"
 #include "motion_data/motion_library.h"
 #include "motion_data/motion_synth.h"
+#include "motion_data/retarget/retarget_cli.h"
 
 namespace mimicpool {
 namespace {
@@ -261,7 +262,7 @@ int RunMerge(const MergeArgs& a) {
 }  // namespace
 
 void AddMotionCommands(CLI::App& app, CLI::App& bench, Commands& commands) {
-  CLI::App* motion = app.add_subcommand("motion", "motion datasets: import, inspect, check, generate, merge");
+  CLI::App* motion = app.add_subcommand("motion", "motion datasets: import, retarget, inspect, check, generate, merge");
   motion->require_subcommand(1);
 
   auto imp = std::make_shared<ImportArgs>();
@@ -307,6 +308,8 @@ void AddMotionCommands(CLI::App& app, CLI::App& bench, Commands& commands) {
   c->add_option("--reports", merge->reports, "the shards' report folders (clean --report), to join them too");
   c->add_option("--report-out", merge->report_out, "where the joined report goes");
   commands.push_back({c, [merge] { return RunMerge(*merge); }});
+
+  AddRetargetCommands(*motion, bench, commands);
 
   auto b = std::make_shared<BenchArgs>();
   c = bench.add_subcommand("motion", "import/derivation rate and batched reference-query rate");

@@ -28,6 +28,7 @@ struct MotionClip {
   std::vector<std::string> tags;   // free-form
   std::string split = "train";     // "train", "test", ...
   std::string label;               // "", kLabelFeasible or kLabelInfeasible (ground truth)
+  std::string retarget;            // retargeted clips: "skeleton=<config>;unit_m=..;scale=..;..." (else "")
 
   int num_frames() const { return static_cast<int>(root_pos.size() / 3); }
   double duration() const { return num_frames() > 1 ? (num_frames() - 1) / fps : 0.0; }

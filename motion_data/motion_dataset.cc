@@ -231,6 +231,8 @@ void WriteClip(hid_t clips, const MotionClip& clip, hsize_t num_joints, const st
   WriteStringListAttribute(group.get(), "tags", clip.tags, where);
   WriteStringAttribute(group.get(), "split", clip.split, where);
   WriteStringAttribute(group.get(), "label", clip.label, where);
+  // Only retargeted clips carry it, so files of other clips stay as they were.
+  if (!clip.retarget.empty()) WriteStringAttribute(group.get(), "retarget", clip.retarget, where);
 }
 
 void WriteContents(hid_t file, const MotionDataset& dataset, const std::string& path) {
@@ -465,6 +467,7 @@ MotionClip ReadClip(hid_t clips, const std::string& name, hsize_t num_joints, co
   }
   clip.split = ReadStringAttribute(group.get(), "split", clip.split, where);
   clip.label = ReadStringAttribute(group.get(), "label", "", where);
+  clip.retarget = ReadStringAttribute(group.get(), "retarget", "", where);
   ValidateClipShape(clip, static_cast<int>(num_joints), path);
   return clip;
 }

@@ -299,6 +299,20 @@ bool ConfigSection::HasSub(const std::string& name) const {
   return n && n->is_table();
 }
 
+std::vector<std::string> ConfigSection::SubNames() const {
+  std::vector<std::string> names;
+  for (const auto& [key, node] : *table_)
+    if (node.is_table()) names.emplace_back(key.str());
+  return names;
+}
+
+std::vector<std::string> ConfigSection::Keys() const {
+  std::vector<std::string> names;
+  for (const auto& [key, node] : *table_)
+    if (!node.is_table()) names.emplace_back(key.str());
+  return names;
+}
+
 ConfigSection ConfigSection::Sub(const std::string& name) const {
   toml::node* n = table_->get(name);
   if (!n) {

@@ -82,6 +82,10 @@ class ConfigSection {
   // A sub-table; created empty when absent so that defaults can be recorded into it.
   ConfigSection Sub(const std::string& name) const;
   bool HasSub(const std::string& name) const;
+  // Names of the sub-tables of this section (sorted), e.g. the entries of `[targets.<name>]`.
+  std::vector<std::string> SubNames() const;
+  // Names of the plain values (not sub-tables) of this section (sorted).
+  std::vector<std::string> Keys() const;
   // "file: section.key" for error messages.
   std::string Where(const std::string& key) const;
   const std::string& path() const { return path_; }

@@ -1,0 +1,64 @@
+// Whole-body inverse kinematics on the robot's MuJoCo model: weighted damped least squares
+// (Levenberg-Marquardt) over the floating base and every joint, with Jacobians from MuJoCo and the joint
+// ranges as hard bounds (a joint at a bound whose step points outwards is held there for the next
+// iteration; every step is clamped into the range).
+#pragma once
+
+#include <vector>
+
+#include <Eigen/Dense>
+
+#include "envs/robot/robot.h"
+
+namespace mimicpool {
+
+// A world position for a body origin (site < 0) or a site.
+struct IkPoint {
+  int body = -1, site = -1;
+  double target[3] = {0, 0, 0};  // m
+  double weight = 1;             // 1/m
+};
+
+// A world orientation for a body, w-first.
+struct IkOrientation {
+  int body = -1;
+  double target[4] = {1, 0, 0, 0};
+  double weight = 1;  // 1/rad
+};
+
+struct IkOptions {
+  // Posture task: pulls every joint toward the robot's default pose with this weight (1/rad). Keeps the
+  // solution in the natural branch: the G1's hip pitch-roll-yaw chain reaches the same leg pose with all
+  // three near +-pi too, and without it the IK can fall into that branch and stay.
+  double posture_weight = 0.05;
+  int iterations = 8;
+  double damping = 1e-3;
+  double tolerance = 1e-5;  // stop when the largest |dq| of a step is below this
+  double max_step = 0.2;    // largest |dq| of one iteration (rad or m)
+};
+
+class BodyIk {
+ public:
+  explicit BodyIk(const Robot& robot);
+  // Moves d->qpos toward the targets, from where it is (warm start). Returns the iterations taken and
+  // leaves d's kinematics (xpos, xquat, site_xpos) at the final qpos.
+  int Solve(mjData* d, const std::vector<IkPoint>& points, const std::vector<IkOrientation>& orientations,
+            const IkOptions& options);
+  // Narrows joint `j` (robot config order) to [low, high] intersected with its model range.
+  void Restrict(int j, double low, double high);
+  // Clamps the joints of qpos into their ranges; returns how many were outside.
+  int Clamp(mjtNum* qpos) const;
+
+ private:
+  const Robot& robot_;
+  int nv_;
+  Eigen::MatrixXd H_, jac_;
+  Eigen::VectorXd g_, dq_;
+  std::vector<mjtNum> jacp_, jacr_;
+  std::vector<int> joint_qpos_, joint_dof_;  // hinge/slide joints with a range: qpos and dof addresses
+  std::vector<double> low_, high_;
+  std::vector<int> posture_qpos_, posture_dof_;  // the robot's joints
+  std::vector<double> posture_;                  // their default pose (rad)
+};
+
+}  // namespace mimicpool

@@ -1,0 +1,681 @@
+#include "motion_data/retarget/retargeter.h"
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <numeric>
+#include <sstream>
+
+#include "envs/common/error.h"
+#include "envs/mujoco/quat.h"
+#include "motion_data/retarget/body_ik.h"
+
+namespace mimicpool {
+namespace {
+
+// Anthropometry (Winter, Biomechanics and Motor Control of Human Movement): hip joint at 0.530 H and
+// ankle at 0.039 H, so the hip-knee-ankle chain is 0.491 of the body height.
+constexpr double kLegPerHeight = 0.491;
+
+double Dist(const double* a, const double* b) {
+  return std::sqrt((a[0] - b[0]) * (a[0] - b[0]) + (a[1] - b[1]) * (a[1] - b[1]) + (a[2] - b[2]) * (a[2] - b[2]));
+}
+
+// Centred Gaussian smoothing of a per-frame series (n, dim): symmetric, so it adds no lag; the kernel is
+// cut at 3 sigma and renormalised at the clip's ends.
+void SmoothGaussian(std::vector<double>* x, int n, int dim, double sigma) {
+  if (sigma <= 0 || n < 3) return;
+  const int r = static_cast<int>(std::ceil(3 * sigma));
+  std::vector<double> w(r + 1);
+  for (int k = 0; k <= r; ++k) w[k] = std::exp(-0.5 * k * k / (sigma * sigma));
+  std::vector<double> out(x->size());
+  for (int f = 0; f < n; ++f) {
+    double norm = 0;
+    for (int k = -r; k <= r; ++k) {
+      const int g = f + k;
+      if (g < 0 || g >= n) continue;
+      norm += w[std::abs(k)];
+    }
+    for (int c = 0; c < dim; ++c) {
+      double s = 0;
+      for (int k = -r; k <= r; ++k) {
+        const int g = f + k;
+        if (g >= 0 && g < n) s += w[std::abs(k)] * (*x)[static_cast<size_t>(g) * dim + c];
+      }
+      out[static_cast<size_t>(f) * dim + c] = s / norm;
+    }
+  }
+  *x = std::move(out);
+}
+
+// Flips runs of `value` shorter than `min_len` (and not touching the ends) to !value.
+void DropShortRuns(std::vector<char>* s, bool value, int min_len) {
+  const int n = static_cast<int>(s->size());
+  for (int a = 0; a < n;) {
+    int b = a;
+    while (b < n && (*s)[b] == (*s)[a]) ++b;
+    const bool interior = a > 0 && b < n;
+    if (static_cast<bool>((*s)[a]) == value && b - a < min_len && (interior || value)) std::fill(s->begin() + a, s->begin() + b, !value);
+    a = b;
+  }
+}
+
+double Median(std::vector<double> v) {
+  if (v.empty()) return 0;
+  std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+  return v[v.size() / 2];
+}
+
+void YawQuat(double yaw, double* q) {
+  q[0] = std::cos(yaw / 2);
+  q[1] = q[2] = 0;
+  q[3] = std::sin(yaw / 2);
+}
+
+// Rotation (row-major) of a frame target from the joint positions of one frame (J, 3); false where a
+// direction is degenerate. `pitch` (rad) is taken off the elevation of the x axis (a foot's stance pitch).
+bool BuildFrame(const FrameTarget& spec, const std::array<std::array<int, 2>, 3>& joints, const double* pos, double pitch,
+                double* mat) {
+  double e[3][3];
+  for (int a = 0; a < 3; ++a) {
+    const auto& ax = spec.axes[a];
+    if (ax[0].empty()) continue;
+    if (ax[0] == "world") {
+      e[a][0] = 0, e[a][1] = 0, e[a][2] = 1;
+      continue;
+    }
+    for (int c = 0; c < 3; ++c) e[a][c] = pos[3 * joints[a][1] + c] - pos[3 * joints[a][0] + c];
+  }
+  if (pitch != 0 && !spec.axes[0][0].empty()) {
+    const double horiz = std::hypot(e[0][0], e[0][1]);
+    const double len = std::sqrt(horiz * horiz + e[0][2] * e[0][2]);
+    const double el = std::atan2(e[0][2], horiz) - pitch;
+    if (horiz > 1e-9) {
+      e[0][0] *= len * std::cos(el) / horiz, e[0][1] *= len * std::cos(el) / horiz;
+      e[0][2] = len * std::sin(el);
+    }
+  }
+  const int p = spec.primary;
+  int s = -1, missing = -1;
+  for (int a = 0; a < 3; ++a) {
+    if (spec.axes[a][0].empty()) missing = a;
+    else if (a != p) s = a;
+  }
+  const double np = mju_normalize3(e[p]);
+  const double proj = mju_dot3(e[s], e[p]);
+  for (int c = 0; c < 3; ++c) e[s][c] -= proj * e[p][c];
+  const double ns = mju_normalize3(e[s]);
+  mju_cross(e[missing], e[(missing + 1) % 3], e[(missing + 2) % 3]);
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) mat[3 * r + c] = e[c][r];
+  return np > 1e-9 && ns > 1e-9;
+}
+
+}  // namespace
+
+Retargeter::Retargeter(std::shared_ptr<const Robot> robot, SkeletonMap map) : robot_(std::move(robot)), map_(std::move(map)) {
+  const mjModel* m = robot_->model();
+  for (const PositionTarget& t : map_.targets) {
+    RobotPoint p;
+    p.body = mj_name2id(m, mjOBJ_BODY, t.robot.c_str());
+    if (p.body < 0) {
+      p.site = mj_name2id(m, mjOBJ_SITE, t.robot.c_str());
+      if (p.site < 0)
+        throw Error(map_.path + ": targets." + t.name + ".robot: '" + t.robot + "' is neither a body nor a site of " +
+                    robot_->config().name + "'s model");
+      p.body = m->site_bodyid[p.site];
+    }
+    target_points_.push_back(p);
+  }
+  for (const FrameTarget& f : map_.frames) {
+    const int body = mj_name2id(m, mjOBJ_BODY, f.robot.c_str());
+    if (body < 0)
+      throw Error(map_.path + ": frames." + f.name + ".robot: '" + f.robot + "' is not a body of " + robot_->config().name +
+                  "'s model");
+    frame_bodies_.push_back(body);
+  }
+  const std::vector<int>& feet = robot_->feet();
+  if (map_.feet.size() != feet.size())
+    throw Error(map_.path + ": skeleton: " + std::to_string(map_.feet.size()) + " feet mapped, the robot has " +
+                std::to_string(feet.size()));
+  for (size_t k = 0; k < feet.size(); ++k) {
+    int target = -1, frame = -1;
+    for (size_t i = 0; i < map_.targets.size(); ++i)
+      if (target_points_[i].body == feet[k] && target_points_[i].site < 0) target = static_cast<int>(i);
+    for (size_t i = 0; i < map_.frames.size(); ++i)
+      if (frame_bodies_[i] == feet[k]) frame = static_cast<int>(i);
+    if (target < 0)
+      throw Error(map_.path + ": no [targets.*] entry drives the foot body '" + std::string(mj_id2name(m, mjOBJ_BODY, feet[k])) +
+                  "' (the stance foot is pinned through it)");
+    foot_target_.push_back(target);
+    foot_frame_.push_back(frame);
+  }
+
+  // The robot's leg length and flat-foot ankle heights, in its zero pose.
+  DataPtr data = MakeData(m);
+  mjData* d = data.get();
+  mj_kinematics(m, d);
+  auto point_of_human = [&](const std::string& joint) -> const mjtNum* {
+    for (size_t i = 0; i < map_.targets.size(); ++i)
+      if (map_.targets[i].human == joint)
+        return target_points_[i].site >= 0 ? d->site_xpos + 3 * target_points_[i].site : d->xpos + 3 * target_points_[i].body;
+    throw Error(map_.path + ": the leg joint '" + joint + "' (skeleton.left_leg / right_leg) is not a [targets.*] human joint");
+  };
+  for (const auto& leg : map_.legs)
+    robot_leg_m_ += (Dist(point_of_human(leg[0]), point_of_human(leg[1])) + Dist(point_of_human(leg[1]), point_of_human(leg[2]))) /
+                    map_.legs.size();
+  for (size_t k = 0; k < feet.size(); ++k)
+    ankle_flat_z_.push_back(d->xpos[3 * feet[k] + 2] - robot_->FootLowestZ(d, static_cast<int>(k)));
+  for (const RobotPoint& p : target_points_) {
+    const mjtNum* x = p.site >= 0 ? d->site_xpos + 3 * p.site : d->xpos + 3 * p.body;
+    target_zero_.push_back({x[0], x[1], x[2]});
+  }
+  for (int c = 0; c < 3; ++c) {
+    root_zero_[c] = d->xpos[3 * robot_->root_body() + c];
+    hip_mid_zero_[c] = (point_of_human(map_.legs[0][0])[c] + point_of_human(map_.legs[1][0])[c]) / 2;
+  }
+  for (size_t i = 0; i < map_.frames.size(); ++i)
+    if (frame_bodies_[i] == robot_->root_body()) root_frame_ = static_cast<int>(i);
+  const std::vector<std::string>& joints = robot_->config().joint_names;
+  for (const auto& [joint, range] : map_.ranges) {
+    const auto it = std::find(joints.begin(), joints.end(), joint);
+    if (it == joints.end()) throw Error(map_.path + ": ik.ranges." + joint + ": not a joint of " + robot_->config().name);
+    joint_index_[joint] = static_cast<int>(it - joints.begin());
+  }
+  for (const PositionTarget& t : map_.targets)
+    if (t.rigid && root_frame_ < 0)
+      throw Error(map_.path + ": targets." + t.name + " is rigid on the root frame, but no [frames.*] entry is on the root body '" +
+                  std::string(mj_id2name(m, mjOBJ_BODY, robot_->root_body())) + "'");
+}
+
+MotionClip Retargeter::Retarget(const BvhClip& bvh, const RetargetOptions& options, RetargetReport* report) const {
+  const mjModel* m = robot_->model();
+  const int J = static_cast<int>(bvh.joints.size());
+  auto need = [&](const std::string& joint, const std::string& key) {
+    const int i = bvh.Find(joint);
+    if (i >= 0) return i;
+    std::string names;
+    for (const BvhJoint& j : bvh.joints)
+      if (!j.end_site) names += (names.empty() ? "" : ", ") + j.name;
+    throw Error(bvh.source + ": joint '" + joint + "' (" + map_.path + ": " + key + ") is not in the file; its joints: " + names);
+  };
+  const int root = need(map_.root, "skeleton.root");
+  std::vector<int> target_joint;
+  for (const PositionTarget& t : map_.targets) target_joint.push_back(need(t.human, "targets." + t.name + ".human"));
+  std::vector<std::array<std::array<int, 2>, 3>> frame_joint(map_.frames.size());
+  for (size_t i = 0; i < map_.frames.size(); ++i)
+    for (int a = 0; a < 3; ++a) {
+      frame_joint[i][a] = {-1, -1};
+      const auto& ax = map_.frames[i].axes[a];
+      if (ax[0].empty() || ax[0] == "world") continue;
+      const std::string key = "frames." + map_.frames[i].name + "." + std::string(1, "xyz"[a]);
+      frame_joint[i][a] = {need(ax[0], key), need(ax[1], key)};
+    }
+  std::vector<std::array<int, 2>> foot_joint;
+  for (const auto& f : map_.feet) foot_joint.push_back({need(f[0], "skeleton.*_foot"), need(f[1], "skeleton.*_foot")});
+  std::vector<std::array<int, 3>> leg_joint;
+  for (const auto& l : map_.legs)
+    leg_joint.push_back({need(l[0], "skeleton.*_leg"), need(l[1], "skeleton.*_leg"), need(l[2], "skeleton.*_leg")});
+  const int S = bvh.num_frames;
+  if (S < 2) throw Error(bvh.source + ": one frame; a clip needs at least 2");
+
+  // 1. Forward kinematics of every source frame (file units), then metres and z up.
+  std::vector<double> src(static_cast<size_t>(S) * J * 3);
+  BvhPose pose;
+  for (int f = 0; f < S; ++f) {
+    BvhForward(bvh, bvh.values.data() + static_cast<size_t>(f) * bvh.num_channels, &pose);
+    std::copy(pose.pos.begin(), pose.pos.end(), src.begin() + static_cast<size_t>(f) * J * 3);
+  }
+  auto leg_length = [&](const double* frame) {
+    double sum = 0;
+    for (const auto& l : leg_joint) sum += Dist(frame + 3 * l[0], frame + 3 * l[1]) + Dist(frame + 3 * l[1], frame + 3 * l[2]);
+    return sum / leg_joint.size();
+  };
+  const double leg_units = leg_length(src.data());
+  if (!(leg_units > 0)) throw Error(bvh.source + ": the legs (" + map_.path + ": skeleton.*_leg) have zero length");
+  double unit = map_.unit_m;
+  if (unit <= 0) {
+    // The unit that makes the performer closest to 1.7 m tall.
+    double best = 1e9;
+    for (double u : {1.0, 0.01, 0.001, 0.0254}) {
+      const double miss = std::abs(std::log(leg_units * u / kLegPerHeight / 1.7));
+      if (miss < best) best = miss, unit = u;
+    }
+    const double h = leg_units * unit / kLegPerHeight;
+    if (h < 0.8 || h > 2.5)
+      throw Error(bvh.source + ": cannot detect the length unit (the legs are " + std::to_string(leg_units) +
+                  " file units long); set skeleton.unit_m in " + map_.path);
+  }
+  for (size_t i = 0; i < src.size(); i += 3) {
+    const double x = src[i] * unit, y = src[i + 1] * unit, z = src[i + 2] * unit;
+    if (map_.up_axis == 1) {  // Y up (x right, z forward) -> z up: (x, y, z) -> (z, x, y), a proper rotation
+      src[i] = z, src[i + 1] = x, src[i + 2] = y;
+    } else {
+      src[i] = x, src[i + 1] = y, src[i + 2] = z;
+    }
+  }
+
+  // A first frame that jumps far more than any motion does is a calibration pose (CMU's conversions
+  // start with the skeleton's rest pose): it is dropped.
+  int first = 0;
+  if (S > 3) {
+    auto jump = [&](int f) {  // largest root-relative joint displacement from frame f to f + 1 (m)
+      double worst = 0;
+      const double* a = src.data() + static_cast<size_t>(f) * J * 3;
+      const double* b = a + static_cast<size_t>(J) * 3;
+      for (int j = 0; j < J; ++j) {
+        double d2 = 0;
+        for (int c = 0; c < 3; ++c) {
+          const double d = (b[3 * j + c] - b[3 * root + c]) - (a[3 * j + c] - a[3 * root + c]);
+          d2 += d * d;
+        }
+        worst = std::max(worst, std::sqrt(d2));
+      }
+      return worst;
+    };
+    std::vector<double> later;
+    for (int f = 1; f + 1 < S; ++f) later.push_back(jump(f));
+    std::sort(later.begin(), later.end());
+    const double typical = later[static_cast<size_t>(0.99 * (later.size() - 1))];
+    if (jump(0) > 0.1 && jump(0) > 5 * typical) first = 1;
+  }
+  if (first > 0) src.erase(src.begin(), src.begin() + static_cast<size_t>(first) * J * 3);
+  const int S_used = S - first;
+
+  // 2. Resampling to the output rate: frames at k / fps, the last one at or past the clip's end.
+  const double src_fps = bvh.fps(), duration = (S_used - 1) * bvh.frame_time;
+  const int n = static_cast<int>(std::ceil(duration * options.fps - 1e-9)) + 1;
+  const size_t stride = static_cast<size_t>(J) * 3;
+  std::vector<double> P(static_cast<size_t>(n) * stride);
+  for (int k = 0; k < n; ++k) {
+    const double t = std::min(static_cast<double>(S_used - 1), k / options.fps * src_fps);
+    const int a = std::min(S_used - 2, static_cast<int>(std::floor(t)));
+    const double s = t - a;
+    for (size_t c = 0; c < stride; ++c) P[k * stride + c] = (1 - s) * src[a * stride + c] + s * src[(a + 1) * stride + c];
+  }
+
+  // 3. Scaling: rigid targets sit on the root frame at the robot's own offsets; every other joint is its
+  // anchor's target plus the human segment scaled (auto: to the robot's segment length).
+  const double leg_m = leg_units * unit;
+  const bool height_rule = options.height_m > 0 || map_.scale_rule == "height";
+  const double height = options.height_m > 0 ? options.height_m : map_.height_m > 0 ? map_.height_m : leg_m / kLegPerHeight;
+  const double scale = height_rule ? map_.robot_height_m / height : robot_leg_m_ / leg_m;
+  std::vector<int> joint_target(J, -1), anchor(J, -1);
+  for (size_t i = 0; i < map_.targets.size(); ++i) joint_target[target_joint[i]] = static_cast<int>(i);
+  for (int j = 0; j < J; ++j) {
+    int a = bvh.joints[j].parent;
+    while (a >= 0 && a != root && joint_target[a] < 0) a = bvh.joints[a].parent;
+    anchor[j] = a;  // -1 only for the root
+  }
+  auto robot_point_zero = [&](int joint) {  // robot point of a target joint (or the root body) at the zero pose
+    return joint_target[joint] >= 0 ? target_zero_[joint_target[joint]].data() : root_zero_.data();
+  };
+  std::vector<double> mult(J, 1.0);
+  for (int j = 0; j < J; ++j) {
+    const int i = joint_target[j];
+    if (i < 0 || anchor[j] < 0) continue;
+    if (map_.targets[i].scale > 0) {
+      mult[j] = map_.targets[i].scale;
+      continue;
+    }
+    const double human = Dist(src.data() + 3 * j, src.data() + 3 * anchor[j]) * scale;
+    const double robot = Dist(robot_point_zero(j), robot_point_zero(anchor[j]));
+    mult[j] = human > 1e-6 ? robot / human : 1.0;
+    for (const auto& leg : leg_joint)
+      if (j == leg[1] || j == leg[2]) mult[j] *= map_.leg_reach;
+  }
+  const int hip_l = leg_joint[0][0], hip_r = leg_joint[1][0];
+  std::vector<double> T(P.size());
+  for (int k = 0; k < n; ++k) {
+    const double* in = P.data() + k * stride;
+    double* out = T.data() + k * stride;
+    double rot[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1};
+    if (root_frame_ >= 0) BuildFrame(map_.frames[root_frame_], frame_joint[root_frame_], in, 0, rot);
+    double mid[3];
+    for (int c = 0; c < 3; ++c) mid[c] = scale * (in[3 * hip_l + c] + in[3 * hip_r + c]) / 2;
+    for (int j = 0; j < J; ++j) {
+      const int i = joint_target[j];
+      double* o = out + 3 * j;
+      if (i >= 0 && map_.targets[i].rigid) {
+        double off[3];
+        for (int c = 0; c < 3; ++c) off[c] = target_zero_[i][c] - hip_mid_zero_[c];
+        mju_mulMatVec(o, rot, off, 3, 3);
+        for (int c = 0; c < 3; ++c) o[c] += mid[c];
+      } else if (anchor[j] < 0) {
+        for (int c = 0; c < 3; ++c) o[c] = scale * in[3 * j + c];
+      } else {
+        const double* a = out + 3 * anchor[j];
+        for (int c = 0; c < 3; ++c) o[c] = a[c] + scale * mult[j] * (in[3 * j + c] - in[3 * anchor[j] + c]);
+      }
+    }
+  }
+  P.swap(T);
+  // 4. Zero-lag smoothing of the joint paths.
+  SmoothGaussian(&P, n, static_cast<int>(stride), map_.smoothing_sigma_frames);
+  auto at = [&](int k, int j) { return P.data() + k * stride + 3 * j; };
+
+  // 5. Stance phases per foot: the foot flat on the floor, i.e. ankle and toe both near their own
+  // stance levels (a lifted heel ends the stance: the robot's flat-pinned foot cannot roll over its
+  // toes), and the ankle slow.
+  const size_t nfeet = foot_joint.size();
+  std::vector<std::vector<char>> stance(nfeet, std::vector<char>(n, 0));
+  std::vector<double> stance_ankle_z;
+  auto level_of = [&](int joint) {  // 10th percentile of the joint's height over the clip
+    std::vector<double> z(n);
+    for (int f = 0; f < n; ++f) z[f] = at(f, joint)[2];
+    std::nth_element(z.begin(), z.begin() + n / 10, z.end());
+    return z[n / 10];
+  };
+  for (size_t k = 0; k < nfeet; ++k) {
+    const int ankle = foot_joint[k][0], toe = foot_joint[k][1];
+    const double ankle_level = level_of(ankle), toe_level = level_of(toe);
+    for (int f = 0; f < n; ++f) {
+      const int a = std::max(0, f - 1), b = std::min(n - 1, f + 1);
+      const double speed = Dist(at(b, ankle), at(a, ankle)) * options.fps / (b - a);
+      const double lift = std::max(at(f, ankle)[2] - ankle_level, at(f, toe)[2] - toe_level);
+      stance[k][f] = options.contacts && lift < map_.stance_height_m && speed < map_.stance_speed_mps;
+    }
+    DropShortRuns(&stance[k], false, map_.min_phase_frames);  // short lifts inside a stance
+    DropShortRuns(&stance[k], true, map_.min_phase_frames);   // short touches
+    for (int f = 0; f < n; ++f)
+      if (stance[k][f]) stance_ankle_z.push_back(at(f, foot_joint[k][0])[2]);
+  }
+  // Vertical frame: the human's stance ankle height goes to the robot's flat-foot ankle height.
+  double ankle_level;
+  if (!stance_ankle_z.empty()) {
+    ankle_level = Median(stance_ankle_z);
+  } else {
+    ankle_level = 1e9;
+    for (int f = 0; f < n; ++f)
+      for (const auto& fj : foot_joint) ankle_level = std::min(ankle_level, at(f, fj[0])[2]);
+  }
+  const double dz = std::accumulate(ankle_flat_z_.begin(), ankle_flat_z_.end(), 0.0) / ankle_flat_z_.size() - ankle_level;
+  for (size_t i = 2; i < P.size(); i += 3) P[i] += dz;
+
+  // The stance foot's pinned ankle position per phase (the mean over the phase), and how much of it
+  // each frame takes (blended in and out over blend_frames).
+  std::vector<std::vector<double>> alpha(nfeet, std::vector<double>(n, 0.0)), pin(nfeet, std::vector<double>(2 * n, 0.0));
+  for (size_t k = 0; k < nfeet; ++k) {
+    for (int a = 0; a < n;) {
+      int b = a;
+      while (b < n && stance[k][b] == stance[k][a]) ++b;
+      if (stance[k][a]) {
+        double x = 0, y = 0;
+        for (int f = a; f < b; ++f) x += at(f, foot_joint[k][0])[0], y += at(f, foot_joint[k][0])[1];
+        for (int f = std::max(0, a - map_.blend_frames); f < std::min(n, b + map_.blend_frames); ++f) {
+          const int dist = f < a ? a - f : f >= b ? f - b + 1 : 0;
+          const double w = 1.0 - static_cast<double>(dist) / (map_.blend_frames + 1);
+          if (w <= alpha[k][f]) continue;
+          alpha[k][f] = w;
+          pin[k][2 * f] = x / (b - a), pin[k][2 * f + 1] = y / (b - a);
+        }
+      }
+      a = b;
+    }
+  }
+  // Foot pitch of the human's stance (the ankle-toe line slopes down even on a flat foot): removed from
+  // the foot frames so that a flat human foot makes a flat robot foot.
+  std::vector<double> stance_pitch(nfeet, 0.0);
+  for (size_t k = 0; k < nfeet; ++k) {
+    std::vector<double> pitch;
+    for (int f = 0; f < n; ++f) {
+      if (!stance[k][f]) continue;
+      const double* an = at(f, foot_joint[k][0]);
+      const double* to = at(f, foot_joint[k][1]);
+      pitch.push_back(std::atan2(to[2] - an[2], std::hypot(to[0] - an[0], to[1] - an[1])));
+    }
+    stance_pitch[k] = Median(pitch);
+  }
+
+  // Heading of each foot per frame from its ankle-toe line: a windowed circular mean in which a steep
+  // foot (heel lifted: its heading is ill-defined) counts little: weight cos(pitch)^3.
+  std::vector<std::vector<double>> foot_yaw(nfeet, std::vector<double>(n));
+  for (size_t k = 0; k < nfeet; ++k) {
+    std::vector<double> dir(2 * n);
+    for (int f = 0; f < n; ++f) {
+      const double* an = at(f, foot_joint[k][0]);
+      const double* to = at(f, foot_joint[k][1]);
+      const double dx = to[0] - an[0], dy = to[1] - an[1], dz = to[2] - an[2];
+      const double h2 = dx * dx + dy * dy, l2 = h2 + dz * dz;
+      const double w = l2 > 0 ? h2 / l2 : 0;  // cos(pitch)^2, times the unit vector's cos(pitch) below
+      const double norm = std::sqrt(l2) + 1e-12;
+      dir[2 * f] = w * dx / norm, dir[2 * f + 1] = w * dy / norm;
+    }
+    SmoothGaussian(&dir, n, 2, 3 * std::max(1.0, map_.smoothing_sigma_frames));
+    for (int f = 0; f < n; ++f) foot_yaw[k][f] = std::atan2(dir[2 * f + 1], dir[2 * f]);
+  }
+  // Heading of the root frame per frame, and each foot's toe-out against it in stance (circular mean).
+  auto RootYaw = [&](int f) {
+    if (root_frame_ < 0) return 0.0;
+    double mat[9];
+    BuildFrame(map_.frames[root_frame_], frame_joint[root_frame_], P.data() + f * stride, 0, mat);
+    return std::atan2(mat[3], mat[0]);  // the frame's x axis in the world
+  };
+  std::vector<double> toe_out(nfeet, 0.0);
+  for (size_t k = 0; k < nfeet; ++k) {
+    double c = 0, sn = 0;
+    for (int f = 0; f < n; ++f) {
+      if (!stance[k][f]) continue;
+      const double* an = at(f, foot_joint[k][0]);
+      const double* to = at(f, foot_joint[k][1]);
+      const double d = std::atan2(to[1] - an[1], to[0] - an[0]) - RootYaw(f);
+      c += std::cos(d), sn += std::sin(d);
+    }
+    if (c != 0 || sn != 0) toe_out[k] = std::atan2(sn, c);
+  }
+
+  // 6. Staged IK, frame by frame, warm-started.
+  const int nq = m->nq;
+  const int root_qadr = m->jnt_qposadr[m->body_jntadr[robot_->root_body()]];
+  BodyIk ik(*robot_);
+  for (const auto& [joint, range] : map_.ranges) ik.Restrict(joint_index_.at(joint), range[0], range[1]);
+  DataPtr data = MakeData(m);
+  mjData* d = data.get();
+  std::vector<double> Q(static_cast<size_t>(n) * nq);
+  std::vector<IkPoint> points(map_.targets.size());
+  std::vector<IkOrientation> frames;
+  long iterations = 0;
+  // Solves frame f from the pose in d (from the default pose when `cold`).
+  auto solve_frame = [&](int f, bool cold) {
+    for (size_t i = 0; i < map_.targets.size(); ++i) {
+      points[i].body = target_points_[i].body;
+      points[i].site = target_points_[i].site;
+      std::copy(at(f, target_joint[i]), at(f, target_joint[i]) + 3, points[i].target);
+      points[i].weight = map_.targets[i].weight;
+    }
+    frames.clear();
+    for (size_t i = 0; i < map_.frames.size(); ++i) {
+      double pitch = 0;
+      for (size_t k = 0; k < nfeet; ++k)
+        if (foot_frame_[k] == static_cast<int>(i)) pitch = stance_pitch[k];
+      double mat[9];
+      IkOrientation o;
+      o.body = frame_bodies_[i];
+      // Degenerate directions: no orientation target this frame.
+      o.weight = BuildFrame(map_.frames[i], frame_joint[i], P.data() + f * stride, pitch, mat) ? map_.frames[i].weight : 0.0;
+      mju_mat2Quat(o.target, mat);
+      frames.push_back(o);
+    }
+    // Feet: held flat at the human foot's heading while they swing (weakly), pinned in stance.
+    for (size_t k = 0; k < nfeet; ++k) {
+      const double w = alpha[k][f];
+      double free_q[4], pinned_q[4], q[4];
+      // A swinging foot's own heading is unreliable (a steeply pointed foot's toe can be behind its
+      // ankle): it turns with the root frame, at the foot's toe-out measured in stance.
+      YawQuat(RootYaw(f) + toe_out[k], free_q);
+      // In stance the foot may pivot about its pinned ankle (a turn on the spot): the heading follows
+      // the human foot, the position does not.
+      YawQuat(foot_yaw[k][f], pinned_q);
+      quat::Slerp(free_q, pinned_q, w, q);
+      IkOrientation o;
+      o.body = robot_->feet()[k];
+      std::copy(q, q + 4, o.target);
+      o.weight = (1 - w) * map_.swing_foot_weight + w * map_.foot_weight;
+      if (foot_frame_[k] >= 0) frames[foot_frame_[k]].weight *= 1 - w;  // the map's own foot frame yields to the pin
+      frames.push_back(o);
+      if (w <= 0) continue;
+      IkPoint& p = points[foot_target_[k]];
+      const double pinned[3] = {pin[k][2 * f], pin[k][2 * f + 1], ankle_flat_z_[k]};
+      for (int c = 0; c < 3; ++c) p.target[c] = (1 - w) * p.target[c] + w * pinned[c];
+      p.weight = (1 - w) * p.weight + w * map_.foot_weight;
+    }
+    IkOptions opt;
+    opt.posture_weight = map_.posture_weight;
+    opt.iterations = map_.iterations;
+    opt.damping = map_.damping;
+    opt.tolerance = map_.tolerance;
+    if (cold) {
+      // From the default pose at the root's target, facing the pelvis frame's heading.
+      mj_resetData(m, d);
+      for (int j = 0; j < robot_->num_joints(); ++j) d->qpos[robot_->qpos_adr()[j]] = robot_->config().default_pose[j];
+      for (size_t i = 0; i < map_.targets.size(); ++i)
+        if (target_points_[i].body == robot_->root_body() && target_points_[i].site < 0)
+          std::copy(points[i].target, points[i].target + 3, d->qpos + root_qadr);
+      for (const IkOrientation& o : frames)
+        if (o.body == robot_->root_body()) quat::Heading(o.target, d->qpos + root_qadr + 3);
+      opt.iterations *= 50;  // from the default pose: to convergence (tolerance), not just a few steps
+    }
+    // Stage 1: orientations with the positions at a tenth of their weight; stage 2: everything.
+    if (map_.orientation_iterations > 0) {
+      std::vector<IkPoint> light = points;
+      for (IkPoint& p : light) p.weight *= 0.1;
+      IkOptions stage1 = opt;
+      stage1.iterations = cold ? 50 * map_.orientation_iterations : map_.orientation_iterations;
+      iterations += ik.Solve(d, light, frames, stage1);
+    }
+    iterations += ik.Solve(d, points, frames, opt);
+    // Swing clearance: a foot that is not pinned keeps its lowest point at least the clearance above the
+    // floor, so it neither penetrates nor drags along it; it touches down when its stance begins.
+    for (int pass = 0; pass < 3 && options.contacts; ++pass) {
+      bool raised = false;
+      for (size_t k = 0; k < nfeet; ++k) {
+        const double need = map_.swing_clearance_m;
+        const double low = robot_->FootLowestZ(d, static_cast<int>(k));
+        if (alpha[k][f] >= 1 || low >= need - 1e-4) continue;
+        IkPoint& p = points[foot_target_[k]];
+        p.target[2] += need - low;
+        p.weight = std::max(p.weight, map_.foot_weight);  // the lift outranks the human's ankle path
+        raised = true;
+      }
+      if (!raised) break;
+      iterations += ik.Solve(d, points, frames, opt);
+    }
+  };
+  // Warm-up: forward over the first second and back, so that frame 0 starts from the branch the motion
+  // settles in rather than wherever the default pose's descent stopped.
+  const int warm = std::min(n - 1, static_cast<int>(options.fps));
+  solve_frame(0, true);
+  for (int f = 1; f <= warm; ++f) solve_frame(f, false);
+  for (int f = warm - 1; f >= 0; --f) solve_frame(f, false);
+  iterations = 0;
+  for (int f = 0; f < n; ++f) {
+    solve_frame(f, false);
+    std::copy(d->qpos, d->qpos + nq, Q.begin() + static_cast<size_t>(f) * nq);
+  }
+
+  // 7. Root height: the stance foot on the floor, no foot below it; the correction smoothed without lag.
+  std::vector<double> fix(n, 0.0), lowest(n, 0.0);
+  for (int f = 0; f < n; ++f) {
+    std::copy(Q.begin() + static_cast<size_t>(f) * nq, Q.begin() + static_cast<size_t>(f + 1) * nq, d->qpos);
+    mj_kinematics(m, d);
+    lowest[f] = robot_->LowestFootZ(d);
+    double stance_low = 1e9;
+    for (size_t k = 0; k < nfeet; ++k)
+      if (stance[k][f]) stance_low = std::min(stance_low, robot_->FootLowestZ(d, static_cast<int>(k)));
+    fix[f] = stance_low < 1e8 ? -stance_low : std::max(0.0, -lowest[f]);
+  }
+  if (options.contacts) {
+    SmoothGaussian(&fix, n, 1, 2 * map_.smoothing_sigma_frames);
+  } else {
+    std::fill(fix.begin(), fix.end(), 0.0);
+  }
+  RetargetReport r;
+  for (int f = 0; f < n; ++f) {
+    if (options.contacts) fix[f] = std::max(fix[f], -lowest[f]);
+    Q[static_cast<size_t>(f) * nq + root_qadr + 2] += fix[f];
+    if (std::abs(fix[f]) > 1e-3) ++r.height_fixes;
+    r.max_height_fix_m = std::max(r.max_height_fix_m, std::abs(fix[f]));
+  }
+
+  // 8. The clip and its report.
+  MotionClip clip;
+  clip.name = std::filesystem::path(bvh.source).stem().string();
+  clip.fps = options.fps;
+  clip.source = bvh.source;
+  clip.tags = {"bvh", map_.name};
+  const int nj = robot_->num_joints();
+  if (options.trace) {
+    r.trace_columns = {"t_s"};
+    for (size_t k = 0; k < nfeet; ++k) {
+      const std::string f = "foot" + std::to_string(k);
+      for (const char* c : {"_human_z", "_human_speed", "_stance", "_robot_lowest_z", "_robot_x", "_robot_y"})
+        r.trace_columns.push_back(f + c);
+    }
+    for (const PositionTarget& t : map_.targets)
+      for (const char* c : {"_human_x", "_human_y", "_human_z", "_robot_x", "_robot_y", "_robot_z"})
+        r.trace_columns.push_back(t.name + c);
+    for (const std::string& j : robot_->config().joint_names) r.trace_columns.push_back(j);
+  }
+  double err_sum = 0;
+  long err_count = 0;
+  for (int f = 0; f < n; ++f) {
+    const double* q = Q.data() + static_cast<size_t>(f) * nq;
+    clip.root_pos.insert(clip.root_pos.end(), q + root_qadr, q + root_qadr + 3);
+    double quat[4] = {q[root_qadr + 3], q[root_qadr + 4], q[root_qadr + 5], q[root_qadr + 6]};
+    mju_normalize4(quat);
+    clip.root_quat.insert(clip.root_quat.end(), quat, quat + 4);
+    for (int j = 0; j < nj; ++j) clip.joint_pos.push_back(q[robot_->qpos_adr()[j]]);
+    std::copy(q, q + nq, d->qpos);
+    mj_kinematics(m, d);
+    if (options.trace) {
+      r.trace.push_back(f / options.fps);
+      for (size_t k = 0; k < nfeet; ++k) {
+        const double* an = at(f, foot_joint[k][0]);
+        const double* to = at(f, foot_joint[k][1]);
+        const int a = std::max(0, f - 1), b = std::min(n - 1, f + 1);
+        const double* a0 = at(a, foot_joint[k][0]);
+        const double* a1 = at(b, foot_joint[k][0]);
+        const int body = robot_->feet()[k];
+        r.trace.insert(r.trace.end(), {std::min(an[2], to[2]), std::hypot(a1[0] - a0[0], a1[1] - a0[1]) * options.fps / (b - a),
+                                       static_cast<double>(stance[k][f]), robot_->FootLowestZ(d, static_cast<int>(k)),
+                                       d->xpos[3 * body], d->xpos[3 * body + 1]});
+      }
+      for (size_t i = 0; i < map_.targets.size(); ++i) {
+        const RobotPoint& p = target_points_[i];
+        const double* x = p.site >= 0 ? d->site_xpos + 3 * p.site : d->xpos + 3 * p.body;
+        const double* h = at(f, target_joint[i]);
+        r.trace.insert(r.trace.end(), {h[0], h[1], h[2], x[0], x[1], x[2]});
+      }
+      for (int j = 0; j < nj; ++j) r.trace.push_back(q[robot_->qpos_adr()[j]]);
+    }
+    for (size_t i = 0; i < map_.targets.size(); ++i) {
+      if (!map_.targets[i].key_point) continue;
+      const RobotPoint& p = target_points_[i];
+      const double e = Dist(p.site >= 0 ? d->site_xpos + 3 * p.site : d->xpos + 3 * p.body, at(f, target_joint[i]));
+      err_sum += e;
+      ++err_count;
+      if (e > r.max_error_m) {
+        r.max_error_m = e;
+        r.worst_point = map_.targets[i].name;
+      }
+    }
+  }
+  r.source_frames = S;
+  r.dropped_first_frame = first > 0;
+  r.source_fps = src_fps;
+  r.frames = n;
+  r.unit_m = unit;
+  r.height_m = height;
+  r.scale = scale;
+  r.mean_error_m = err_count ? err_sum / err_count : 0;
+  r.mean_iterations = static_cast<double>(iterations) / n;
+  for (const auto& s : stance) r.stance_frames += static_cast<int>(std::count(s.begin(), s.end(), 1));
+  std::ostringstream prov;
+  prov << "skeleton=" << map_.path << ";unit_m=" << unit << ";height_m=" << height << ";scale=" << scale
+       << ";source_fps=" << src_fps;
+  clip.retarget = prov.str();
+  if (report) *report = r;
+  return clip;
+}
+
+}  // namespace mimicpool
