@@ -27,6 +27,8 @@ mimicpool_test(motion_check_tests motion_data/motion_check_test.cc)
 target_link_libraries(motion_check_tests PRIVATE mimicpool_motion)
 mimicpool_test(tracking_tests envs/tracking_rewards_test.cc envs/tracking_env_test.cc)
 target_link_libraries(tracking_tests PRIVATE mimicpool_tasks)
+mimicpool_test(retarget_tests motion_data/retarget_test.cc)
+target_link_libraries(retarget_tests PRIVATE mimicpool_motion)
 mimicpool_test(motion_synth_tests motion_data/motion_synth_test.cc)
 target_link_libraries(motion_synth_tests PRIVATE mimicpool_motion)
 mimicpool_test(trainer_tests trainer/ppo_test.cc trainer/train_e2e_test.cc trainer/learning_smoke_test.cc

@@ -72,6 +72,18 @@ inline void WriteFile(const std::string& path, const std::string& text) {
   std::fclose(f);
 }
 
+// Reads a whole text file ("" if it cannot be read).
+inline std::string ReadFile(const std::string& path) {
+  std::string text;
+  if (FILE* f = std::fopen(path.c_str(), "rb")) {
+    char buf[4096];
+    size_t n;
+    while ((n = std::fread(buf, 1, sizeof buf, f)) > 0) text.append(buf, n);
+    std::fclose(f);
+  }
+  return text;
+}
+
 // The default robot config, resolved against the source tree.
 inline std::string DefaultRobotConfig() { return ResolveDataPath("configs/robots/g1.toml"); }
 
