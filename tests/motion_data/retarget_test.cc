@@ -1,11 +1,11 @@
 // BVH reading, the whole-body IK and the retargeter (motion_data/retarget/).
+#include <gtest/gtest.h>
+
 #include <cmath>
 #include <functional>
 #include <map>
 #include <random>
 #include <sstream>
-
-#include <gtest/gtest.h>
 
 #include "envs/common/files.h"
 #include "envs/robot/robot.h"
@@ -42,15 +42,19 @@ void ExpectNear3(const double* p, double x, double y, double z, double tol = 1e-
 
 // Root (6 channels) -> child (3 channels, order given) -> End Site.
 std::string TwoJointBvh(const std::string& child_channels, const std::string& frames) {
-  return "HIERARCHY\nROOT Root\n{\n  OFFSET 0 0 0\n  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation\n"
-         "  JOINT Child\n  {\n    OFFSET 0 10 0\n    CHANNELS 3 " + child_channels + "\n"
-         "    End Site\n    {\n      OFFSET 0 0 5\n    }\n  }\n}\nMOTION\n" + frames;
+  return "HIERARCHY\nROOT Root\n{\n  OFFSET 0 0 0\n  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation "
+         "Yrotation\n"
+         "  JOINT Child\n  {\n    OFFSET 0 10 0\n    CHANNELS 3 " +
+         child_channels +
+         "\n"
+         "    End Site\n    {\n      OFFSET 0 0 5\n    }\n  }\n}\nMOTION\n" +
+         frames;
 }
 
 TEST(Bvh, ForwardKinematicsMatchesHandComputedPoses) {
   // Root at (1, 2, 3) turned 90 deg about z; the child turned 90 deg about x.
-  const BvhClip clip = ParseBvh(TwoJointBvh("Xrotation Yrotation Zrotation", "Frames: 1\nFrame Time: 0.02\n1 2 3 90 0 0 90 0 0\n"),
-                                "t.bvh");
+  const BvhClip clip = ParseBvh(
+      TwoJointBvh("Xrotation Yrotation Zrotation", "Frames: 1\nFrame Time: 0.02\n1 2 3 90 0 0 90 0 0\n"), "t.bvh");
   ASSERT_EQ(clip.joints.size(), 3u);
   EXPECT_EQ(clip.joints[2].name, "Child_end");
   EXPECT_TRUE(clip.joints[2].end_site);
@@ -67,8 +71,10 @@ TEST(Bvh, ForwardKinematicsMatchesHandComputedPoses) {
 
 TEST(Bvh, RotationChannelsComposeInTheirListedOrder) {
   // Child rotations z = 90, x = 90 in two orders; End Site offset (0, 0, 5).
-  const std::string zx = TwoJointBvh("Zrotation Xrotation Yrotation", "Frames: 1\nFrame Time: 0.01\n0 0 0 0 0 0 90 90 0\n");
-  const std::string xz = TwoJointBvh("Xrotation Zrotation Yrotation", "Frames: 1\nFrame Time: 0.01\n0 0 0 0 0 0 90 90 0\n");
+  const std::string zx =
+      TwoJointBvh("Zrotation Xrotation Yrotation", "Frames: 1\nFrame Time: 0.01\n0 0 0 0 0 0 90 90 0\n");
+  const std::string xz =
+      TwoJointBvh("Xrotation Zrotation Yrotation", "Frames: 1\nFrame Time: 0.01\n0 0 0 0 0 0 90 90 0\n");
   BvhPose a, b;
   const BvhClip ca = ParseBvh(zx, "zx.bvh"), cb = ParseBvh(xz, "xz.bvh");
   BvhForward(ca, ca.values.data(), &a);
@@ -80,7 +86,8 @@ TEST(Bvh, RotationChannelsComposeInTheirListedOrder) {
 
 TEST(Bvh, PositionChannelsReplaceTheOffsetAndManyFramesAreRead) {
   const std::string text =
-      "HIERARCHY\nROOT Root\n{\n OFFSET 0 0 0\n CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation\n"
+      "HIERARCHY\nROOT Root\n{\n OFFSET 0 0 0\n CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation "
+      "Yrotation\n"
       " JOINT Six\n {\n  OFFSET 7 7 7\n  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation\n"
       "  End Site\n  {\n   OFFSET 1 0 0\n  }\n }\n}\nMOTION\nFrames: 3\nFrame Time: 0.0333333\n"
       "0 0 0 0 0 0 0 2 0 0 0 0\n\n1 0 0 0 0 0 0 2 0 0 0 0\r\n2 0 0 0 0 0 0 2 0 0 0 0\n";
@@ -120,7 +127,8 @@ TEST(Bvh, BadInputIsACleanErrorNamingFileAndLine) {
        "t.bvh:6: unknown keyword 'JIONT' in joint 'Root'"},
       {TwoJointBvh("Xrotation Yrotation Zrotation", "Frames: 1\nFrame Time: 0.02\n0 0 0 0 0 0 0 0 x\n"),
        "value 9: expected a number, got 'x'"},
-      {TwoJointBvh("Xrotation Yrotation Zrotation", "Frames: 1\nFrame Time: 0.02\n0 0 0 0 0 0 0 0 0\n1 1 1 1 1 1 1 1 1\n"),
+      {TwoJointBvh("Xrotation Yrotation Zrotation",
+                   "Frames: 1\nFrame Time: 0.02\n0 0 0 0 0 0 0 0 0\n1 1 1 1 1 1 1 1 1\n"),
        "more frame data than Frames: 1 announces"},
       {"HIERARCHY\nROOT R\n{\n OFFSET 0 0\n", "t.bvh:5: expected OFFSET value 3, got the end of the file"},
   };
@@ -144,7 +152,8 @@ TEST(BodyIk, ReachesAReachableTargetSetAndRespectsJointLimitsOnAnUnreachableOne)
   std::mt19937 rng(3);
   for (int j = 0; j < robot->num_joints(); ++j) {
     const double lo = robot->range_low()[j], hi = robot->range_high()[j];
-    d->qpos[robot->qpos_adr()[j]] = std::uniform_real_distribution<double>(0.7 * lo + 0.3 * hi, 0.3 * lo + 0.7 * hi)(rng);
+    d->qpos[robot->qpos_adr()[j]] =
+        std::uniform_real_distribution<double>(0.7 * lo + 0.3 * hi, 0.3 * lo + 0.7 * hi)(rng);
   }
   const int root = m->jnt_qposadr[m->body_jntadr[robot->root_body()]];
   d->qpos[root] = 0.3;
@@ -221,17 +230,27 @@ struct SkJoint {
 const std::vector<SkJoint>& Lafan1Skeleton() {
   static const std::vector<SkJoint> joints = {
       {"Hips", "", 0, 0, 0},
-      {"LeftUpLeg", "Hips", 9, -5, 0},        {"LeftLeg", "LeftUpLeg", 0, -42, 0},
-      {"LeftFoot", "LeftLeg", 0, -42, 0},     {"LeftToe", "LeftFoot", 0, -6, 13},
-      {"RightUpLeg", "Hips", -9, -5, 0},      {"RightLeg", "RightUpLeg", 0, -42, 0},
-      {"RightFoot", "RightLeg", 0, -42, 0},   {"RightToe", "RightFoot", 0, -6, 13},
-      {"Spine", "Hips", 0, 10, 0},            {"Spine1", "Spine", 0, 12, 0},
-      {"Spine2", "Spine1", 0, 12, 0},         {"Neck", "Spine2", 0, 14, 0},
+      {"LeftUpLeg", "Hips", 9, -5, 0},
+      {"LeftLeg", "LeftUpLeg", 0, -42, 0},
+      {"LeftFoot", "LeftLeg", 0, -42, 0},
+      {"LeftToe", "LeftFoot", 0, -6, 13},
+      {"RightUpLeg", "Hips", -9, -5, 0},
+      {"RightLeg", "RightUpLeg", 0, -42, 0},
+      {"RightFoot", "RightLeg", 0, -42, 0},
+      {"RightToe", "RightFoot", 0, -6, 13},
+      {"Spine", "Hips", 0, 10, 0},
+      {"Spine1", "Spine", 0, 12, 0},
+      {"Spine2", "Spine1", 0, 12, 0},
+      {"Neck", "Spine2", 0, 14, 0},
       {"Head", "Neck", 0, 10, 0},
-      {"LeftShoulder", "Spine2", 3, 10, 0},   {"LeftArm", "LeftShoulder", 14, 0, 0},
-      {"LeftForeArm", "LeftArm", 28, 0, 0},   {"LeftHand", "LeftForeArm", 25, 0, 0},
-      {"RightShoulder", "Spine2", -3, 10, 0}, {"RightArm", "RightShoulder", -14, 0, 0},
-      {"RightForeArm", "RightArm", -28, 0, 0}, {"RightHand", "RightForeArm", -25, 0, 0},
+      {"LeftShoulder", "Spine2", 3, 10, 0},
+      {"LeftArm", "LeftShoulder", 14, 0, 0},
+      {"LeftForeArm", "LeftArm", 28, 0, 0},
+      {"LeftHand", "LeftForeArm", 25, 0, 0},
+      {"RightShoulder", "Spine2", -3, 10, 0},
+      {"RightArm", "RightShoulder", -14, 0, 0},
+      {"RightForeArm", "RightArm", -28, 0, 0},
+      {"RightHand", "RightForeArm", -25, 0, 0},
   };
   return joints;
 }
@@ -248,8 +267,10 @@ struct SkFrame {
 std::string Lafan1Bvh(const std::vector<SkFrame>& frames, double frame_time, double unit = 1, bool z_up = false) {
   auto vec = [&](double x, double y, double z) {
     std::ostringstream v;
-    if (z_up) v << unit * z << " " << unit * x << " " << unit * y;
-    else v << unit * x << " " << unit * y << " " << unit * z;
+    if (z_up)
+      v << unit * z << " " << unit * x << " " << unit * y;
+    else
+      v << unit * x << " " << unit * y << " " << unit * z;
     return v.str();
   };
   const std::string rot = z_up ? "Xrotation Zrotation Yrotation" : "Zrotation Yrotation Xrotation";
@@ -265,7 +286,8 @@ std::string Lafan1Bvh(const std::vector<SkFrame>& frames, double frame_time, dou
     bool leaf = true;
     for (const SkJoint& c : joints)
       if (c.parent == j.name) write(c, depth + 1), leaf = false;
-    if (leaf) out << ind << "  End Site\n" << ind << "  {\n" << ind << "    OFFSET " << vec(0, 5, 0) << "\n" << ind << "  }\n";
+    if (leaf)
+      out << ind << "  End Site\n" << ind << "  {\n" << ind << "    OFFSET " << vec(0, 5, 0) << "\n" << ind << "  }\n";
     out << ind << "}\n";
   };
   out << "HIERARCHY\n";
@@ -349,8 +371,8 @@ TEST(Retarget, ContactCleanupRemovesStanceSlidingAndPenetration) {
   std::vector<SkFrame> frames;
   for (int f = 0; f < 90; ++f) {
     SkFrame s = Standing();
-    s.root[2] = 15.0 * f / 30;                                     // cm forward (file z)
-    s.root[1] = 95 - 3 + 3 * std::cos(2 * M_PI * f / 45.0);        // cm up, 6 cm down at the bottom
+    s.root[2] = 15.0 * f / 30;                               // cm forward (file z)
+    s.root[1] = 95 - 3 + 3 * std::cos(2 * M_PI * f / 45.0);  // cm up, 6 cm down at the bottom
     frames.push_back(s);
   }
   const BvhClip bvh = ParseBvh(Lafan1Bvh(frames, 1.0 / 30), "gliding.bvh");
@@ -384,7 +406,8 @@ TEST(Retarget, SkeletonMapErrorsNameTheFileAndKey) {
   std::string bvh = Lafan1Bvh(frames, 1.0 / 30);
   for (size_t p; (p = bvh.find("LeftToe")) != std::string::npos;) bvh.replace(p, 7, "LeftBigToe");
   Retargeter retargeter(G1(), LoadSkeletonMap(Lafan1Map()));
-  const std::string err = ErrorOf([&] { retargeter.Retarget(ParseBvh(bvh, "renamed.bvh"), RetargetOptions{}, nullptr); });
+  const std::string err =
+      ErrorOf([&] { retargeter.Retarget(ParseBvh(bvh, "renamed.bvh"), RetargetOptions{}, nullptr); });
   EXPECT_NE(err.find("renamed.bvh: joint 'LeftToe'"), std::string::npos) << err;
   EXPECT_NE(err.find("skeleton.*_foot"), std::string::npos) << err;
 }
@@ -399,8 +422,8 @@ TEST(Retarget, FolderWithABrokenFileConvertsTheRestAndExitsNonZero) {
   WriteFile(dir.Path("in/b_broken.bvh"), broken);
   const std::string out = dir.Path("out.h5");
   std::string log;
-  const int status = RunCommand(std::string(MIMICPOOL_BINARY) + " -j 2 motion retarget --skeleton " + Lafan1Map() + " " +
-                                    dir.Path("in") + " --out " + out,
+  const int status = RunCommand(std::string(MIMICPOOL_BINARY) + " -j 2 motion retarget --skeleton " + Lafan1Map() +
+                                    " " + dir.Path("in") + " --out " + out,
                                 &log);
   EXPECT_EQ(status, 1) << log;
   EXPECT_NE(log.find("b_broken.bvh:"), std::string::npos) << log;
