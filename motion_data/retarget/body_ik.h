@@ -4,9 +4,8 @@
 // iteration; every step is clamped into the range).
 #pragma once
 
-#include <vector>
-
 #include <Eigen/Dense>
+#include <vector>
 
 #include "envs/robot/robot.h"
 

@@ -2,9 +2,9 @@
 
 #include <algorithm>
 #include <cctype>
-#include <cstring>
 #include <cmath>
 #include <cstdlib>
+#include <cstring>
 #include <fstream>
 #include <sstream>
 
@@ -109,7 +109,8 @@ void ParseJoint(Tokens& t, BvhClip* clip, const std::string& name, int parent, b
       for (int k = 0; k < static_cast<int>(n); ++k) clip->joints[index].channels.push_back(ParseChannel(t));
       int rotations = 0;
       for (BvhChannel c : clip->joints[index].channels) rotations += c >= BvhChannel::kXrot;
-      if (rotations != 3) t.Fail("joint '" + name + "' needs its three rotation channels, has " + std::to_string(rotations));
+      if (rotations != 3)
+        t.Fail("joint '" + name + "' needs its three rotation channels, has " + std::to_string(rotations));
       clip->num_channels += static_cast<int>(n);
     } else if (key == "JOINT") {
       if (end_site) t.Fail("an End Site has no children");
@@ -167,7 +168,8 @@ BvhClip ParseBvh(const std::string& text, const std::string& source) {
   if (key != "MOTION") t.Fail("expected MOTION after the hierarchy, got '" + key + "'");
   t.ExpectToken("Frames:");
   const double frames = t.Number("the frame count");
-  if (frames < 1 || frames != std::floor(frames)) t.Fail("expected a whole frame count >= 1, got " + std::to_string(frames));
+  if (frames < 1 || frames != std::floor(frames))
+    t.Fail("expected a whole frame count >= 1, got " + std::to_string(frames));
   t.ExpectToken("Frame");
   t.ExpectToken("Time:");
   clip.frame_time = t.Number("the frame time (s)");
@@ -194,7 +196,8 @@ BvhClip ParseBvh(const std::string& text, const std::string& source) {
       const double v = std::strtod(p, &end);
       if (end == p || (*end != '\0' && !std::isspace(static_cast<unsigned char>(*end))))
         throw Error(source + ":" + std::to_string(line_no) + ": frame " + std::to_string(frame + 1) + ", value " +
-                    std::to_string(count + 1) + ": expected a number, got '" + std::string(p, std::min<size_t>(20, std::strlen(p))) + "'");
+                    std::to_string(count + 1) + ": expected a number, got '" +
+                    std::string(p, std::min<size_t>(20, std::strlen(p))) + "'");
       if (!std::isfinite(v))
         throw Error(source + ":" + std::to_string(line_no) + ": frame " + std::to_string(frame + 1) + ", value " +
                     std::to_string(count + 1) + " is not finite");
@@ -214,8 +217,8 @@ BvhClip ParseBvh(const std::string& text, const std::string& source) {
   while (std::getline(rows, line)) {
     ++line_no;
     if (line.find_first_not_of(" \t\r") != std::string::npos)
-      throw Error(source + ":" + std::to_string(line_no) + ": more frame data than Frames: " +
-                  std::to_string(clip.num_frames) + " announces");
+      throw Error(source + ":" + std::to_string(line_no) +
+                  ": more frame data than Frames: " + std::to_string(clip.num_frames) + " announces");
   }
   return clip;
 }

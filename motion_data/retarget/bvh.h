@@ -20,8 +20,8 @@ namespace mimicpool {
 enum class BvhChannel { kXpos, kYpos, kZpos, kXrot, kYrot, kZrot };
 
 struct BvhJoint {
-  std::string name;      // End Sites are named "<parent>_end"
-  int parent = -1;       // index into BvhSkeleton::joints, -1 for the root
+  std::string name;  // End Sites are named "<parent>_end"
+  int parent = -1;   // index into BvhSkeleton::joints, -1 for the root
   std::array<double, 3> offset{};
   std::vector<BvhChannel> channels;
   int first_channel = 0;  // column of its first channel in a frame row
@@ -29,12 +29,12 @@ struct BvhJoint {
 };
 
 struct BvhClip {
-  std::string source;             // file path (for messages)
-  std::vector<BvhJoint> joints;   // parents before children
+  std::string source;            // file path (for messages)
+  std::vector<BvhJoint> joints;  // parents before children
   int num_channels = 0;
-  double frame_time = 0;          // s
+  double frame_time = 0;  // s
   int num_frames = 0;
-  std::vector<double> values;     // (num_frames, num_channels), degrees and file units
+  std::vector<double> values;                // (num_frames, num_channels), degrees and file units
   int Find(const std::string& joint) const;  // -1 if absent
   double fps() const { return 1.0 / frame_time; }
 };

@@ -4,9 +4,9 @@
 #include <tbb/task_arena.h>
 
 #include <chrono>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
-#include <cstdio>
 #include <memory>
 #include <mutex>
 #include <optional>
@@ -72,22 +72,25 @@ std::vector<ClipResult> RetargetFiles(const Retargeter& retargeter, const std::v
   std::vector<ClipResult> results(files.size());
   std::mutex mutex;
   int64_t done = 0;
-  tbb::parallel_for(size_t{0}, files.size(), [&](size_t i) {
-    ClipResult& r = results[i];
-    r.file = files[i];
-    try {
-      const BvhClip bvh = ReadBvh(files[i]);
-      r.clip = retargeter.Retarget(bvh, options, &r.report);
-      if (check) r.check = CheckClip(retargeter.robot(), *r.clip);
-    } catch (const Error& e) {
-      r.clip.reset();
-      r.error = e.what();
-    }
-    if (progress) {
-      std::lock_guard<std::mutex> lock(mutex);
-      progress->Update(++done);
-    }
-  }, tbb::simple_partitioner());
+  tbb::parallel_for(
+      size_t{0}, files.size(),
+      [&](size_t i) {
+        ClipResult& r = results[i];
+        r.file = files[i];
+        try {
+          const BvhClip bvh = ReadBvh(files[i]);
+          r.clip = retargeter.Retarget(bvh, options, &r.report);
+          if (check) r.check = CheckClip(retargeter.robot(), *r.clip);
+        } catch (const Error& e) {
+          r.clip.reset();
+          r.error = e.what();
+        }
+        if (progress) {
+          std::lock_guard<std::mutex> lock(mutex);
+          progress->Update(++done);
+        }
+      },
+      tbb::simple_partitioner());
   return results;
 }
 
@@ -132,16 +135,21 @@ int RunRetarget(const RetargetArgs& a) {
     std::printf("%-40s %7d %7d %6.3f %5.2fm %6.1fmm %6.1fmm %7d %7d %s (%s)\n", c.name.c_str(), r.report.source_frames,
                 r.report.frames, r.report.scale, r.report.height_m, 1e3 * r.report.mean_error_m,
                 1e3 * r.report.max_error_m, r.report.stance_frames, r.report.height_fixes,
-                r.check.broken ? "BROKEN" : r.check.warnings.empty() ? "OK" : "WARN", r.report.worst_point.c_str());
-    if (r.report.dropped_first_frame) std::printf("    note: frame 0 is a calibration pose (it jumps to frame 1); dropped\n");
+                r.check.broken             ? "BROKEN"
+                : r.check.warnings.empty() ? "OK"
+                                           : "WARN",
+                r.report.worst_point.c_str());
+    if (r.report.dropped_first_frame)
+      std::printf("    note: frame 0 is a calibration pose (it jumps to frame 1); dropped\n");
     for (const std::string& w : r.check.warnings) std::printf("    warning: %s\n", w.c_str());
     if (options.trace) WriteTrace(a.trace_dir, c.name, r.report);
     ds.clips.push_back(std::move(c));
   }
-  std::printf("\n%zu of %zu clips retargeted (%d with check warnings), %ld source frames -> %ld frames at %.0f fps, "
-              "in %.1f s (%.0f frames/s on %d threads)\n",
-              ds.clips.size(), results.size(), warned, source_frames, frames, options.fps, seconds, frames / seconds,
-              ConfiguredThreads());
+  std::printf(
+      "\n%zu of %zu clips retargeted (%d with check warnings), %ld source frames -> %ld frames at %.0f fps, "
+      "in %.1f s (%.0f frames/s on %d threads)\n",
+      ds.clips.size(), results.size(), warned, source_frames, frames, options.fps, seconds, frames / seconds,
+      ConfiguredThreads());
   for (const ClipResult& r : results)
     if (!r.clip) std::fprintf(stderr, "mimicpool motion retarget: failed: %s\n", r.error.c_str());
   if (!ds.clips.empty()) {

@@ -55,7 +55,8 @@ void DropShortRuns(std::vector<char>* s, bool value, int min_len) {
     int b = a;
     while (b < n && (*s)[b] == (*s)[a]) ++b;
     const bool interior = a > 0 && b < n;
-    if (static_cast<bool>((*s)[a]) == value && b - a < min_len && (interior || value)) std::fill(s->begin() + a, s->begin() + b, !value);
+    if (static_cast<bool>((*s)[a]) == value && b - a < min_len && (interior || value))
+      std::fill(s->begin() + a, s->begin() + b, !value);
     a = b;
   }
 }
@@ -74,8 +75,8 @@ void YawQuat(double yaw, double* q) {
 
 // Rotation (row-major) of a frame target from the joint positions of one frame (J, 3); false where a
 // direction is degenerate. `pitch` (rad) is taken off the elevation of the x axis (a foot's stance pitch).
-bool BuildFrame(const FrameTarget& spec, const std::array<std::array<int, 2>, 3>& joints, const double* pos, double pitch,
-                double* mat) {
+bool BuildFrame(const FrameTarget& spec, const std::array<std::array<int, 2>, 3>& joints, const double* pos,
+                double pitch, double* mat) {
   double e[3][3];
   for (int a = 0; a < 3; ++a) {
     const auto& ax = spec.axes[a];
@@ -98,8 +99,10 @@ bool BuildFrame(const FrameTarget& spec, const std::array<std::array<int, 2>, 3>
   const int p = spec.primary;
   int s = -1, missing = -1;
   for (int a = 0; a < 3; ++a) {
-    if (spec.axes[a][0].empty()) missing = a;
-    else if (a != p) s = a;
+    if (spec.axes[a][0].empty())
+      missing = a;
+    else if (a != p)
+      s = a;
   }
   const double np = mju_normalize3(e[p]);
   const double proj = mju_dot3(e[s], e[p]);
@@ -113,7 +116,8 @@ bool BuildFrame(const FrameTarget& spec, const std::array<std::array<int, 2>, 3>
 
 }  // namespace
 
-Retargeter::Retargeter(std::shared_ptr<const Robot> robot, SkeletonMap map) : robot_(std::move(robot)), map_(std::move(map)) {
+Retargeter::Retargeter(std::shared_ptr<const Robot> robot, SkeletonMap map)
+    : robot_(std::move(robot)), map_(std::move(map)) {
   const mjModel* m = robot_->model();
   for (const PositionTarget& t : map_.targets) {
     RobotPoint p;
@@ -130,8 +134,8 @@ Retargeter::Retargeter(std::shared_ptr<const Robot> robot, SkeletonMap map) : ro
   for (const FrameTarget& f : map_.frames) {
     const int body = mj_name2id(m, mjOBJ_BODY, f.robot.c_str());
     if (body < 0)
-      throw Error(map_.path + ": frames." + f.name + ".robot: '" + f.robot + "' is not a body of " + robot_->config().name +
-                  "'s model");
+      throw Error(map_.path + ": frames." + f.name + ".robot: '" + f.robot + "' is not a body of " +
+                  robot_->config().name + "'s model");
     frame_bodies_.push_back(body);
   }
   const std::vector<int>& feet = robot_->feet();
@@ -145,8 +149,8 @@ Retargeter::Retargeter(std::shared_ptr<const Robot> robot, SkeletonMap map) : ro
     for (size_t i = 0; i < map_.frames.size(); ++i)
       if (frame_bodies_[i] == feet[k]) frame = static_cast<int>(i);
     if (target < 0)
-      throw Error(map_.path + ": no [targets.*] entry drives the foot body '" + std::string(mj_id2name(m, mjOBJ_BODY, feet[k])) +
-                  "' (the stance foot is pinned through it)");
+      throw Error(map_.path + ": no [targets.*] entry drives the foot body '" +
+                  std::string(mj_id2name(m, mjOBJ_BODY, feet[k])) + "' (the stance foot is pinned through it)");
     foot_target_.push_back(target);
     foot_frame_.push_back(frame);
   }
@@ -158,12 +162,15 @@ Retargeter::Retargeter(std::shared_ptr<const Robot> robot, SkeletonMap map) : ro
   auto point_of_human = [&](const std::string& joint) -> const mjtNum* {
     for (size_t i = 0; i < map_.targets.size(); ++i)
       if (map_.targets[i].human == joint)
-        return target_points_[i].site >= 0 ? d->site_xpos + 3 * target_points_[i].site : d->xpos + 3 * target_points_[i].body;
-    throw Error(map_.path + ": the leg joint '" + joint + "' (skeleton.left_leg / right_leg) is not a [targets.*] human joint");
+        return target_points_[i].site >= 0 ? d->site_xpos + 3 * target_points_[i].site
+                                           : d->xpos + 3 * target_points_[i].body;
+    throw Error(map_.path + ": the leg joint '" + joint +
+                "' (skeleton.left_leg / right_leg) is not a [targets.*] human joint");
   };
   for (const auto& leg : map_.legs)
-    robot_leg_m_ += (Dist(point_of_human(leg[0]), point_of_human(leg[1])) + Dist(point_of_human(leg[1]), point_of_human(leg[2]))) /
-                    map_.legs.size();
+    robot_leg_m_ +=
+        (Dist(point_of_human(leg[0]), point_of_human(leg[1])) + Dist(point_of_human(leg[1]), point_of_human(leg[2]))) /
+        map_.legs.size();
   for (size_t k = 0; k < feet.size(); ++k)
     ankle_flat_z_.push_back(d->xpos[3 * feet[k] + 2] - robot_->FootLowestZ(d, static_cast<int>(k)));
   for (const RobotPoint& p : target_points_) {
@@ -179,12 +186,14 @@ Retargeter::Retargeter(std::shared_ptr<const Robot> robot, SkeletonMap map) : ro
   const std::vector<std::string>& joints = robot_->config().joint_names;
   for (const auto& [joint, range] : map_.ranges) {
     const auto it = std::find(joints.begin(), joints.end(), joint);
-    if (it == joints.end()) throw Error(map_.path + ": ik.ranges." + joint + ": not a joint of " + robot_->config().name);
+    if (it == joints.end())
+      throw Error(map_.path + ": ik.ranges." + joint + ": not a joint of " + robot_->config().name);
     joint_index_[joint] = static_cast<int>(it - joints.begin());
   }
   for (const PositionTarget& t : map_.targets)
     if (t.rigid && root_frame_ < 0)
-      throw Error(map_.path + ": targets." + t.name + " is rigid on the root frame, but no [frames.*] entry is on the root body '" +
+      throw Error(map_.path + ": targets." + t.name +
+                  " is rigid on the root frame, but no [frames.*] entry is on the root body '" +
                   std::string(mj_id2name(m, mjOBJ_BODY, robot_->root_body())) + "'");
 }
 
@@ -197,7 +206,8 @@ MotionClip Retargeter::Retarget(const BvhClip& bvh, const RetargetOptions& optio
     std::string names;
     for (const BvhJoint& j : bvh.joints)
       if (!j.end_site) names += (names.empty() ? "" : ", ") + j.name;
-    throw Error(bvh.source + ": joint '" + joint + "' (" + map_.path + ": " + key + ") is not in the file; its joints: " + names);
+    throw Error(bvh.source + ": joint '" + joint + "' (" + map_.path + ": " + key +
+                ") is not in the file; its joints: " + names);
   };
   const int root = need(map_.root, "skeleton.root");
   std::vector<int> target_joint;
@@ -228,7 +238,8 @@ MotionClip Retargeter::Retarget(const BvhClip& bvh, const RetargetOptions& optio
   }
   auto leg_length = [&](const double* frame) {
     double sum = 0;
-    for (const auto& l : leg_joint) sum += Dist(frame + 3 * l[0], frame + 3 * l[1]) + Dist(frame + 3 * l[1], frame + 3 * l[2]);
+    for (const auto& l : leg_joint)
+      sum += Dist(frame + 3 * l[0], frame + 3 * l[1]) + Dist(frame + 3 * l[1], frame + 3 * l[2]);
     return sum / leg_joint.size();
   };
   const double leg_units = leg_length(src.data());
@@ -291,14 +302,17 @@ MotionClip Retargeter::Retarget(const BvhClip& bvh, const RetargetOptions& optio
     const double t = std::min(static_cast<double>(S_used - 1), k / options.fps * src_fps);
     const int a = std::min(S_used - 2, static_cast<int>(std::floor(t)));
     const double s = t - a;
-    for (size_t c = 0; c < stride; ++c) P[k * stride + c] = (1 - s) * src[a * stride + c] + s * src[(a + 1) * stride + c];
+    for (size_t c = 0; c < stride; ++c)
+      P[k * stride + c] = (1 - s) * src[a * stride + c] + s * src[(a + 1) * stride + c];
   }
 
   // 3. Scaling: rigid targets sit on the root frame at the robot's own offsets; every other joint is its
   // anchor's target plus the human segment scaled (auto: to the robot's segment length).
   const double leg_m = leg_units * unit;
   const bool height_rule = options.height_m > 0 || map_.scale_rule == "height";
-  const double height = options.height_m > 0 ? options.height_m : map_.height_m > 0 ? map_.height_m : leg_m / kLegPerHeight;
+  const double height = options.height_m > 0 ? options.height_m
+                        : map_.height_m > 0  ? map_.height_m
+                                             : leg_m / kLegPerHeight;
   const double scale = height_rule ? map_.robot_height_m / height : robot_leg_m_ / leg_m;
   std::vector<int> joint_target(J, -1), anchor(J, -1);
   for (size_t i = 0; i < map_.targets.size(); ++i) joint_target[target_joint[i]] = static_cast<int>(i);
@@ -389,12 +403,14 @@ MotionClip Retargeter::Retarget(const BvhClip& bvh, const RetargetOptions& optio
     for (int f = 0; f < n; ++f)
       for (const auto& fj : foot_joint) ankle_level = std::min(ankle_level, at(f, fj[0])[2]);
   }
-  const double dz = std::accumulate(ankle_flat_z_.begin(), ankle_flat_z_.end(), 0.0) / ankle_flat_z_.size() - ankle_level;
+  const double dz =
+      std::accumulate(ankle_flat_z_.begin(), ankle_flat_z_.end(), 0.0) / ankle_flat_z_.size() - ankle_level;
   for (size_t i = 2; i < P.size(); i += 3) P[i] += dz;
 
   // The stance foot's pinned ankle position per phase (the mean over the phase), and how much of it
   // each frame takes (blended in and out over blend_frames).
-  std::vector<std::vector<double>> alpha(nfeet, std::vector<double>(n, 0.0)), pin(nfeet, std::vector<double>(2 * n, 0.0));
+  std::vector<std::vector<double>> alpha(nfeet, std::vector<double>(n, 0.0)),
+      pin(nfeet, std::vector<double>(2 * n, 0.0));
   for (size_t k = 0; k < nfeet; ++k) {
     for (int a = 0; a < n;) {
       int b = a;
@@ -492,7 +508,8 @@ MotionClip Retargeter::Retarget(const BvhClip& bvh, const RetargetOptions& optio
       IkOrientation o;
       o.body = frame_bodies_[i];
       // Degenerate directions: no orientation target this frame.
-      o.weight = BuildFrame(map_.frames[i], frame_joint[i], P.data() + f * stride, pitch, mat) ? map_.frames[i].weight : 0.0;
+      o.weight =
+          BuildFrame(map_.frames[i], frame_joint[i], P.data() + f * stride, pitch, mat) ? map_.frames[i].weight : 0.0;
       mju_mat2Quat(o.target, mat);
       frames.push_back(o);
     }
@@ -636,9 +653,10 @@ MotionClip Retargeter::Retarget(const BvhClip& bvh, const RetargetOptions& optio
         const double* a0 = at(a, foot_joint[k][0]);
         const double* a1 = at(b, foot_joint[k][0]);
         const int body = robot_->feet()[k];
-        r.trace.insert(r.trace.end(), {std::min(an[2], to[2]), std::hypot(a1[0] - a0[0], a1[1] - a0[1]) * options.fps / (b - a),
-                                       static_cast<double>(stance[k][f]), robot_->FootLowestZ(d, static_cast<int>(k)),
-                                       d->xpos[3 * body], d->xpos[3 * body + 1]});
+        r.trace.insert(r.trace.end(),
+                       {std::min(an[2], to[2]), std::hypot(a1[0] - a0[0], a1[1] - a0[1]) * options.fps / (b - a),
+                        static_cast<double>(stance[k][f]), robot_->FootLowestZ(d, static_cast<int>(k)),
+                        d->xpos[3 * body], d->xpos[3 * body + 1]});
       }
       for (size_t i = 0; i < map_.targets.size(); ++i) {
         const RobotPoint& p = target_points_[i];

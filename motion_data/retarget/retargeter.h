@@ -23,10 +23,10 @@
 namespace mimicpool {
 
 struct RetargetOptions {
-  double fps = 50;      // output frame rate
-  double height_m = 0;  // the performer's height; > 0 selects the height rule with it
-  bool contacts = true; // steps 4 and 6 (off: plain IK, for comparisons)
-  bool trace = false;   // fill RetargetReport::trace (per-frame feet and key points, for plots)
+  double fps = 50;       // output frame rate
+  double height_m = 0;   // the performer's height; > 0 selects the height rule with it
+  bool contacts = true;  // steps 4 and 6 (off: plain IK, for comparisons)
+  bool trace = false;    // fill RetargetReport::trace (per-frame feet and key points, for plots)
 };
 
 struct RetargetReport {
@@ -38,8 +38,8 @@ struct RetargetReport {
   // key-point targets (m); the worst one is named by its target.
   double mean_error_m = 0, max_error_m = 0;
   std::string worst_point;
-  int stance_frames = 0;    // (foot, frame) pairs with the foot pinned
-  int height_fixes = 0;     // frames whose root height was moved by more than 1 mm
+  int stance_frames = 0;  // (foot, frame) pairs with the foot pinned
+  int height_fixes = 0;   // frames whose root height was moved by more than 1 mm
   double max_height_fix_m = 0;
   double mean_iterations = 0;
   // With RetargetOptions::trace: one row per output frame, columns named by trace_columns.
@@ -62,16 +62,17 @@ class Retargeter {
   };
   std::shared_ptr<const Robot> robot_;
   SkeletonMap map_;
-  std::vector<RobotPoint> target_points_;   // per map target
-  std::vector<int> frame_bodies_;           // per map frame
-  std::vector<int> foot_target_;            // per robot foot: index of the target on that foot's body (-1: none)
-  std::vector<int> foot_frame_;             // per robot foot: index of the frame on that body (-1: none)
+  std::vector<RobotPoint> target_points_;  // per map target
+  std::vector<int> frame_bodies_;          // per map frame
+  std::vector<int> foot_target_;           // per robot foot: index of the target on that foot's body (-1: none)
+  std::vector<int> foot_frame_;            // per robot foot: index of the frame on that body (-1: none)
   double robot_leg_m_ = 0;
   std::vector<std::array<double, 3>> target_zero_;  // per target: its robot point in the zero pose
   std::array<double, 3> root_zero_{}, hip_mid_zero_{};
   int root_frame_ = -1;
-  std::map<std::string, int> joint_index_;  // joints of the map's ik.ranges                     // the frame target on the root body
-  std::vector<double> ankle_flat_z_;        // per foot: body origin height with the foot flat on the floor
+  std::map<std::string, int>
+      joint_index_;  // joints of the map's ik.ranges                     // the frame target on the root body
+  std::vector<double> ankle_flat_z_;  // per foot: body origin height with the foot flat on the floor
 };
 
 }  // namespace mimicpool

@@ -13,8 +13,9 @@ std::array<std::string, 2> ParseAxis(const ConfigSection& s, const std::string& 
   if (v == "world") return {"world", ""};
   const size_t gt = v.find('>');
   if (gt == std::string::npos || gt == 0 || gt + 1 == v.size())
-    throw Error(s.Where(key) + ": expected \"<from joint>><to joint>\" (e.g. \"RightUpLeg>LeftUpLeg\") or \"world\", got \"" +
-                v + "\"");
+    throw Error(s.Where(key) +
+                ": expected \"<from joint>><to joint>\" (e.g. \"RightUpLeg>LeftUpLeg\") or \"world\", got \"" + v +
+                "\"");
   return {v.substr(0, gt), v.substr(gt + 1)};
 }
 
@@ -44,7 +45,8 @@ double UnitMetres(const std::string& unit, const std::string& where) {
   if (unit == "cm") return 0.01;
   if (unit == "mm") return 0.001;
   if (unit == "inch") return 0.0254;
-  throw Error(where + ": expected a unit (\"m\", \"cm\", \"mm\", \"inch\", \"auto\") or metres per unit (a number), got \"" +
+  throw Error(where +
+              ": expected a unit (\"m\", \"cm\", \"mm\", \"inch\", \"auto\") or metres per unit (a number), got \"" +
               unit + "\"");
 }
 
@@ -56,9 +58,12 @@ SkeletonMap LoadSkeletonMap(const std::string& path, const std::vector<std::stri
   const ConfigSection sk = config.Section("skeleton");
   m.name = sk.GetString("name");
   const std::string up = sk.GetString("up_axis", "y");
-  if (up == "y") m.up_axis = 1;
-  else if (up == "z") m.up_axis = 2;
-  else throw Error(sk.Where("up_axis") + ": expected \"y\" or \"z\", got \"" + up + "\"");
+  if (up == "y")
+    m.up_axis = 1;
+  else if (up == "z")
+    m.up_axis = 2;
+  else
+    throw Error(sk.Where("up_axis") + ": expected \"y\" or \"z\", got \"" + up + "\"");
   if (sk.Has("unit") && !sk.Has("unit_m")) {
     const std::string unit = sk.GetString("unit");
     m.unit_m = unit == "auto" ? 0.0 : UnitMetres(unit, sk.Where("unit"));
@@ -85,7 +90,8 @@ SkeletonMap LoadSkeletonMap(const std::string& path, const std::vector<std::stri
   m.height_m = sc.GetDouble("height_m", m.height_m);
   m.robot_height_m = sc.GetDouble("robot_height_m", m.robot_height_m);
   m.leg_reach = sc.GetDouble("leg_reach", m.leg_reach);
-  if (!(m.leg_reach > 0.5 && m.leg_reach <= 1.0)) throw Error(sc.Where("leg_reach") + ": expected a fraction in (0.5, 1]");
+  if (!(m.leg_reach > 0.5 && m.leg_reach <= 1.0))
+    throw Error(sc.Where("leg_reach") + ": expected a fraction in (0.5, 1]");
   if (m.height_m < 0 || !(m.robot_height_m > 0))
     throw Error(sc.Where("height_m") + ": heights must be > 0 (height_m = 0 estimates it)");
 
@@ -116,7 +122,8 @@ SkeletonMap LoadSkeletonMap(const std::string& path, const std::vector<std::stri
       f.axes[k] = ParseAxis(t, std::string(1, "xyz"[k]));
       given += !f.axes[k][0].empty();
     }
-    if (given != 2) throw Error(t.Where("x") + ": give exactly two of the axes x, y, z (the third completes the frame)");
+    if (given != 2)
+      throw Error(t.Where("x") + ": give exactly two of the axes x, y, z (the third completes the frame)");
     const std::string primary = t.GetString("primary");
     if (primary.size() != 1 || primary.find_first_of("xyz") != 0)
       throw Error(t.Where("primary") + ": expected \"x\", \"y\" or \"z\"");
@@ -133,7 +140,8 @@ SkeletonMap LoadSkeletonMap(const std::string& path, const std::vector<std::stri
   m.tolerance = ik.GetDouble("tolerance", m.tolerance);
   m.posture_weight = ik.GetDouble("posture_weight", m.posture_weight);
   if (m.posture_weight < 0) throw Error(ik.Where("posture_weight") + ": expected a weight >= 0");
-  if (m.iterations < 1 || m.orientation_iterations < 0 || !(m.damping > 0)) throw Error(ik.Where("iterations") + ": expected iterations >= 1, damping > 0");
+  if (m.iterations < 1 || m.orientation_iterations < 0 || !(m.damping > 0))
+    throw Error(ik.Where("iterations") + ": expected iterations >= 1, damping > 0");
   if (ik.HasSub("ranges")) {
     const ConfigSection r = ik.Sub("ranges");
     for (const std::string& joint : r.Keys()) {
@@ -151,9 +159,10 @@ SkeletonMap LoadSkeletonMap(const std::string& path, const std::vector<std::stri
   m.foot_weight = c.GetDouble("foot_weight", m.foot_weight);
   m.swing_foot_weight = c.GetDouble("swing_foot_weight", m.swing_foot_weight);
   m.smoothing_sigma_frames = c.GetDouble("smoothing_sigma_frames", m.smoothing_sigma_frames);
-  if (m.min_phase_frames < 1 || m.blend_frames < 0 || m.smoothing_sigma_frames < 0 || m.swing_clearance_m < 0 || !(m.stance_height_m > 0) ||
-      !(m.stance_speed_mps > 0))
-    throw Error(c.Where("stance_height_m") + ": expected positive thresholds, min_phase_frames >= 1, blend_frames >= 0, "
+  if (m.min_phase_frames < 1 || m.blend_frames < 0 || m.smoothing_sigma_frames < 0 || m.swing_clearance_m < 0 ||
+      !(m.stance_height_m > 0) || !(m.stance_speed_mps > 0))
+    throw Error(c.Where("stance_height_m") +
+                ": expected positive thresholds, min_phase_frames >= 1, blend_frames >= 0, "
                 "smoothing_sigma_frames >= 0");
   config.CheckAllUsed();
   return m;
