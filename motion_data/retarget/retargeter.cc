@@ -480,7 +480,7 @@ MotionClip Retargeter::Retarget(const BvhClip& bvh, const RetargetOptions& optio
     if (c != 0 || sn != 0) toe_out[k] = std::atan2(sn, c);
   }
 
-  // 6. Staged IK, frame by frame, warm-started.
+  // 6. IK, frame by frame, warm-started.
   const int nq = m->nq;
   const int root_qadr = m->jnt_qposadr[m->body_jntadr[robot_->root_body()]];
   BodyIk ik(*robot_);
@@ -552,7 +552,7 @@ MotionClip Retargeter::Retarget(const BvhClip& bvh, const RetargetOptions& optio
         if (o.body == robot_->root_body()) quat::Heading(o.target, d->qpos + root_qadr + 3);
       opt.iterations *= 50;  // from the default pose: to convergence (tolerance), not just a few steps
     }
-    // Stage 1: orientations with the positions at a tenth of their weight; stage 2: everything.
+    // Optional first stage (GMR): orientations with the positions at a tenth of their weight; then everything.
     if (map_.orientation_iterations > 0) {
       std::vector<IkPoint> light = points;
       for (IkPoint& p : light) p.weight *= 0.1;

@@ -4,7 +4,7 @@
 //   3. zero-lag Gaussian smoothing of the scaled joint paths;
 //   4. stance phases per foot from the human foot's height and speed; the stance foot is pinned
 //      (position = mean over the phase, flat, yaw = mean heading) and blended in and out;
-//   5. staged whole-body IK per frame (orientations first, then positions and orientations), warm-started;
+//   5. whole-body IK per frame, warm-started (GMR's orientation-first stage is optional: it changed nothing);
 //   6. root height made consistent with the feet: the stance foot's lowest point at the floor, no foot
 //      below it, the correction smoothed without lag.
 #pragma once

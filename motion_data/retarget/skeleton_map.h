@@ -58,7 +58,8 @@ struct SkeletonMap {
   std::vector<FrameTarget> frames;
   // IK (damped least squares on the robot model, joint limits as hard bounds).
   int iterations = 8;              // per frame (warm-started from the previous frame)
-  int orientation_iterations = 2;  // first stage per frame: orientations, positions at 0.1 weight (0: none)
+  int orientation_iterations = 0;  // GMR-style first stage per frame: orientations, positions at 0.1 weight; off:
+                                   // warm-started, it changed no clip by 0.1 mm (docs/retargeting.md)
   double damping = 1e-3;           // Levenberg-Marquardt damping
   double posture_weight = 0.05;    // pull toward the robot's default pose (1/rad): keeps the natural branch
   double tolerance = 1e-5;
