@@ -18,6 +18,7 @@ add_library(mimicpool_motion
   retarget/bvh.cc
   retarget/skeleton_map.cc
   retarget/body_ik.cc
+  retarget/foot_contacts.cc
   retarget/retargeter.cc
   retarget/retarget_cli.cc
   motion_cli.cc)
