@@ -39,6 +39,7 @@ add_library(mimicpool_tasks
   tasks/tracking/tracking_config.cc
   tasks/tracking/observations.cc
   tasks/tracking/rewards.cc
+  tasks/tracking/h2o_metrics.cc
   tasks/tracking/tracking_env.cc
   tasks/env_cli.cc)
 target_link_libraries(mimicpool_tasks

@@ -72,6 +72,7 @@ std::vector<PhysicsBenchRow> BenchPhysics(const Robot& robot, int max_threads, d
     if (failures) throw Error("bench physics: the simulation failed on " + std::to_string(failures.load()) + " thread(s)");
     PhysicsBenchRow row;
     row.threads = t;
+    row.steps = steps;
     row.steps_per_second = static_cast<double>(steps) * t / elapsed;
     if (t == 1) one_thread = row.steps_per_second;
     row.efficiency = row.steps_per_second / (t * one_thread);

@@ -9,6 +9,7 @@ namespace mimicpool {
 
 struct PhysicsBenchRow {
   int threads = 1;
+  int steps = 0;                // per thread
   double steps_per_second = 0;  // all threads together
   double efficiency = 1;        // steps/s / (threads x steps/s on one thread)
 };

@@ -1,5 +1,7 @@
 #include "envs/robot/robot_checks.h"
 
+#include <cmath>
+
 #include <gtest/gtest.h>
 
 #include "envs/robot/physics_bench.h"
@@ -32,15 +34,24 @@ TEST(RobotChecks, StandingStartsOnTheFloorAndFallsWithoutAPolicy) {
   EXPECT_NEAR(robot->LowestFootZ(d.get()), 0.0, 1e-9);
   const StandResult s = RunStanding(*robot, 4.0);
   ASSERT_FALSE(s.samples.empty());
+  EXPECT_NEAR(s.samples.front().tilt, 0.0, 0.05) << "it starts upright";
   EXPECT_GT(s.time_up, 0.5) << "it should stand for a moment before tipping over";
+  EXPECT_TRUE(s.fell) << "joint PD alone cannot balance the G1";
+  EXPECT_LT(s.time_up, 4.0);
+  EXPECT_LT(s.samples.back().height, 0.5 * s.samples.front().height) << "it ends on the floor";
 }
 
-TEST(RobotChecks, PhysicsBenchProducesRates) {
+TEST(RobotChecks, PhysicsBenchHasARowPerThreadCountWithItsEfficiency) {
   auto robot = Robot::Load(LoadRobotConfig(::mimicpool::testing::DefaultRobotConfig()));
   const auto rows = BenchPhysics(*robot, 2, 0.1);
   ASSERT_EQ(rows.size(), 2u);
-  EXPECT_GT(rows[0].steps_per_second, 0);
-  EXPECT_DOUBLE_EQ(rows[0].efficiency, 1.0);
+  for (int t = 0; t < 2; ++t) {
+    EXPECT_EQ(rows[t].threads, t + 1);
+    EXPECT_GE(rows[t].steps, 1000) << "each point runs at least 1000 steps per thread";
+    EXPECT_TRUE(std::isfinite(rows[t].steps_per_second) && rows[t].steps_per_second > 0);
+  }
+  // Efficiency is the rate over threads x the one-thread rate (the values themselves are timings: not tested).
+  EXPECT_DOUBLE_EQ(rows[1].efficiency, rows[1].steps_per_second / (2 * rows[0].steps_per_second));
 }
 
 }  // namespace

@@ -6,6 +6,8 @@
 
 #include "envs/common/error.h"
 #include "envs/common/files.h"
+#include "envs/robot/pd_controller.h"
+#include "envs/robot/robot_checks.h"
 #include "test_util.h"
 
 namespace mimicpool {
@@ -71,7 +73,26 @@ TEST(Robot, TorqueLimitsMassAndRangesMatchConfigAndFacts) {
 
 TEST(Robot, DataIsSmallAndStackSuffices) {
   auto robot = Robot::Load(LoadRobotConfig(DefaultRobotConfig()));
-  EXPECT_LT(DataBytes(robot->model()), 1u << 20) << "each mjData must stay well under 1 MB";
+  const mjModel* m = robot->model();
+  EXPECT_LT(DataBytes(m), 1u << 20) << "each mjData must stay well under 1 MB";
+  // The worst case for the stack is the most contacts: the robot falls from standing (PD only) and lies on
+  // the floor with many body parts touching it. MuJoCo 2.2 stops with an error (caught as a failed step) when
+  // the stack runs out.
+  DataPtr d = MakeData(m);
+  PlaceOnFloor(*robot, d.get());
+  const PdGains gains = NominalGains(robot->config());
+  std::string err;
+  int max_contacts = 0;
+  for (int s = 0; s < static_cast<int>(4.0 / m->opt.timestep); ++s) {
+    ApplyPd(*robot, gains, robot->config().default_pose.data(), nullptr, d.get());
+    ASSERT_TRUE(Guarded([&] { mj_step(m, d.get()); }, &err)) << "step " << s << ": " << err;
+    max_contacts = std::max(max_contacts, d->ncon);
+  }
+  EXPECT_LT(d->xpos[3 * robot->root_body() + 2], 0.4) << "the robot should have fallen over";
+  EXPECT_GE(max_contacts, 6);
+  EXPECT_EQ(d->warning[mjWARN_CNSTRFULL].number, 0);
+  EXPECT_EQ(d->warning[mjWARN_CONTACTFULL].number, 0);
+  EXPECT_LT(d->maxuse_stack, m->nstack / 2) << "stack use " << d->maxuse_stack << " of " << m->nstack << " mjtNums";
 }
 
 TEST(Robot, MatchesTheReferenceModelsMassesAndRanges) {

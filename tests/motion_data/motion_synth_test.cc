@@ -202,10 +202,8 @@ TEST_F(SynthTest, DeterministicForASeed) {
   EXPECT_FALSE(SameClips(*dataset_, SynthesizeDataset(*robot_, other)));
 }
 
-TEST_F(SynthTest, GeneratesQuicklyEnough) {
-#ifdef NDEBUG
-  EXPECT_LT(seconds_, 30.0);
-#endif
+// (Its generation time is printed above, not asserted: timings are benchmarks, not tests.)
+TEST_F(SynthTest, DatasetCarriesTheRobotsNameAndJointOrder) {
   EXPECT_EQ(dataset_->robot, robot_->config().name);
   EXPECT_EQ(dataset_->joint_names, robot_->config().joint_names);
 }

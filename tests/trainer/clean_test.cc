@@ -240,6 +240,28 @@ TEST_F(Clean, TrainsTheImitatorWithMiningWhenNoPolicyIsGiven) {
   EXPECT_NE(out.find("played 0 clips"), std::string::npos) << out;
 }
 
+// results.md's "verdicts identical on 1 and 2 threads", with a trained network (not the zero policy): the
+// env pool and LibTorch both run on the -j threads.
+TEST_F(Clean, OneAndTwoThreadsGiveTheSameReport) {
+  std::string out;
+  const std::string imitator = root_ + "/threads_imitator";
+  ASSERT_EQ(RunCommand(Bin() + " -j2 train --config " + ResolveDataPath("tests/testdata/teacher_smoke.toml") + " --runs-root " +
+                           root_ + " --run threads_imitator 'motion.datasets=[\"" + in_ + "\"]' run.iterations=3 ppo.num_envs=8",
+                       &out),
+            0)
+      << out;
+  for (const char* j : {"1", "2"})
+    ASSERT_EQ(RunCommand(Bin() + " -j" + j + " clean --motions " + in_ + " --policy " + imitator + " --out " + root_ + "/threads" +
+                             j + ".h5 --report " + root_ + "/threads" + j + "_report",
+                         &out),
+              0)
+        << out;
+  const std::string one = ReadText(root_ + "/threads1_report/report.csv"), two = ReadText(root_ + "/threads2_report/report.csv");
+  ASSERT_EQ(ReadCleanRows(root_ + "/threads1_report/report.csv").size(), ReadDataset(in_).clips.size());
+  EXPECT_EQ(one, two);
+  EXPECT_EQ(ClipNames(root_ + "/threads1.h5"), ClipNames(root_ + "/threads2.h5"));
+}
+
 TEST_F(Clean, BadArgumentsGiveClearErrors) {
   std::string out;
   EXPECT_EQ(RunClean("bad", " --shard 3/2", &out), 1);

@@ -203,6 +203,7 @@ TEST_F(Distill, ExportedStudentDrivenFrameByFrameMatchesTheTrainer) {
       }
   }
   std::printf("frame-by-frame: 120 steps x %d envs, %d episode starts after the first\n", n, resets);
+  EXPECT_GE(resets, 1) << "no episode restarted: the history-refill branch above went untested";
 }
 
 }  // namespace

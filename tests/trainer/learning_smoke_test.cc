@@ -1,6 +1,6 @@
 // The training smoke test: a tiny teacher on standing and weight-shift clips for a couple of minutes, fixed
-// seed. It asserts that learning happens: the episodes of the last iterations are longer and earn more
-// tracking reward than those of the early ones.
+// seed. It asserts that learning happens: the episodes of the last iterations are longer and every step
+// earns more reward than in the early ones (criteria and margins in trainer/metrics_csv.h).
 #include <cmath>
 #include <filesystem>
 #include <map>
@@ -21,7 +21,7 @@ namespace {
 using ::mimicpool::testing::ExpectSmokeRunLearned;
 using ::mimicpool::testing::RunCommand;
 
-TEST(LearningSmoke, EpisodesGetLongerAndTrackBetter) {
+TEST(LearningSmoke, EpisodesGetLongerAndEachStepEarnsMore) {
   const std::string root = (fs::temp_directory_path() / ("mimicpool_smoke_" + std::to_string(::getpid()))).string();
   fs::remove_all(root);
   fs::create_directories(root);

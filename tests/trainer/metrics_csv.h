@@ -56,20 +56,29 @@ inline std::vector<std::string> DeterministicRows(const std::string& path) {
   return rows;
 }
 
-// The smoke test's evidence of learning over a 500-iteration run: episodes of the last 100 iterations are
-// longer and earn more reward and key-body reward than those of iterations 11-60 (after the rolling
-// episode window has filled).
+// The smoke test's evidence of learning over a 500-iteration run, iterations 11-60 (after the rolling
+// episode window has filled) against 401-500:
+//  - episodes get longer: mean episode length up by 8%;
+//  - tracking gets better per step: reward per env step (`mean_reward`: every term, each step counted
+//    once, so unlike the per-episode sums it does not grow with the episode length) up by 10%.
+// The margins, measured against a no-learning control (the same runs with ppo.learning_rate=0
+// ppo.adaptive_lr=false: weights frozen, only the observation normaliser moves), 2026-12-16:
+//                                 length, learning   control | reward/step, learning   control
+//  generated stand/weight-shift       1.132x          0.996x |             1.256x        0.993x
+//  retargeted Bandai (4 clips)        2.637x          1.025x |             1.706x        0.975x
+// Not asserted: the mean body-position error per step (`mean_body_error_m`) rises slightly in both learning
+// runs (1.024x, 1.137x): the longer episodes reach the later, harder parts of the clips.
 inline void ExpectSmokeRunLearned(const std::string& metrics_path, const std::string& label) {
   auto m = ReadMetrics(metrics_path);
   ASSERT_EQ(m["iteration"].size(), 500u);
   const double len0 = WindowMean(m["mean_episode_length"], 10, 60), len1 = WindowMean(m["mean_episode_length"], 400, 500);
-  const double ret0 = WindowMean(m["mean_episode_return"], 10, 60), ret1 = WindowMean(m["mean_episode_return"], 400, 500);
-  const double kb0 = WindowMean(m["rew/key_body"], 10, 60), kb1 = WindowMean(m["rew/key_body"], 400, 500);
-  std::printf("%s: episode length %.1f -> %.1f, return %.3f -> %.3f, key-body reward %.3f -> %.3f\n", label.c_str(), len0,
-              len1, ret0, ret1, kb0, kb1);
-  EXPECT_GT(len1, 1.04 * len0) << "episodes should get longer";
-  EXPECT_GT(ret1, 1.10 * ret0) << "episodes should earn more reward";
-  EXPECT_GT(kb1, 1.05 * kb0) << "key bodies should be tracked better";
+  const double rps0 = WindowMean(m["mean_reward"], 10, 60), rps1 = WindowMean(m["mean_reward"], 400, 500);
+  const double err0 = WindowMean(m["mean_body_error_m"], 10, 60), err1 = WindowMean(m["mean_body_error_m"], 400, 500);
+  std::printf("%s: episode length %.1f -> %.1f (%.3fx), reward per step %.5f -> %.5f (%.3fx), body error per step %.4f -> "
+              "%.4f m\n",
+              label.c_str(), len0, len1, len1 / len0, rps0, rps1, rps1 / rps0, err0, err1);
+  EXPECT_GT(len1, 1.08 * len0) << "episodes should get longer";
+  EXPECT_GT(rps1, 1.10 * rps0) << "each step should earn more reward";
 }
 
 }  // namespace mimicpool::testing

@@ -1,8 +1,10 @@
 // PPO pieces on hand-computed cases: GAE, the normaliser, the Gaussian KL, the KL weight schedule.
 #include <cmath>
+#include <utility>
 
 #include <gtest/gtest.h>
 
+#include "test_util.h"
 #include "trainer/torch/policy.h"
 #include "trainer/torch/ppo.h"
 #include "trainer/torch/runner.h"
@@ -81,6 +83,19 @@ TEST(KlLambda, ScheduleValues) {
   EXPECT_EQ(KlLambda(d, 0), 0.0);
 }
 
+// The clipped surrogate and the value loss of `model` on the whole batch of `s` (advantages normalised as
+// the update normalises them).
+std::pair<double, double> Losses(ActorCritic& model, const RolloutStorage& s) {
+  torch::NoGradGuard ng;
+  const int64_t n = static_cast<int64_t>(s.steps) * s.envs;
+  const torch::Tensor obs = s.actor_obs.reshape({n, -1});
+  const torch::Tensor adv = (s.advantages.reshape({n}) - s.advantages.mean()) / (s.advantages.std() + 1e-8);
+  const torch::Tensor ratio = torch::exp(model->LogProb(model->ActionMean(obs), s.actions.reshape({n, -1})) - s.log_probs.reshape({n}));
+  const double surrogate = -torch::min(adv * ratio, adv * torch::clamp(ratio, 0.8, 1.2)).mean().item<double>();
+  const double value = (model->Value(obs) - s.returns.reshape({n})).pow(2).mean().item<double>();
+  return {surrogate, value};
+}
+
 TEST(Ppo, FirstMinibatchSeesZeroKlAndUpdatesImproveTheSurrogate) {
   torch::manual_seed(1);
   NetworkConfig nc;
@@ -92,6 +107,8 @@ TEST(Ppo, FirstMinibatchSeesZeroKlAndUpdatesImproveTheSurrogate) {
   pc.epochs = 1;
   pc.minibatches = 1;
   pc.adaptive_lr = false;
+  pc.learning_rate = 1e-3;
+  pc.entropy_coef = 0;  // the actor's step follows the surrogate alone
   RolloutStorage s(8, 4, 4, 4, 2, true);
   s.actor_obs = torch::randn({8, 4, 4});
   {
@@ -106,11 +123,23 @@ TEST(Ppo, FirstMinibatchSeesZeroKlAndUpdatesImproveTheSurrogate) {
   s.rewards = torch::randn({8, 4});
   s.dones = torch::zeros({8, 4});
   ComputeGae(s.rewards, s.values, s.dones, torch::zeros({4}), 0.99, 0.95, &s.returns, &s.advantages);
+  const auto [surrogate0, value0] = Losses(model, s);
+  EXPECT_NEAR(surrogate0, 0.0, 1e-6) << "ratio 1 everywhere: minus the mean of normalised advantages";
   Ppo ppo(model, pc);
   const UpdateStats st = ppo.Update(s);
   EXPECT_EQ(st.bad_updates, 0);
   EXPECT_EQ(st.minibatches, 1);
-  EXPECT_TRUE(std::isfinite(st.value_loss));
+  // The one minibatch is measured before its step, on the rollout policy itself.
+  EXPECT_NEAR(st.kl, 0.0, 1e-9);
+  EXPECT_NEAR(st.surrogate_loss, surrogate0, 1e-6);
+  EXPECT_NEAR(st.value_loss, value0, 1e-5);
+  // One Adam step lowers both losses on the batch it was taken on, and moves the policy away (KL > 0).
+  const auto [surrogate1, value1] = Losses(model, s);
+  EXPECT_LT(surrogate1, surrogate0 - 1e-4);
+  EXPECT_LT(value1, value0);
+  torch::NoGradGuard ng;
+  const torch::Tensor mean1 = model->ActionMean(s.actor_obs.reshape({32, 4}));
+  EXPECT_GT(GaussianKl(s.mu.reshape({32, 2}), s.sigma.reshape({32, 2}), mean1, model->Std().expand_as(mean1)).mean().item<double>(), 0);
 }
 
 TEST(Ppo, NanLossIsSkippedAndNeverReachesTheWeights) {
@@ -133,7 +162,11 @@ TEST(Ppo, NanLossIsSkippedAndNeverReachesTheWeights) {
   EXPECT_EQ(st.bad_updates, 2);
   EXPECT_TRUE(torch::equal(before, model->actor->linears()[0]->weight));
   // Repeated failures stop the run with a clear message.
-  EXPECT_THROW({ for (int i = 0; i < 3; ++i) ppo.Update(s); }, std::exception);
+  const std::string msg = ::mimicpool::testing::ErrorOf([&] {
+    for (int i = 0; i < 3; ++i) ppo.Update(s);
+  });
+  EXPECT_NE(msg.find("training stopped: 6 consecutive updates had a NaN or infinite loss or gradient"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("the last checkpoint is intact"), std::string::npos) << msg;
 }
 
 }  // namespace

@@ -66,6 +66,32 @@ TEST_F(TrainE2E, FivePlusResumePlusFiveEqualsTenInOneGo) {
   for (size_t i = 0; i < full.size(); ++i) EXPECT_EQ(full[i], resumed[i]) << "row " << i;
 }
 
+// The deterministic mode through the binary, with OpenBLAS free to start its own threads (the suite's
+// environment pins OPENBLAS_NUM_THREADS=1, which would hide a regression of the runner's BLAS pinning), on a
+// network large enough for OpenBLAS to split its products over threads.
+TEST_F(TrainE2E, TwoDeterministicRunsOnTwoThreadsWriteIdenticalMetrics) {
+  std::string out;
+  const std::string big = " network.actor_hidden=[256,256] network.critic_hidden=[256,256] ppo.num_envs=32 run.iterations=4";
+  for (const char* run : {"det_a", "det_b"})
+    ASSERT_EQ(RunCommand("env -u OPENBLAS_NUM_THREADS -u OMP_NUM_THREADS " + Bin() + " -j2 train --config " + Config() +
+                             " --runs-root " + root_ + " --run " + run + " " + Common() + big + " run.deterministic=true",
+                         &out),
+              0)
+        << out;
+  const auto a = DeterministicRows(root_ + "/det_a/metrics.csv"), b = DeterministicRows(root_ + "/det_b/metrics.csv");
+  ASSERT_EQ(a.size(), 5u);
+  for (size_t i = 0; i < a.size(); ++i) EXPECT_EQ(a[i], b[i]) << "row " << i;
+  // The fast mode (BLAS on every thread) runs too; its numbers may differ from run to run.
+  ASSERT_EQ(RunCommand("env -u OPENBLAS_NUM_THREADS -u OMP_NUM_THREADS " + Bin() + " -j2 train --config " + Config() +
+                           " --runs-root " + root_ + " --run fast " + Common() + big + " run.deterministic=false",
+                       &out),
+            0)
+      << out;
+  const auto m = ::mimicpool::testing::ReadMetrics(root_ + "/fast/metrics.csv");
+  ASSERT_EQ(m.at("iteration").size(), 4u);
+  for (double v : m.at("value_loss")) EXPECT_TRUE(std::isfinite(v));
+}
+
 TEST_F(TrainE2E, ExportRoundTripsInCppAndPython) {
   std::string out;
   const std::string pt = root_ + "/policy.pt";
@@ -122,9 +148,13 @@ TEST_F(TrainE2E, EvalOfPolicyFileEqualsEvalOfRunDirectory) {
 
 TEST_F(TrainE2E, SignalSavesACheckpointAndTheRunResumes) {
   std::string out;
-  // SIGINT after 4 s: the iteration in progress finishes, a checkpoint is written, exit status 0.
-  const int status = RunCommand("timeout --preserve-status -s INT 4 " + Bin() + " -j2 train --config " + Config() + " --runs-root " + root_ +
-                                    " --run interrupted " + Common() + " run.iterations=100000",
+  // SIGINT once the first metrics row is written (an event, not a delay: a slow machine only waits longer):
+  // the iteration in progress finishes, a checkpoint is written, exit status 0.
+  const std::string metrics = root_ + "/interrupted/metrics.csv";
+  const int status = RunCommand("(" + Bin() + " -j2 train --config " + Config() + " --runs-root " + root_ +
+                                    " --run interrupted " + Common() + " run.iterations=100000 & pid=$!; "
+                                    "for i in $(seq 6000); do [ -f " + metrics + " ] && [ $(wc -l < " + metrics +
+                                    ") -ge 2 ] && break; sleep 0.1; done; kill -INT $pid; wait $pid)",
                                 &out);
   EXPECT_EQ(status, 0) << out;
   EXPECT_NE(out.find("interrupted at iteration"), std::string::npos) << out;
@@ -135,6 +165,26 @@ TEST_F(TrainE2E, SignalSavesACheckpointAndTheRunResumes) {
   ASSERT_EQ(RunCommand(Bin() + " -j2 train --resume " + root_ + "/interrupted run.iterations=" + std::to_string(done + 2), &out), 0)
       << out;
   EXPECT_EQ(DeterministicRows(root_ + "/interrupted/metrics.csv").size(), rows.size() + 2);
+}
+
+TEST_F(TrainE2E, EvalWithDomainRandomizationSaysSoAndDiffersFromWithout) {
+  std::string out;
+  ASSERT_EQ(RunCommand(Bin() + " -j2 eval --policy " + root_ + "/full --motions " + dataset_ + " --split test --dr on --out " +
+                           root_ + "/eval_dr",
+                       &out),
+            0)
+      << out;
+  EXPECT_NE(out.find("DR on"), std::string::npos) << out;
+  const std::string json = ReadText(root_ + "/eval_dr/eval.json");
+  EXPECT_NE(json.find("\"domain_randomization\": true"), std::string::npos) << json;
+  ASSERT_EQ(RunCommand(Bin() + " -j2 eval --policy " + root_ + "/full --motions " + dataset_ + " --split test --out " + root_ +
+                           "/eval_nodr",
+                       &out),
+            0)
+      << out;
+  EXPECT_NE(out.find("DR off"), std::string::npos) << out;
+  // Same clips, other physics: the rows differ (randomised masses, gains, pushes, delays).
+  EXPECT_NE(ReadText(root_ + "/eval_dr/eval.csv"), ReadText(root_ + "/eval_nodr/eval.csv"));
 }
 
 TEST_F(TrainE2E, BadArgumentsGiveClearErrors) {

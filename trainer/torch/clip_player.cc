@@ -99,7 +99,7 @@ std::vector<ClipResult> PlayClips(torch::jit::Module& module, const std::string&
       ClipResult r;
       r.clip = static_cast<int>(info[shared->info_clip]);
       const float* e = info + shared->info_eval0;
-      r.sums = EvalSums{e[0], e[1], e[2], e[3], e[4], e[5], e[6], e[7], e[8], e[9], e[10]};
+      r.sums = EvalSums::Read(e);
       r.body.assign(info + shared->info_eval_body0, info + shared->info_eval_body0 + nb);
       results.push_back(r);
       if (on_result) on_result(results.back());

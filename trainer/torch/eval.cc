@@ -20,30 +20,12 @@ namespace fs = std::filesystem;
 namespace mimicpool {
 namespace {
 
-struct Totals {
-  int clips = 0, successes = 0;
-  double frames = 0, global = 0, local = 0, vel_frames = 0, vel = 0, acc_frames = 0, acc = 0, action_rate = 0;
-  void Add(const EvalSums& s) {
-    ++clips;
-    successes += s.failed == 0;
-    frames += s.frames;
-    global += s.global;
-    local += s.local;
-    vel_frames += s.vel_frames;
-    vel += s.vel;
-    acc_frames += s.acc_frames;
-    acc += s.acc;
-    action_rate += s.action_rate;
-  }
-  // Frame-weighted means over all frames of the clips (mm, mm/frame, mm/frame^2).
-  nlohmann::json Json() const {
-    auto mean = [](double sum, double n) { return n > 0 ? 1000.0 * sum / n : 0.0; };
-    return {{"clips", clips}, {"success_rate", clips ? static_cast<double>(successes) / clips : 0.0},
-            {"frames", frames}, {"e_g_mpjpe_mm", mean(global, frames)}, {"e_mpjpe_mm", mean(local, frames)},
-            {"e_vel_mm_per_frame", mean(vel, vel_frames)}, {"e_acc_mm_per_frame2", mean(acc, acc_frames)},
-            {"action_rate_rad_per_step", acc_frames > 0 ? action_rate / acc_frames : 0.0}};
-  }
-};
+// The set's figures as eval.json holds them.
+nlohmann::json SetJson(const SetMetrics& m) {
+  return {{"clips", m.clips}, {"success_rate", m.success_rate}, {"frames", m.frames}, {"e_g_mpjpe_mm", m.e_g_mpjpe_mm},
+          {"e_mpjpe_mm", m.e_mpjpe_mm}, {"e_vel_mm_per_frame", m.e_vel_mm_per_frame}, {"e_acc_mm_per_frame2", m.e_acc_mm_per_frame2},
+          {"action_rate_rad_per_step", m.action_rate_rad_per_step}};
+}
 
 }  // namespace
 
@@ -79,23 +61,21 @@ int Evaluate(const EvalOptions& o) {
   progress.Finish();
 
   // Per clip, then the set (all clips, successful clips), then per body.
-  Totals all, ok;
+  MetricTotals all, ok;
   std::vector<double> body(nb, 0.0);
   std::string csv = "clip,split,label,frames,success,fail_frame,fail_time_s,fail_error_m,e_g_mpjpe_mm,e_mpjpe_mm,"
                     "e_vel_mm_per_frame,e_acc_mm_per_frame2,action_rate_rad_per_step\n";
   const double dt = task.robot.control_dt();
   for (const auto& r : results) {
     const ClipInfo& ci = lib.info(r.clip);
-    const EvalSums& s = r.sums;
-    all.Add(s);
-    if (s.failed == 0) ok.Add(s);
+    all.Add(r.sums);
+    if (r.sums.failed == 0) ok.Add(r.sums);
     for (int b = 0; b < nb; ++b) body[b] += r.body[b];
-    auto mm = [](double sum, double k) { return k > 0 ? 1000 * sum / k : 0.0; };
+    const ClipMetrics c = SummarizeClip(r.sums, dt);
     char line[512];
     std::snprintf(line, sizeof line, "%s,%s,%s,%.0f,%d,%.0f,%.3f,%.4f,%.2f,%.2f,%.3f,%.3f,%.4f\n", ci.name.c_str(), ci.split.c_str(),
-                  ci.label.c_str(), s.frames + 1, s.failed == 0, s.fail_frame, s.fail_frame >= 0 ? s.fail_frame * dt : -1.0,
-                  s.fail_error, mm(s.global, s.frames), mm(s.local, s.frames), mm(s.vel, s.vel_frames), mm(s.acc, s.acc_frames),
-                  s.acc_frames > 0 ? s.action_rate / s.acc_frames : 0.0);
+                  ci.label.c_str(), c.frames, c.success, c.fail_frame, c.fail_time_s, c.fail_error_m, c.e_g_mpjpe_mm,
+                  c.e_mpjpe_mm, c.e_vel_mm_per_frame, c.e_acc_mm_per_frame2, c.action_rate_rad_per_step);
     csv += line;
   }
   fs::create_directories(out_dir);
@@ -105,14 +85,14 @@ int Evaluate(const EvalOptions& o) {
   summary["motions"] = o.motions;
   summary["split"] = o.split.empty() ? "all" : o.split;
   summary["domain_randomization"] = o.dr;
-  summary["all"] = all.Json();
-  summary["successful"] = ok.Json();
+  const SetMetrics a = all.Summary(), s = ok.Summary();
+  summary["all"] = SetJson(a);
+  summary["successful"] = SetJson(s);
   const mjModel* m = shared->robot->model();
   for (int b = 0; b < nb; ++b)
-    summary["per_body_e_g_mpjpe_mm"][mj_id2name(m, mjOBJ_BODY, b + 1)] = all.frames > 0 ? 1000 * body[b] / all.frames : 0.0;
+    summary["per_body_e_g_mpjpe_mm"][mj_id2name(m, mjOBJ_BODY, b + 1)] = a.frames > 0 ? 1000 * body[b] / a.frames : 0.0;
   WriteTextAtomically(out_dir + "/eval.json", summary.dump(2));
 
-  const nlohmann::json a = all.Json(), s = ok.Json();
   const std::string label = o.label.empty() ? fs::path(o.policy).filename().string() : o.label;
   std::printf("\n%d clips (%s), %ld frames, DR %s; results in %s/eval.csv and eval.json\n\n", clips,
               o.split.empty() ? "all splits" : ("split " + o.split).c_str(), frames, o.dr ? "on" : "off", out_dir.c_str());
@@ -120,15 +100,14 @@ int Evaluate(const EvalOptions& o) {
   std::printf("|---|---|---|---|---|---|---|---|---|---|\n");
   std::printf("| Method | Succ ↑ | E_g-mpjpe ↓ | E_mpjpe ↓ | E_acc ↓ | E_vel ↓ | E_g-mpjpe ↓ | E_mpjpe ↓ | E_acc ↓ | E_vel ↓ |\n");
   char ok_cols[128] = " - | - | - | - ";  // no successful clip: nothing to average
-  if (ok.clips > 0)
-    std::snprintf(ok_cols, sizeof ok_cols, " %.1f | %.1f | %.2f | %.2f ", s["e_g_mpjpe_mm"].get<double>(),
-                  s["e_mpjpe_mm"].get<double>(), s["e_acc_mm_per_frame2"].get<double>(), s["e_vel_mm_per_frame"].get<double>());
-  std::printf("| %s | %.1f%% | %.1f | %.1f | %.2f | %.2f |%s|\n", label.c_str(), 100 * a["success_rate"].get<double>(),
-              a["e_g_mpjpe_mm"].get<double>(), a["e_mpjpe_mm"].get<double>(), a["e_acc_mm_per_frame2"].get<double>(),
-              a["e_vel_mm_per_frame"].get<double>(), ok_cols);
+  if (s.clips > 0)
+    std::snprintf(ok_cols, sizeof ok_cols, " %.1f | %.1f | %.2f | %.2f ", s.e_g_mpjpe_mm, s.e_mpjpe_mm, s.e_acc_mm_per_frame2,
+                  s.e_vel_mm_per_frame);
+  std::printf("| %s | %.1f%% | %.1f | %.1f | %.2f | %.2f |%s|\n", label.c_str(), 100 * a.success_rate, a.e_g_mpjpe_mm,
+              a.e_mpjpe_mm, a.e_acc_mm_per_frame2, a.e_vel_mm_per_frame, ok_cols);
   std::printf("\n(E_g-mpjpe, E_mpjpe in mm; E_acc in mm/frame^2; E_vel in mm/frame; frames at %.0f Hz)\n", 1.0 / dt);
   std::printf("smoothness (all sequences): mean |change of joint target| %.4f rad per step\n",
-              a["action_rate_rad_per_step"].get<double>());
+              a.action_rate_rad_per_step);
   return 0;
 }
 

@@ -52,6 +52,8 @@ struct Runner::EpisodeStats {
   std::vector<double> terms, reasons;
   double reward_sum = 0;
   long reward_count = 0;
+  double body_error_sum = 0;  // m, over the steps of the rollout (a per-step tracking measure)
+  long body_error_count = 0;
   long physics_resets = 0;
   double recent_length = 0, recent_return = 0;  // means over the last episodes (of every rank)
 };
@@ -237,6 +239,10 @@ void Runner::Collect(EpisodeStats* st) {
     for (int i = 0; i < n; ++i) {
       const float* info = v.info + static_cast<size_t>(i) * v.info_dim;
       st->physics_resets += info[sh.info_physics] > 0;
+      if (info[sh.info_physics] == 0) {
+        st->body_error_sum += info[sh.info_body_error];
+        ++st->body_error_count;
+      }
       if (info[sh.info_done] == 0) continue;
       ++st->episodes;
       st->time_outs += info[sh.info_time_out] > 0;
@@ -319,7 +325,7 @@ void Runner::Log(const std::string& line) {
 void Runner::WriteMetricsHeader(bool resume, int iteration) {
   const std::string path = run_dir_ + "/metrics.csv";
   std::vector<std::string> header = {"iteration", "env_steps", "samples_per_s", "collect_s", "learn_s", "mean_reward",
-                                     "episodes", "mean_episode_length", "mean_episode_return"};
+                                     "mean_body_error_m", "episodes", "mean_episode_length", "mean_episode_return"};
   for (int k = 0; k < kNumRewardTerms; ++k) header.push_back(std::string("rew/") + RewardTermName(k));
   header.push_back("term/time_out");
   for (int k = 0; k < kNumTerminationReasons; ++k) header.push_back(std::string("term/") + TerminationName(k));
@@ -353,7 +359,8 @@ void Runner::WriteMetricsHeader(bool resume, int iteration) {
 
 bool Runner::AggregateOverRanks(EpisodeStats* st, bool stop) {
   std::vector<double> v = {static_cast<double>(st->episodes), static_cast<double>(st->time_outs), st->length, st->ret,
-                           st->reward_sum, static_cast<double>(st->reward_count), static_cast<double>(st->physics_resets)};
+                           st->reward_sum, static_cast<double>(st->reward_count), static_cast<double>(st->physics_resets),
+                           st->body_error_sum, static_cast<double>(st->body_error_count)};
   v.insert(v.end(), st->terms.begin(), st->terms.end());
   v.insert(v.end(), st->reasons.begin(), st->reasons.end());
   double len_sum = 0, ret_sum = 0;
@@ -370,7 +377,9 @@ bool Runner::AggregateOverRanks(EpisodeStats* st, bool stop) {
   st->reward_sum = g[4];
   st->reward_count = static_cast<long>(g[5]);
   st->physics_resets = static_cast<long>(g[6]);
-  size_t k = 7;
+  st->body_error_sum = g[7];
+  st->body_error_count = static_cast<long>(g[8]);
+  size_t k = 9;
   for (double& x : st->terms) x = g[k++];
   for (double& x : st->reasons) x = g[k++];
   st->recent_length = g[k + 2] > 0 ? g[k] / g[k + 2] : std::nan("");
@@ -471,6 +480,7 @@ int Runner::Run(bool resume) {
     const double eps = std::max(1, st.episodes);
     std::vector<std::string> row = {std::to_string(it), std::to_string(env_steps_), Fmt(samples / (collect_s + learn_s)),
                                     Fmt(collect_s), Fmt(learn_s), Fmt(st.reward_sum / std::max(1L, st.reward_count)),
+                                    Fmt(st.body_error_count ? st.body_error_sum / st.body_error_count : std::nan("")),
                                     std::to_string(st.episodes), Fmt(st.recent_length), Fmt(st.recent_return)};
     for (int k = 0; k < kNumRewardTerms; ++k) row.push_back(Fmt(st.episodes ? st.terms[k] / eps : std::nan("")));
     row.push_back(Fmt(st.episodes ? st.time_outs / eps : std::nan("")));

@@ -136,9 +136,7 @@ std::shared_ptr<TrackingShared> MakeTrackingShared(const TrackingConfig& config,
   s->info_term0 = static_cast<int>(info.size());
   for (int t = 0; t < kNumTerminationReasons; ++t) add(std::string("term/") + TerminationName(t));
   s->info_eval0 = static_cast<int>(info.size());
-  for (const char* n : {"frames", "global", "local", "vel_frames", "vel", "acc_frames", "acc", "failed", "fail_frame",
-                        "fail_error", "unused"})
-    add(std::string("eval/") + n);
+  for (const char* n : EvalSums::kNames) add(std::string("eval/") + n);
   s->info_eval_body0 = static_cast<int>(info.size());
   const mjModel* m = s->robot->model();
   for (int b = 1; b < m->nbody; ++b) {
@@ -266,13 +264,7 @@ void TrackingEnv::StartEpisode() {
   ReadState();
   state_.qd_prev = state_.qd;
   if (eval) {
-    eval_ = EvalSums();
-    eval_frame_ = 0;
-    eval_body_.assign(state_.body_w.size() / 3, 0.0);
-    prev_sim_[0] = state_.body_w;
-    prev_ref_[0] = ref_.body_w;
-    prev_sim_[1] = state_.body_w;
-    prev_ref_[1] = ref_.body_w;
+    eval_.Start(state_.body_w, ref_.body_w, static_cast<size_t>(robot_.root_body() - 1));  // body_w starts at body 1
   }
   for (size_t f = 0; f < robot_.feet().size(); ++f) {
     prev_foot_xy_[2 * f] = d->xpos[3 * robot_.feet()[f]];
@@ -534,7 +526,8 @@ void TrackingEnv::Step(const float* action, const StepSlot& slot) {
     }
     info[shared_->info_body_error] = static_cast<float>(MeanBodyError(state_.body_w, ref_.body_w));
     reason = CheckTermination(state_, ref_, cfg_.termination, cfg_.eval_mode());
-    if (cfg_.eval_mode()) AccumulateEval(reason != kTermNone);
+    if (cfg_.eval_mode())
+      eval_.AddFrame(state_.body_w, ref_.body_w, state_.action, state_.action_prev, cfg_.robot.action_scale, reason != kTermNone);
     const double duration = shared_->motions->duration(clip_);
     const int max_steps = static_cast<int>(std::lround(cfg_.max_episode_s / dt));
     time_out = reason == kTermNone && (time_ >= duration - 1e-9 || (!cfg_.eval_mode() && steps_ >= max_steps));
@@ -567,12 +560,10 @@ void TrackingEnv::Step(const float* action, const StepSlot& slot) {
     for (int t = 0; t < kNumRewardTerms; ++t) info[shared_->info_rew0 + t] = static_cast<float>(episode_terms_[t]);
     if (reason != kTermNone) info[shared_->info_term0 + reason] = 1;
     if (cfg_.eval_mode()) {
-      if (reason == kTermPhysics && eval_.failed == 0) {
-        eval_.failed = 1;
-        eval_.fail_frame = ok ? eval_frame_ : eval_frame_ + 1;  // a bad reward: that frame was counted
-      }
-      eval_.Write(info + shared_->info_eval0);
-      for (size_t b = 0; b < eval_body_.size(); ++b) info[shared_->info_eval_body0 + b] = static_cast<float>(eval_body_[b]);
+      if (reason == kTermPhysics) eval_.MarkFailed(ok ? eval_.frame() : eval_.frame() + 1);  // a bad reward: that frame was counted
+      eval_.sums().Write(info + shared_->info_eval0);
+      const std::vector<double>& body = eval_.body_error_sums();
+      for (size_t b = 0; b < body.size(); ++b) info[shared_->info_eval_body0 + b] = static_cast<float>(body[b]);
     }
     pending_clip_ = clip_;
     pending_fraction_ = std::min(1.0, fraction);
@@ -581,64 +572,6 @@ void TrackingEnv::Step(const float* action, const StepSlot& slot) {
   }
   PartTimer timer(shared_->time_parts, &times_.observations);
   WriteObservations(slot);
-}
-
-void EvalSums::Write(float* out) const {
-  const double v[kCount] = {frames, global, local, vel_frames, vel, acc_frames, acc, failed, fail_frame, fail_error, action_rate};
-  for (int k = 0; k < kCount; ++k) out[k] = static_cast<float>(v[k]);
-}
-
-void TrackingEnv::AccumulateEval(bool failed) {
-  const std::vector<double>& p = state_.body_w;
-  const std::vector<double>& q = ref_.body_w;
-  const size_t nb = p.size() / 3;
-  auto norm3 = [](double x, double y, double z) { return std::sqrt(x * x + y * y + z * z); };
-  const size_t r = 3 * static_cast<size_t>(robot_.root_body() - 1);  // body_w starts at body 1
-  ++eval_frame_;
-  double g = 0, l = 0;
-  for (size_t b = 0; b < nb; ++b) {
-    const double e = norm3(p[3 * b] - q[3 * b], p[3 * b + 1] - q[3 * b + 1], p[3 * b + 2] - q[3 * b + 2]);
-    g += e;
-    eval_body_[b] += e;
-    // Root-relative positions.
-    l += norm3(p[3 * b] - p[r] - (q[3 * b] - q[r]), p[3 * b + 1] - p[r + 1] - (q[3 * b + 1] - q[r + 1]),
-               p[3 * b + 2] - p[r + 2] - (q[3 * b + 2] - q[r + 2]));
-  }
-  eval_.frames += 1;
-  eval_.global += g / nb;
-  eval_.local += l / nb;
-  // prev_[0] = frame t-1, prev_[1] = frame t-2.
-  double v = 0, a = 0;
-  for (size_t k = 0; k < 3 * nb; k += 3) {
-    v += norm3(p[k] - prev_sim_[0][k] - (q[k] - prev_ref_[0][k]), p[k + 1] - prev_sim_[0][k + 1] - (q[k + 1] - prev_ref_[0][k + 1]),
-               p[k + 2] - prev_sim_[0][k + 2] - (q[k + 2] - prev_ref_[0][k + 2]));
-    if (eval_frame_ >= 2) {
-      double d[3];
-      for (int i = 0; i < 3; ++i)
-        d[i] = (prev_sim_[1][k + i] - 2 * prev_sim_[0][k + i] + p[k + i]) - (prev_ref_[1][k + i] - 2 * prev_ref_[0][k + i] + q[k + i]);
-      a += norm3(d[0], d[1], d[2]);
-    }
-  }
-  eval_.vel_frames += 1;
-  eval_.vel += v / nb;
-  // The acceleration at frame t-1 needs frames t-2, t-1, t: it exists from frame 2 on, for frame t-1 >= 1.
-  if (eval_frame_ >= 2) {
-    eval_.acc_frames += 1;
-    eval_.acc += a / nb;
-    // Joint-target change per control step (the first step's jump from the zero action is left out).
-    double rate = 0;
-    for (size_t j = 0; j < state_.action.size(); ++j) rate += std::abs(state_.action[j] - state_.action_prev[j]);
-    eval_.action_rate += cfg_.robot.action_scale * rate / std::max<size_t>(1, state_.action.size());
-  }
-  if (failed && eval_.failed == 0) {
-    eval_.failed = 1;
-    eval_.fail_frame = eval_frame_;
-    eval_.fail_error = MeanBodyError(p, q);
-  }
-  prev_sim_[1].swap(prev_sim_[0]);
-  prev_ref_[1].swap(prev_ref_[0]);
-  prev_sim_[0] = p;
-  prev_ref_[0] = q;
 }
 
 void TrackingEnv::AfterStep() {

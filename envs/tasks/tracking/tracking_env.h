@@ -12,6 +12,7 @@
 #include "envs/core/spec.h"
 #include "envs/randomization/randomizer.h"
 #include "envs/robot/pd_controller.h"
+#include "envs/tasks/tracking/h2o_metrics.h"
 #include "envs/tasks/tracking/observations.h"
 #include "envs/tasks/tracking/rewards.h"
 #include "envs/tasks/tracking/tracking_config.h"
@@ -34,7 +35,7 @@ struct TrackingShared {
   bool time_parts = false;  // benchmark instrumentation
   int info_done = 0, info_time_out = 0, info_length = 0, info_return = 0, info_progress = 0, info_clip = 0,
       info_physics = 0, info_body_error = 0, info_hand_push = 0, info_rew0 = 0, info_term0 = 0;
-  // Evaluation mode: H2O metric sums of the finished episode (see EvalSums), then per-body error sums.
+  // Evaluation mode: H2O metric sums of the finished episode (EvalSums::kNames), then per-body error sums.
   int info_eval0 = 0, info_eval_body0 = 0;
 };
 
@@ -48,21 +49,6 @@ std::shared_ptr<TrackingShared> MakeTrackingShared(const TrackingConfig& config,
 struct StepTimes {
   double physics = 0, observations = 0, rewards = 0, resets = 0;  // seconds
   double mj_step = 0;  // the part of `physics` inside mj_step itself (the rest: PD, pushes, kinematics)
-};
-
-// H2O's metrics accumulated over one evaluation episode (positions in m; frame 0 is dropped).
-struct EvalSums {
-  double frames = 0;        // frames with a position error (1 .. end)
-  double global = 0;        // sum over frames of the mean body-position error, world frame
-  double local = 0;         // the same after subtracting the root position
-  double vel_frames = 0, vel = 0;  // |dp - dp*| per frame (frame-to-frame differences)
-  double acc_frames = 0, acc = 0;  // |(p[t-1] - 2 p[t] + p[t+1]) - same*|
-  double failed = 0;        // 1 when the H2O criterion ended the clip
-  double fail_frame = -1;   // frame index of the failure
-  double fail_error = 0;    // mean body error at the failure (m)
-  double action_rate = 0;   // sum over frames 2.. (acc_frames of them) of mean_j |q*_t - q*_t-1| (rad): smoothness
-  static constexpr int kCount = 11;
-  void Write(float* out) const;
 };
 
 class TrackingEnv : public Env {
@@ -142,11 +128,7 @@ class TrackingEnv : public Env {
   double pending_fraction_ = 0;
   long physics_resets_ = 0;
   StepTimes times_;
-  // Evaluation: sums, per-body error sums, and the last two frames of sim and reference body positions.
-  void AccumulateEval(bool failed);
-  EvalSums eval_;
-  std::vector<double> eval_body_, prev_sim_[2], prev_ref_[2];
-  int eval_frame_ = 0;
+  H2oMetrics eval_;  // evaluation mode only
 };
 
 // A pool of tracking envs; env i seeds its RNG from (seed, first_env_index + i). A training process of a

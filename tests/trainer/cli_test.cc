@@ -1,0 +1,107 @@
+// Every subcommand of the binary that no other test drives, run once through the binary: exit statuses and
+// what they print. (train, distill, eval, export, clean, motion synth/import/retarget/merge have their own
+// tests.)
+#include <filesystem>
+
+#include <gtest/gtest.h>
+
+#include "envs/common/files.h"
+#include "motion_data/motion_dataset.h"
+#include "test_util.h"
+
+namespace fs = std::filesystem;
+
+namespace mimicpool {
+namespace {
+
+using ::mimicpool::testing::RunCommand;
+
+class Cli : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    root_ = ::mimicpool::testing::FreshSuiteDir("cli");
+    data_ = root_ + "/stand.h5";
+    std::string out;
+    ASSERT_EQ(RunCommand(Bin() + " motion synth --kinds stand --clips-per-kind 2 --no-infeasible --out " + data_, &out), 0) << out;
+  }
+  static void TearDownTestSuite() { fs::remove_all(root_); }
+  static std::string Bin() { return std::string(MIMICPOOL_BINARY) + " -j2"; }
+  static std::string Robot() { return " --robot " + ResolveDataPath("configs/robots/g1.toml"); }
+  static std::string root_, data_;
+};
+std::string Cli::root_, Cli::data_;
+
+TEST_F(Cli, RobotHoldPassesOnTheShippedModelAndFailsWithUnstableControl) {
+  std::string out;
+  EXPECT_EQ(RunCommand(Bin() + " robot hold" + Robot(), &out), 0) << out;
+  EXPECT_NE(out.find("check 1 PASSED"), std::string::npos) << out;
+  // Explicit PD at 5 ms rings (robot_checks_test has the same case on the library): exit status 1.
+  EXPECT_EQ(RunCommand(Bin() + " robot hold" + Robot() + " --set physics.timestep=0.005 --set physics.decimation=4", &out), 1)
+      << out;
+  EXPECT_NE(out.find("check 1 FAILED"), std::string::npos) << out;
+  EXPECT_NE(out.find("check 1 failed (see the table above)"), std::string::npos) << out;
+}
+
+TEST_F(Cli, RobotInfoListsTheJoints) {
+  std::string out;
+  ASSERT_EQ(RunCommand(Bin() + " robot info" + Robot(), &out), 0) << out;
+  EXPECT_NE(out.find("left_knee_joint"), std::string::npos) << out;
+  EXPECT_NE(out.find("memory per mjData"), std::string::npos) << out;
+}
+
+TEST_F(Cli, EnvLayoutPrintsEveryGroupWithOffsets) {
+  std::string out;
+  ASSERT_EQ(RunCommand(Bin() + " env layout --task " + ResolveDataPath("configs/tasks/teacher_quickstart.toml") + " --motions " +
+                           data_,
+                       &out),
+            0)
+      << out;
+  for (const char* s : {"teacher", "future_reference", "joint_pos", "proprio"}) EXPECT_NE(out.find(s), std::string::npos) << s << "\n" << out;
+}
+
+TEST_F(Cli, MotionCheckExitsOneOnABrokenClipAndNamesIt) {
+  std::string out;
+  EXPECT_EQ(RunCommand(Bin() + " motion check" + Robot() + " " + data_, &out), 0) << out;
+  MotionDataset ds = ReadDataset(data_);
+  ASSERT_GE(ds.clips.size(), 2u);
+  for (int k = 0; k < 4; ++k) ds.clips[1].root_quat[4 * 3 + k] = 0.0;  // frame 3: a zero quaternion
+  const std::string broken = root_ + "/broken.h5";
+  WriteDataset(broken, ds);
+  EXPECT_EQ(RunCommand(Bin() + " motion check" + Robot() + " " + broken, &out), 1) << out;
+  EXPECT_NE(out.find(ds.clips[1].name), std::string::npos) << out;
+  EXPECT_NE(out.find("quaternion"), std::string::npos) << out;
+}
+
+// Each benchmark runs briefly and prints its table (its figures are timings: not asserted).
+TEST_F(Cli, EveryBenchPrintsItsTable) {
+  const std::string smoke = ResolveDataPath("tests/testdata/teacher_smoke.toml");
+  const std::string small = " --set ppo.num_envs=8 --set ppo.steps_per_env=4 --set 'motion.datasets=[\"" + data_ + "\"]'";
+  struct Case {
+    std::string command, expect;
+  };
+  std::vector<Case> cases = {
+      {" bench physics" + Robot() + " --threads 2 --seconds 0.1", "efficiency"},
+      {" bench motion" + Robot() + " --envs 16 --rounds 5 " + data_, "queries"},
+      {" bench env --task " + ResolveDataPath("configs/tasks/teacher_quickstart.toml") + " --motions " + data_ +
+           " --envs 4 --steps 20 --threads 2",
+       "env-steps/s"},
+      {" bench train --config " + smoke + " --iterations 1" + small, "samples/s"},
+      {" bench dist --config " + smoke + " --processes 2 --iterations 1" + small, "samples/s"},
+  };
+  const std::string ref = ReferenceDir();
+  if (!ref.empty())
+    cases.push_back({" bench retarget --skeleton " + ResolveDataPath("configs/retarget/bandai.toml") + " --repeat 1 " + ref +
+                         "/motions/bandai2/dataset-2_raise-up-both-hands_normal_001.bvh",
+                     "frames/s"});
+  else
+    std::printf("MIMICPOOL_REFERENCE is unset: bench retarget (it needs a BVH file) is not run\n");
+  for (const Case& c : cases) {
+    std::string out;
+    EXPECT_EQ(RunCommand(Bin() + c.command, &out), 0) << c.command << "\n" << out;
+    EXPECT_NE(out.find(c.expect), std::string::npos) << c.command << ": no '" << c.expect << "' in\n" << out;
+    EXPECT_NE(out.find("|"), std::string::npos) << c.command << ": no table in\n" << out;
+  }
+}
+
+}  // namespace
+}  // namespace mimicpool
