@@ -89,18 +89,24 @@ void H2oMetrics::MarkFailed(double frame) {
   sums_.fail_frame = frame;
 }
 
+ErrorMeans MeansOf(const EvalSums& s) {
+  ErrorMeans m;
+  m.e_g_mpjpe_mm = MeanMm(s.global, s.frames);
+  m.e_mpjpe_mm = MeanMm(s.local, s.frames);
+  m.e_vel_mm_per_frame = MeanMm(s.vel, s.vel_frames);
+  m.e_acc_mm_per_frame2 = MeanMm(s.acc, s.acc_frames);
+  m.action_rate_rad_per_step = s.acc_frames > 0 ? s.action_rate / s.acc_frames : 0.0;
+  return m;
+}
+
 ClipMetrics SummarizeClip(const EvalSums& s, double dt) {
   ClipMetrics c;
+  static_cast<ErrorMeans&>(c) = MeansOf(s);
   c.frames = s.frames + 1;
   c.success = s.failed == 0;
   c.fail_frame = s.fail_frame;
   c.fail_time_s = s.fail_frame >= 0 ? s.fail_frame * dt : -1.0;
   c.fail_error_m = s.fail_error;
-  c.e_g_mpjpe_mm = MeanMm(s.global, s.frames);
-  c.e_mpjpe_mm = MeanMm(s.local, s.frames);
-  c.e_vel_mm_per_frame = MeanMm(s.vel, s.vel_frames);
-  c.e_acc_mm_per_frame2 = MeanMm(s.acc, s.acc_frames);
-  c.action_rate_rad_per_step = s.acc_frames > 0 ? s.action_rate / s.acc_frames : 0.0;
   return c;
 }
 
@@ -119,14 +125,10 @@ void MetricTotals::Add(const EvalSums& s) {
 
 SetMetrics MetricTotals::Summary() const {
   SetMetrics m;
+  static_cast<ErrorMeans&>(m) = MeansOf(sum_);
   m.clips = clips_;
   m.success_rate = clips_ ? static_cast<double>(successes_) / clips_ : 0.0;
   m.frames = sum_.frames;
-  m.e_g_mpjpe_mm = MeanMm(sum_.global, sum_.frames);
-  m.e_mpjpe_mm = MeanMm(sum_.local, sum_.frames);
-  m.e_vel_mm_per_frame = MeanMm(sum_.vel, sum_.vel_frames);
-  m.e_acc_mm_per_frame2 = MeanMm(sum_.acc, sum_.acc_frames);
-  m.action_rate_rad_per_step = sum_.acc_frames > 0 ? sum_.action_rate / sum_.acc_frames : 0.0;
   return m;
 }
 

@@ -50,20 +50,24 @@ class H2oMetrics {
   int frame_ = 0;
 };
 
+// The per-frame means of a clip or a set of clips (a set's are frame-weighted over all its frames).
+struct ErrorMeans {
+  double e_g_mpjpe_mm = 0, e_mpjpe_mm = 0, e_vel_mm_per_frame = 0, e_acc_mm_per_frame2 = 0, action_rate_rad_per_step = 0;
+};
+ErrorMeans MeansOf(const EvalSums& s);  // zeros where there are no frames
+
 // One clip's row of eval.csv.
-struct ClipMetrics {
+struct ClipMetrics : ErrorMeans {
   double frames = 0;  // including frame 0
   bool success = false;
   double fail_frame = -1, fail_time_s = -1, fail_error_m = 0;
-  double e_g_mpjpe_mm = 0, e_mpjpe_mm = 0, e_vel_mm_per_frame = 0, e_acc_mm_per_frame2 = 0, action_rate_rad_per_step = 0;
 };
 ClipMetrics SummarizeClip(const EvalSums& s, double control_dt_s);
 
 // A set of clips ("All sequences" or "Successful sequences"): frame-weighted means over all their frames.
-struct SetMetrics {
+struct SetMetrics : ErrorMeans {
   int clips = 0;
   double success_rate = 0, frames = 0;
-  double e_g_mpjpe_mm = 0, e_mpjpe_mm = 0, e_vel_mm_per_frame = 0, e_acc_mm_per_frame2 = 0, action_rate_rad_per_step = 0;
 };
 
 class MetricTotals {
