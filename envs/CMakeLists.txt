@@ -41,6 +41,7 @@ add_library(mimicpool_tasks
   tasks/tracking/rewards.cc
   tasks/tracking/h2o_metrics.cc
   tasks/tracking/tracking_env.cc
+  tasks/tracking/tracking_env_state.cc
   tasks/env_cli.cc)
 target_link_libraries(mimicpool_tasks
   PUBLIC mimicpool_pool mimicpool_randomization mimicpool_motion
