@@ -14,16 +14,17 @@ target_link_libraries(mimicpool_mujoco
   PUBLIC mujoco_lib mimicpool_common
   PRIVATE mimicpool_warnings)
 
-# envs/robot: robot config resolved against the model, PD control, model checks and physics bench.
+# envs/robot: robot config resolved against the model, PD control, the shared robot simulation, model checks
+# and physics bench.
 add_library(mimicpool_robot
   robot/robot_config.cc
   robot/robot.cc
   robot/pd_controller.cc
+  robot/robot_sim.cc
   robot/robot_checks.cc
-  robot/physics_bench.cc
-  robot/robot_cli.cc)
+  robot/physics_bench.cc)
 target_link_libraries(mimicpool_robot
-  PUBLIC mimicpool_mujoco Eigen3::Eigen CLI11::CLI11
+  PUBLIC mimicpool_mujoco Eigen3::Eigen
   PRIVATE mimicpool_warnings Threads::Threads)
 
 # envs/core: the generic pool (knows nothing of tasks).
@@ -34,15 +35,19 @@ target_link_libraries(mimicpool_pool PUBLIC mimicpool_common TBB::tbb PRIVATE mi
 add_library(mimicpool_randomization randomization/randomizer.cc)
 target_link_libraries(mimicpool_randomization PUBLIC mimicpool_robot PRIVATE mimicpool_warnings)
 
-# envs/tasks: the motion-tracking task and its commands.
+# envs/tasks: the task interface and registry, the tasks (tracking, stand).
 add_library(mimicpool_tasks
+  tasks/task.cc
+  tasks/task_registry.cc
+  tasks/obs_layout.cc
+  tasks/h2o_metrics.cc
   tasks/tracking/tracking_config.cc
   tasks/tracking/observations.cc
   tasks/tracking/rewards.cc
-  tasks/tracking/h2o_metrics.cc
   tasks/tracking/tracking_env.cc
   tasks/tracking/tracking_env_state.cc
-  tasks/env_cli.cc)
+  tasks/tracking/tracking_task.cc
+  tasks/stand/stand_task.cc)
 target_link_libraries(mimicpool_tasks
   PUBLIC mimicpool_pool mimicpool_randomization mimicpool_motion
   PRIVATE mimicpool_warnings nlohmann_json::nlohmann_json)

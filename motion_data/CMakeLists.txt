@@ -7,20 +7,22 @@ target_link_libraries(mimicpool_motion_io
 
 # (more motion_data targets are added below by other work)
 
-# motion_data: kinematics, the motion library, import, checks, the generated default dataset, CLI.
+# motion_data: kinematics, the motion library, import, checks, the generated default dataset, BVH retargeting.
 add_library(mimicpool_motion
   motion_kinematics.cc
   motion_library.cc
   g1_csv.cc
   motion_check.cc
   motion_synth.cc
+  synth/synth_context.cc
+  synth/leg_solver.cc
+  synth/upper_body_kinds.cc
+  synth/gait_kinds.cc
   clean_report.cc
   retarget/bvh.cc
   retarget/skeleton_map.cc
   retarget/body_ik.cc
   retarget/foot_contacts.cc
-  retarget/retargeter.cc
-  retarget/retarget_cli.cc
-  motion_cli.cc)
+  retarget/retargeter.cc)
 target_link_libraries(mimicpool_motion PUBLIC mimicpool_motion_io mimicpool_robot
   PRIVATE nlohmann_json::nlohmann_json mimicpool_warnings)

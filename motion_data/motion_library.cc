@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "envs/common/error.h"
+#include "envs/common/random.h"
 #include "envs/mujoco/quat.h"
 #include "motion_data/motion_dataset.h"
 
@@ -121,8 +122,7 @@ void MotionLibrary::Query(int clip, double t, MotionFrame* out, unsigned fields)
     Lerp(&k.point_pos_w[3 * np * i0], &k.point_pos_w[3 * np * i1], s, 3 * np, out->point_pos_w.data());
 }
 
-void MotionLibrary::QueryBatch(const int* clips, const double* times, int n, MotionFrame* out,
-                               unsigned fields) const {
+void MotionLibrary::QueryBatch(const int* clips, const double* times, int n, MotionFrame* out, unsigned fields) const {
   for (int i = 0; i < n; ++i) Query(clips[i], times[i], &out[i], fields);
 }
 
@@ -146,8 +146,10 @@ int MotionLibrary::SampleClip(std::mt19937_64& rng) const {
 
 void MotionLibrary::ReportEpisode(int clip, double completed_fraction) {
   double& d = difficulty_[clip];
-  if (completed_fraction <= options_.fail_fraction) d *= options_.difficulty_up;
-  else if (completed_fraction >= options_.success_fraction) d *= options_.difficulty_down;
+  if (completed_fraction <= options_.fail_fraction)
+    d *= options_.difficulty_up;
+  else if (completed_fraction >= options_.success_fraction)
+    d *= options_.difficulty_down;
   d = std::clamp(d, options_.difficulty_min, options_.difficulty_max);
   RebuildCdf();
 }

@@ -27,22 +27,22 @@ struct MotionLibraryOptions {
 
 // What a query fills. Sized by MotionLibrary::MakeFrame(); reused without allocation.
 struct MotionFrame {
-  double root_pos[3], root_quat[4];            // w-first
+  double root_pos[3], root_quat[4];  // w-first
   double root_lin_vel_w[3], root_ang_vel_w[3];
-  std::vector<double> joint_pos, joint_vel;    // (J)
-  std::vector<double> body_pos_w;              // (B, 3)
-  std::vector<double> body_quat_w;             // (B, 4)
-  std::vector<double> body_lin_vel_w;          // (B, 3)
-  std::vector<double> point_pos_w;             // (K, 3)
+  std::vector<double> joint_pos, joint_vel;  // (J)
+  std::vector<double> body_pos_w;            // (B, 3)
+  std::vector<double> body_quat_w;           // (B, 4)
+  std::vector<double> body_lin_vel_w;        // (B, 3)
+  std::vector<double> point_pos_w;           // (K, 3)
 };
 
 // Which parts of a MotionFrame a query fills (the rest is left as it was): queries for future frames
 // of the observation need far less than the full state.
 enum MotionFields : unsigned {
-  kRoot = 1,         // root pos, quat, lin/ang velocity
-  kJoints = 2,       // joint pos and vel
-  kBodies = 4,       // body pos, quat, lin vel
-  kPoints = 8,       // key-point positions
+  kRoot = 1,    // root pos, quat, lin/ang velocity
+  kJoints = 2,  // joint pos and vel
+  kBodies = 4,  // body pos, quat, lin vel
+  kPoints = 8,  // key-point positions
   kAllFields = 15,
 };
 
@@ -98,10 +98,5 @@ class MotionLibrary {
   std::vector<ClipInfo> infos_;
   std::vector<double> difficulty_, boost_, cdf_;
 };
-
-// Uniform double in [0, 1) from a 64-bit engine, identical on every platform (std's distributions are not
-// specified bit for bit).
-inline double Uniform01(std::mt19937_64& rng) { return (rng() >> 11) * (1.0 / 9007199254740992.0); }
-inline double UniformRange(std::mt19937_64& rng, double lo, double hi) { return lo + (hi - lo) * Uniform01(rng); }
 
 }  // namespace mimicpool

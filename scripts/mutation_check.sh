@@ -30,9 +30,9 @@ SLOW='EnvPool.RandomActionsNeverPutNaNInAnyBuffer|DistributedLearning.TwoRanksLe
 # figures depend on.
 MUTANTS=(
   "no-optimiser-step|trainer/torch/ppo.cc|      optimizer_.step();|      // optimizer_.step();"
-  "mpjpe-from-global|envs/tasks/tracking/h2o_metrics.cc|    l += Norm3(p[3 * b] - p[r] - (q[3 * b] - q[r]),|    l += e; (void)Norm3(p[3 * b] - p[r] - (q[3 * b] - q[r]),"
-  "key-body-reward-sign|envs/tasks/tracking/rewards.cc|  t[kRewKeyBody] = std::exp(|  t[kRewKeyBody] = -std::exp("
-  "rl-kl-without-kl|trainer/torch/runner.cc|: lambda * kl;|: 0.0 * kl;"
+  "mpjpe-from-global|envs/tasks/h2o_metrics.cc|    l += Norm3(p[3 * b] - p[r] - (q[3 * b] - q[r]),|    l += e; (void)Norm3(p[3 * b] - p[r] - (q[3 * b] - q[r]),"
+  "key-body-reward-sign|envs/tasks/tracking/rewards.cc|  return std::exp(-in.p.key_body_scale * dp);|  return -std::exp(-in.p.key_body_scale * dp);"
+  "rl-kl-without-kl|trainer/torch/runner_distill.cc|: l * kl;|: 0.0 * kl;"
   "resume-skips-rng|trainer/torch/runner_checkpoint.cc|    gen.set_state(get(local, \"generator\"));|    (void)get(local, \"generator\");"
 )
 

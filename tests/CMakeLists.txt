@@ -25,7 +25,8 @@ mimicpool_test(motion_tests motion_data/motion_kinematics_test.cc)
 target_link_libraries(motion_tests PRIVATE mimicpool_motion)
 mimicpool_test(motion_check_tests motion_data/motion_check_test.cc)
 target_link_libraries(motion_check_tests PRIVATE mimicpool_motion)
-mimicpool_test(tracking_tests envs/tracking_rewards_test.cc envs/tracking_env_test.cc envs/h2o_metrics_test.cc)
+mimicpool_test(tracking_tests envs/tracking_rewards_test.cc envs/tracking_env_test.cc envs/h2o_metrics_test.cc
+  envs/task_test.cc)
 target_link_libraries(tracking_tests PRIVATE mimicpool_tasks)
 mimicpool_test(retarget_tests motion_data/retarget_test.cc)
 target_link_libraries(retarget_tests PRIVATE mimicpool_motion)
@@ -43,3 +44,6 @@ target_link_libraries(distributed_tests PRIVATE mimicpool_trainer mimicpool_moti
 
 mimicpool_test(cli_tests trainer/cli_test.cc)
 target_link_libraries(cli_tests PRIVATE mimicpool_motion_io)
+
+# Includes point one way (docs/architecture.md's layers).
+add_test(NAME Layers.IncludesPointOneWay COMMAND bash ${CMAKE_SOURCE_DIR}/scripts/check_layers.sh ${CMAKE_SOURCE_DIR})

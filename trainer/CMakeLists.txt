@@ -1,5 +1,5 @@
-# trainer/: the only module that uses LibTorch. Its torch-free headers (trainer.h, train_config.h,
-# trainer_cli.h) are what the rest of the binary includes; torch include paths stay PRIVATE here.
+# trainer/: the only module that uses LibTorch. Its torch-free headers (trainer.h, train_config.h) are what
+# the commands (trainer/cli/) include; torch include paths stay PRIVATE here.
 find_package(Torch REQUIRED)
 # Multi-process training: LibTorch's c10d with the Gloo backend (headers from libgloo-dev).
 find_library(GLOO_LIBRARY gloo REQUIRED)
@@ -7,11 +7,13 @@ find_path(GLOO_INCLUDE_DIR gloo/algorithm.h REQUIRED)
 
 add_library(mimicpool_trainer
   train_config.cc
-  trainer_cli.cc
   torch/policy.cc
   torch/ppo.cc
   torch/runner.cc
   torch/runner_checkpoint.cc
+  torch/runner_distill.cc
+  torch/runner_mining.cc
+  torch/episode_stats.cc
   torch/train.cc
   torch/export.cc
   torch/clip_player.cc
@@ -23,10 +25,21 @@ add_library(mimicpool_trainer
 # c10d's Gloo headers are compiled in only where this is defined.
 set_source_files_properties(torch/distributed.cc PROPERTIES COMPILE_DEFINITIONS USE_C10D_GLOO)
 target_link_libraries(mimicpool_trainer
-  PUBLIC mimicpool_tasks CLI11::CLI11
+  PUBLIC mimicpool_tasks
   PRIVATE ${TORCH_LIBRARIES} ${GLOO_LIBRARY} nlohmann_json::nlohmann_json mimicpool_warnings)
 # Torch's own headers warn under -Wextra; they are third-party.
 target_include_directories(mimicpool_trainer SYSTEM PRIVATE ${TORCH_INCLUDE_DIRS})
 
+# trainer/cli: every command of the binary (one place; the domain libraries hold no CLI code).
+add_library(mimicpool_cli
+  cli/robot_cli.cc
+  cli/motion_cli.cc
+  cli/retarget_cli.cc
+  cli/env_cli.cc
+  cli/trainer_cli.cc)
+target_link_libraries(mimicpool_cli
+  PUBLIC mimicpool_trainer mimicpool_tasks mimicpool_motion mimicpool_robot CLI11::CLI11
+  PRIVATE nlohmann_json::nlohmann_json mimicpool_warnings)
+
 add_executable(mimicpool main.cc)
-target_link_libraries(mimicpool PRIVATE mimicpool_trainer mimicpool_robot mimicpool_motion mimicpool_tasks mimicpool_warnings)
+target_link_libraries(mimicpool PRIVATE mimicpool_cli mimicpool_warnings)

@@ -1,17 +1,18 @@
 // mimicpool: one binary, subcommands contributed by each module.
+#include <unistd.h>
+
 #include <cstdio>
 #include <cstdlib>
 #include <exception>
-#include <unistd.h>
 
-#include "envs/common/commands.h"
 #include "envs/common/error.h"
 #include "envs/common/threads.h"
 #include "envs/mujoco/mj_util.h"
-#include "envs/robot/robot_cli.h"
-#include "envs/tasks/env_cli.h"
-#include "motion_data/motion_cli.h"
-#include "trainer/trainer_cli.h"
+#include "trainer/cli/commands.h"
+#include "trainer/cli/env_cli.h"
+#include "trainer/cli/motion_cli.h"
+#include "trainer/cli/robot_cli.h"
+#include "trainer/cli/trainer_cli.h"
 
 int main(int argc, char** argv) {
   using namespace mimicpool;
@@ -25,8 +26,7 @@ int main(int argc, char** argv) {
   CLI::App app{"mimicpool: GPU-free training of humanoid whole-body motion-tracking controllers"};
   app.require_subcommand(1);
   int threads = 0;
-  app.add_option("-j,--threads", threads,
-                 "worker threads for every pool (TBB, LibTorch, OpenBLAS); 0 = all cores")
+  app.add_option("-j,--threads", threads, "worker threads for every pool (TBB, LibTorch, OpenBLAS); 0 = all cores")
       ->capture_default_str();
   CLI::App* bench = app.add_subcommand("bench", "benchmarks that print figures");
   bench->require_subcommand(1);

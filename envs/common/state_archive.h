@@ -3,6 +3,8 @@
 
 #include <cstdint>
 #include <cstring>
+#include <random>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -46,5 +48,27 @@ class StateArchive {
   const std::string* in_ = nullptr;
   size_t pos_ = 0;
 };
+
+// An env's whole state: its random engine as text, a newline, then the fields `serialize(ar)` describes.
+template <typename F>
+std::string SaveEnvState(const std::mt19937_64& rng, F&& serialize) {
+  std::ostringstream text;
+  text << rng;
+  std::string out = text.str() + '\n';
+  StateArchive ar(&out);
+  serialize(ar);
+  return out;
+}
+template <typename F>
+void LoadEnvState(const std::string& state, int env_index, std::mt19937_64* rng, F&& serialize) {
+  const size_t newline = state.find('\n');
+  if (newline == std::string::npos) throw Error("env " + std::to_string(env_index) + " state: bad RNG state");
+  std::istringstream text(state.substr(0, newline));
+  text >> *rng;
+  if (!text) throw Error("env " + std::to_string(env_index) + " state: bad RNG state");
+  const std::string body = state.substr(newline + 1);
+  StateArchive ar(body);
+  serialize(ar);
+}
 
 }  // namespace mimicpool

@@ -1,14 +1,16 @@
 #include "envs/randomization/randomizer.h"
 
+#include <algorithm>
 #include <cmath>
 
 #include "envs/common/error.h"
+#include "envs/common/random.h"
+#include "envs/common/state_archive.h"
 
 namespace mimicpool {
 namespace {
 
-inline double U(std::mt19937_64& rng) { return (rng() >> 11) * (1.0 / 9007199254740992.0); }
-inline double Draw(const RangeTerm& t, std::mt19937_64& rng) { return t.low + (t.high - t.low) * U(rng); }
+inline double Draw(const RangeTerm& t, std::mt19937_64& rng) { return UniformRange(rng, t.low, t.high); }
 
 RangeTerm ParseTerm(const ConfigSection& s, const std::string& name, const RangeTerm& fallback) {
   const ConfigSection t = s.Sub(name);
@@ -69,11 +71,15 @@ void WriteDrObservation(const DrSample& s, double substep_dt, float* out) {
 
 Randomizer::Randomizer(const DrConfig& config, const Robot& robot) : config_(config), robot_(robot) {
   const mjModel* m = robot.model();
-  for (const std::string& name : config.hand_bodies) {
+  for (const std::string& name : config.hand_bodies.empty() ? robot.config().hands : config.hand_bodies) {
     const int b = mj_name2id(m, mjOBJ_BODY, name.c_str());
     if (b < 0) throw Error("domain_randomization.hand_bodies: \"" + name + "\": the model has no such body");
     hand_bodies_.push_back(b);
   }
+  if (config.hand_push_interval.enabled && hand_bodies_.empty())
+    throw Error(
+        "domain_randomization.hand_push_interval is enabled, but neither robot.hands nor "
+        "domain_randomization.hand_bodies names a body to push");
   for (int g = 0; g < m->ngeom; ++g)
     if (m->geom_contype[g] || m->geom_conaffinity[g]) friction_geoms_.push_back(g);
 }
@@ -100,8 +106,7 @@ DrSample Randomizer::Sample(std::mt19937_64& rng) const {
     if (config_.base_com.enabled) s.base_com[k] = com[k];
     if (config_.gravity.enabled) s.gravity[k] = grav[k];
   }
-  if (config_.control_delay.enabled)
-    s.delay_substeps = static_cast<int>(std::lround(delay / robot_.config().timestep));
+  if (config_.control_delay.enabled) s.delay_substeps = static_cast<int>(std::lround(delay / robot_.config().timestep));
   for (int j = 0; j < n; ++j) {
     const double kp = Draw(config_.kp, rng), kd = Draw(config_.kd, rng), st = Draw(config_.motor_strength, rng);
     if (config_.kp.enabled) s.kp_scale[j] = kp;
@@ -131,7 +136,8 @@ void Randomizer::Apply(const DrSample& s, mjModel* model, PdGains* gains) const 
     model->actuator_ctrlrange[2 * a + 1] = gains->torque_limit[j];
     if (rc.damping == PdDamping::kImplicit) model->dof_damping[robot_.dof_adr()[j]] = gains->kd[j];
   }
-  for (int g : friction_geoms_) model->geom_friction[3 * g] = config_.friction.enabled ? s.friction : nominal->geom_friction[3 * g];
+  for (int g : friction_geoms_)
+    model->geom_friction[3 * g] = config_.friction.enabled ? s.friction : nominal->geom_friction[3 * g];
   const int root = robot_.root_body();
   for (int b = 1; b < model->nbody; ++b) {
     const double scale = b == root ? 1.0 : s.link_mass;
@@ -145,6 +151,64 @@ void Randomizer::Apply(const DrSample& s, mjModel* model, PdGains* gains) const 
     model->body_ipos[3 * root + k] = nominal->body_ipos[3 * root + k] + s.base_com[k];
     model->opt.gravity[k] = nominal->opt.gravity[k] + s.gravity[k];
   }
+}
+
+void SerializeDrSample(StateArchive& ar, DrSample& s) {
+  ar.Value(s.friction);
+  ar.Value(s.base_mass);
+  ar.Value(s.link_mass);
+  ar.Array(s.base_com, 3);
+  ar.Array(s.gravity, 3);
+  ar.Vector(s.kp_scale);
+  ar.Vector(s.kd_scale);
+  ar.Vector(s.strength);
+  ar.Value(s.delay_substeps);
+}
+
+void SerializePushState(StateArchive& ar, PushState& p) {
+  ar.Value(p.base_countdown);
+  ar.Value(p.hand_countdown);
+  ar.Value(p.hand_left);
+  ar.Vector(p.hand_force);
+}
+
+void Randomizer::InitPushes(std::mt19937_64& rng, double dt, PushState* p) const {
+  p->hand_force.assign(3 * hand_bodies_.size(), 0.0);
+  p->base_countdown = static_cast<int>(UniformRange(rng, config_.push_interval.low, config_.push_interval.high) / dt);
+  p->hand_countdown =
+      static_cast<int>(UniformRange(rng, config_.hand_push_interval.low, config_.hand_push_interval.high) / dt);
+}
+
+void Randomizer::StepPushes(std::mt19937_64& rng, double dt, int root_dof, mjData* d, PushState* p) const {
+  const DrConfig& c = config_;
+  if (c.push_interval.enabled && --p->base_countdown <= 0) {
+    d->qvel[root_dof] += UniformNoise(rng, c.push_max_velocity);
+    d->qvel[root_dof + 1] += UniformNoise(rng, c.push_max_velocity);
+    p->base_countdown = static_cast<int>(UniformRange(rng, c.push_interval.low, c.push_interval.high) / dt);
+  }
+  if (c.hand_push_interval.enabled && p->hand_left <= 0 && --p->hand_countdown <= 0) {
+    p->hand_left =
+        std::max(1, static_cast<int>(UniformRange(rng, c.hand_push_duration.low, c.hand_push_duration.high) / dt));
+    for (size_t h = 0; h < p->hand_force.size() / 3; ++h) {
+      // A uniformly random direction, a uniformly drawn magnitude.
+      double v[3];
+      double norm = 0;
+      do {
+        for (double& x : v) x = 2 * Uniform01(rng) - 1;
+        norm = std::sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
+      } while (norm > 1 || norm < 1e-3);
+      const double f = UniformRange(rng, c.hand_push_force.low, c.hand_push_force.high);
+      for (int k = 0; k < 3; ++k) p->hand_force[3 * h + k] = f * v[k] / norm;
+    }
+    p->hand_countdown = static_cast<int>(UniformRange(rng, c.hand_push_interval.low, c.hand_push_interval.high) / dt);
+  }
+  ApplyHandForces(*p, d);
+}
+
+void Randomizer::ApplyHandForces(const PushState& p, mjData* d) const {
+  for (size_t h = 0; h < hand_bodies_.size(); ++h)
+    for (int k = 0; k < 3; ++k)
+      d->xfrc_applied[6 * hand_bodies_[h] + k] = p.hand_left > 0 ? p.hand_force[3 * h + k] : 0.0;
 }
 
 }  // namespace mimicpool

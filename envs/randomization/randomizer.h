@@ -19,16 +19,16 @@ struct RangeTerm {
 };
 
 struct DrConfig {
-  RangeTerm friction{false, 0.1, 2.0};          // sliding friction coefficient of every geom (MuJoCo takes the max of a pair)
-  RangeTerm base_mass{false, -3.0, 3.0};        // kg added to the root body
-  RangeTerm link_mass{false, 0.7, 1.3};         // multiplier of every other body's mass and inertia
-  RangeTerm base_com{false, -0.1, 0.1};         // m, offset of the root's centre of mass (each axis)
-  RangeTerm kp{false, 0.75, 1.25};              // multiplier per joint
-  RangeTerm kd{false, 0.75, 1.25};              // multiplier per joint
-  RangeTerm motor_strength{false, 0.8, 1.2};    // multiplier of the torque limit and PD torque, per joint
-  RangeTerm gravity{false, -0.1, 0.1};          // m/s^2 added to each gravity component
-  RangeTerm torque_noise{false, 0.0, 0.1};      // high: fraction of the torque limit, uniform +-, per step
-  RangeTerm control_delay{false, 0.02, 0.06};   // s, per env, rounded to substeps
+  RangeTerm friction{false, 0.1, 2.0};    // sliding friction coefficient of every geom (MuJoCo takes the max of a pair)
+  RangeTerm base_mass{false, -3.0, 3.0};  // kg added to the root body
+  RangeTerm link_mass{false, 0.7, 1.3};   // multiplier of every other body's mass and inertia
+  RangeTerm base_com{false, -0.1, 0.1};   // m, offset of the root's centre of mass (each axis)
+  RangeTerm kp{false, 0.75, 1.25};        // multiplier per joint
+  RangeTerm kd{false, 0.75, 1.25};        // multiplier per joint
+  RangeTerm motor_strength{false, 0.8, 1.2};   // multiplier of the torque limit and PD torque, per joint
+  RangeTerm gravity{false, -0.1, 0.1};         // m/s^2 added to each gravity component
+  RangeTerm torque_noise{false, 0.0, 0.1};     // high: fraction of the torque limit, uniform +-, per step
+  RangeTerm control_delay{false, 0.02, 0.06};  // s, per env, rounded to substeps
   // Base pushes: a velocity change of up to `max` m/s (x, y), every [interval.low, interval.high] s.
   RangeTerm push_interval{false, 4.0, 5.0};
   double push_max_velocity = 0.5;
@@ -37,15 +37,15 @@ struct DrConfig {
   RangeTerm hand_push_interval{false, 2.0, 4.0};
   RangeTerm hand_push_force{false, 0.0, 20.0};
   RangeTerm hand_push_duration{false, 1.0, 3.0};
-  std::vector<std::string> hand_bodies = {"left_wrist_yaw_link", "right_wrist_yaw_link"};
+  std::vector<std::string> hand_bodies;  // empty: the robot's hands (robot.hands)
 
   // Terms that write model fields need an env-owned mjModel copy: motor strength widens the actuators'
   // ctrlrange (else MuJoCo would clip a stronger motor back to the nominal limit), and Kd lives in the
   // model's joint damping when the PD damping is implicit.
   // Every term off (evaluation without randomisation).
   void DisableAll() {
-    for (RangeTerm* t : {&friction, &base_mass, &link_mass, &base_com, &kp, &kd, &motor_strength, &gravity, &torque_noise,
-                         &control_delay, &push_interval, &hand_push_interval})
+    for (RangeTerm* t : {&friction, &base_mass, &link_mass, &base_com, &kp, &kd, &motor_strength, &gravity,
+                         &torque_noise, &control_delay, &push_interval, &hand_push_interval})
       t->enabled = false;
   }
   bool ModifiesModel() const {
@@ -70,6 +70,20 @@ struct DrSample {
 int DrObservationDim(int num_joints);
 void WriteDrObservation(const DrSample& s, double substep_dt, float* out);
 
+// Push state of one env (interval terms: base velocity kicks and end-effector forces). Persists across
+// episodes, so a push due on a reset step is not lost.
+struct PushState {
+  int base_countdown = 0;                 // control steps to the next base push
+  int hand_countdown = 0, hand_left = 0;  // steps to the next hand push; steps the current one still acts
+  std::vector<double> hand_force;         // N, 3 per hand body
+  bool hand_active() const { return hand_left > 0; }
+};
+
+class StateArchive;
+// Exact resume of a sample and a push state (a loaded sample is re-applied with Randomizer::Apply).
+void SerializeDrSample(StateArchive& ar, DrSample& s);
+void SerializePushState(StateArchive& ar, PushState& p);
+
 class Randomizer {
  public:
   Randomizer(const DrConfig& config, const Robot& robot);
@@ -78,6 +92,17 @@ class Randomizer {
   DrSample Sample(std::mt19937_64& rng) const;
   // Writes the sample into `model` (the env's own copy; nullptr when no model term is on) and `gains`.
   void Apply(const DrSample& s, mjModel* model, PdGains* gains) const;
+  // Sizes `p` and draws the first push times (per env, so that pushes do not hit every env on one step).
+  void InitPushes(std::mt19937_64& rng, double control_dt, PushState* p) const;
+  // Before a control step: a base push due now changes the root velocity (qvel[root_dof], [root_dof + 1]);
+  // a hand push due now draws its force and duration. Then the hand forces are applied (ApplyHandForces).
+  void StepPushes(std::mt19937_64& rng, double control_dt, int root_dof, mjData* d, PushState* p) const;
+  // Writes the active hand forces (or zeros) into d->xfrc_applied.
+  void ApplyHandForces(const PushState& p, mjData* d) const;
+  // After the control step's physics.
+  static void EndPushStep(PushState* p) {
+    if (p->hand_left > 0) --p->hand_left;
+  }
   // Hand bodies (ids) for end-effector pushes.
   const std::vector<int>& hand_bodies() const { return hand_bodies_; }
 

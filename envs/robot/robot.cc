@@ -15,13 +15,16 @@ double GeomLowestZ(const mjModel* m, const mjData* d, int g) {
   const mjtNum* R = d->geom_xmat + 9 * g;  // row-major; column k = local axis k in world
   const mjtNum* s = m->geom_size + 3 * g;
   switch (m->geom_type[g]) {
-    case mjGEOM_SPHERE: return pos[2] - s[0];
-    case mjGEOM_CAPSULE: return pos[2] - std::abs(R[8]) * s[1] - s[0];
+    case mjGEOM_SPHERE:
+      return pos[2] - s[0];
+    case mjGEOM_CAPSULE:
+      return pos[2] - std::abs(R[8]) * s[1] - s[0];
     case mjGEOM_BOX:
       return pos[2] - std::abs(R[6]) * s[0] - std::abs(R[7]) * s[1] - std::abs(R[8]) * s[2];
     case mjGEOM_CYLINDER:
       return pos[2] - std::abs(R[8]) * s[1] - std::sqrt(std::max(0.0, 1.0 - R[8] * R[8])) * s[0];
-    default: return pos[2] - m->geom_rbound[g];
+    default:
+      return pos[2] - m->geom_rbound[g];
   }
 }
 
@@ -46,7 +49,8 @@ void Robot::Resolve() {
   for (int i = 0; i < n; ++i) {
     const std::string& name = config_.joint_names[i];
     const int j = mj_name2id(m, mjOBJ_JOINT, name.c_str());
-    if (j < 0) throw Error(where + ": robot.joints[" + std::to_string(i) + "] = \"" + name + "\": the model has no such joint");
+    if (j < 0)
+      throw Error(where + ": robot.joints[" + std::to_string(i) + "] = \"" + name + "\": the model has no such joint");
     if (m->jnt_type[j] != mjJNT_HINGE && m->jnt_type[j] != mjJNT_SLIDE)
       throw Error(where + ": robot.joints: \"" + name + "\" is not a hinge or slide joint");
     qpos_adr_.push_back(m->jnt_qposadr[j]);
@@ -61,9 +65,9 @@ void Robot::Resolve() {
     if (m->actuator_gainprm[act * mjNGAIN] != 1 || m->actuator_biastype[act] != mjBIAS_NONE)
       throw Error(where + ": actuator of \"" + name + "\" is not a plain torque motor (gear 1, no bias)");
     if (m->actuator_ctrllimited[act] && m->actuator_ctrlrange[2 * act + 1] + 1e-9 < config_.torque_limit[i])
-      throw Error(where + ": robot.torque_limit[" + std::to_string(i) + "] = " + std::to_string(config_.torque_limit[i]) +
-                  " N m exceeds the model's actuator ctrlrange " + std::to_string(m->actuator_ctrlrange[2 * act + 1]) +
-                  " for \"" + name + "\"");
+      throw Error(where + ": robot.torque_limit[" + std::to_string(i) +
+                  "] = " + std::to_string(config_.torque_limit[i]) + " N m exceeds the model's actuator ctrlrange " +
+                  std::to_string(m->actuator_ctrlrange[2 * act + 1]) + " for \"" + name + "\"");
     actuator_.push_back(act);
   }
   if (m->nu != n)
@@ -94,6 +98,7 @@ void Robot::Resolve() {
       if (m->geom_bodyid[g] == b && (m->geom_contype[g] || m->geom_conaffinity[g])) foot_geoms_.push_back(g);
   }
   if (foot_geoms_.empty()) throw Error(where + ": robot.feet: the foot bodies have no collision geoms");
+  for (const std::string& name : config_.hands) hands_.push_back(body(name, "robot.hands"));
 
   // Physics settings of the config win over the MJCF's <option>.
   m->opt.timestep = config_.timestep;

@@ -41,6 +41,7 @@ class Robot {
   int torso_body() const { return torso_body_; }
   const std::vector<PointRef>& key_points() const { return key_points_; }
   const std::vector<int>& feet() const { return feet_; }
+  const std::vector<int>& hands() const { return hands_; }  // end-effector bodies
   // Collision geoms of the feet (for lowest-point and contact queries).
   const std::vector<int>& foot_geoms() const { return foot_geoms_; }
   double total_mass() const;
@@ -64,7 +65,7 @@ class Robot {
   std::vector<double> range_low_, range_high_;
   int root_body_ = -1, imu_site_ = -1, torso_body_ = -1;
   std::vector<PointRef> key_points_;
-  std::vector<int> feet_, foot_geoms_;
+  std::vector<int> feet_, foot_geoms_, hands_;
 };
 
 }  // namespace mimicpool

@@ -21,8 +21,7 @@ RobotConfig ParseRobotConfig(const Config& config) {
   for (int i = 0; i < n; ++i) {
     if (c.kp[i] < 0 || c.kd[i] < 0)
       throw Error(r.Where(c.kp[i] < 0 ? "kp" : "kd") + ": gains must be >= 0 (joint " + c.joint_names[i] + ")");
-    if (c.torque_limit[i] <= 0)
-      throw Error(r.Where("torque_limit") + ": must be > 0 (joint " + c.joint_names[i] + ")");
+    if (c.torque_limit[i] <= 0) throw Error(r.Where("torque_limit") + ": must be > 0 (joint " + c.joint_names[i] + ")");
   }
   c.action_scale = r.GetDouble("action_scale");
   c.root_body = r.GetString("root_body");
@@ -30,7 +29,15 @@ RobotConfig ParseRobotConfig(const Config& config) {
   c.key_points = r.GetStrings("key_points");
   c.feet = r.GetStrings("feet");
   c.torso_body = r.GetString("torso_body");
+  // Optional (configs of runs made before they existed lack them): no hands; every joint weighs 1.
+  if (r.Has("hands")) c.hands = r.GetStrings("hands");
+  c.tracking_joint_weights = r.Has("tracking_joint_weights") ? r.GetDoubles("tracking_joint_weights", n, per_joint)
+                                                             : std::vector<double>(n, 1.0);
+  for (int i = 0; i < n; ++i)
+    if (!(c.tracking_joint_weights[i] >= 0))
+      throw Error(r.Where("tracking_joint_weights") + ": weights must be >= 0 (joint " + c.joint_names[i] + ")");
   c.root_height = r.GetDouble("root_height");
+  if (!(c.root_height > 0)) throw Error(r.Where("root_height") + ": expected a height > 0 (m)");
 
   const ConfigSection p = config.Section("physics");
   c.timestep = p.GetDouble("timestep");

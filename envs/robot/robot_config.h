@@ -26,10 +26,12 @@ struct RobotConfig {
   double action_scale = 0.5;             // q* = default + action_scale * action
   std::string root_body;                 // the floating base
   std::string imu_site;
-  std::vector<std::string> key_points;   // tracked points (body or site names), TWIST's 9
-  std::vector<std::string> feet;         // foot bodies
-  std::string torso_body;                // its contact with the floor ends an episode
-  double root_height = 0.79;             // m, nominal standing pelvis height (for resets and checks)
+  std::vector<std::string> key_points;         // tracked points (body or site names), TWIST's 9
+  std::vector<std::string> feet;               // foot bodies
+  std::string torso_body;                      // its contact with the floor ends an episode
+  std::vector<std::string> hands;              // end-effector bodies (pushes act on them)
+  std::vector<double> tracking_joint_weights;  // per joint: weight of its error in joint tracking rewards
+  double root_height = 0;                      // m, nominal standing pelvis height (for resets and checks)
 
   // Physics and control rate.
   double timestep = 0.002;  // s, physics step

@@ -1,11 +1,11 @@
 // H2O's metrics on constructed trajectories with hand-computed values: the code behind every table of
 // docs/results.md (eval.csv, eval.json, clean's report).
-#include "envs/tasks/tracking/h2o_metrics.h"
+#include "envs/tasks/h2o_metrics.h"
+
+#include <gtest/gtest.h>
 
 #include <cmath>
 #include <functional>
-
-#include <gtest/gtest.h>
 
 namespace mimicpool {
 namespace {
@@ -126,7 +126,8 @@ TEST(H2oMetrics, AFailureIsRecordedAtItsFrameWithItsError) {
 
 TEST(H2oMetrics, ActionRateIsTheMeanJointTargetChangeInRadPerStepFromFrame2) {
   // Joint targets change by (+0.1, -0.3) action units per step, 0.25 rad per unit: 0.25 x 0.2 = 0.05 rad.
-  const H2oMetrics m = Play(5, [](int) { return kRef; }, -1, {0.1, -0.3}, 0.25);
+  const H2oMetrics m = Play(
+      5, [](int) { return kRef; }, -1, {0.1, -0.3}, 0.25);
   EXPECT_NEAR(SummarizeClip(m.sums(), kDt).action_rate_rad_per_step, 0.05, 1e-12);
   EXPECT_NEAR(m.sums().action_rate, 4 * 0.05, 1e-12) << "frames 2..5";
 }
@@ -157,7 +158,9 @@ TEST(H2oMetrics, TheSetIsFrameWeightedOverAllAndOverSuccessfulClips) {
   // a 200 mm jump (frames 5 only): its own E_g-mpjpe is 200 / 5 = 40 mm.
   const double a_off[3] = {0.05, 0.0, 0.0}, b_off[3] = {0.0, 0.2, 0.0};
   const EvalSums a = Play(10, [&](int) { return Shifted(a_off); }).sums();
-  const EvalSums b = Play(5, [&](int t) { return t == 5 ? Shifted(b_off) : kRef; }, 5).sums();
+  const EvalSums b = Play(
+                         5, [&](int t) { return t == 5 ? Shifted(b_off) : kRef; }, 5)
+                         .sums();
   EXPECT_NEAR(SummarizeClip(b, kDt).e_g_mpjpe_mm, 40.0, 1e-9);
   MetricTotals all, ok;
   for (const EvalSums* s : {&a, &b}) {

@@ -1,8 +1,8 @@
 #include "envs/robot/robot.h"
 
-#include <random>
-
 #include <gtest/gtest.h>
+
+#include <random>
 
 #include "envs/common/error.h"
 #include "envs/common/files.h"
@@ -20,13 +20,13 @@ using ::mimicpool::testing::WriteFile;
 
 // The published G1 facts the shipped model and config must carry.
 const std::vector<std::string> kG1Joints = {
-    "left_hip_pitch_joint", "left_hip_roll_joint", "left_hip_yaw_joint", "left_knee_joint",
-    "left_ankle_pitch_joint", "left_ankle_roll_joint", "right_hip_pitch_joint", "right_hip_roll_joint",
-    "right_hip_yaw_joint", "right_knee_joint", "right_ankle_pitch_joint", "right_ankle_roll_joint",
-    "waist_yaw_joint", "waist_roll_joint", "waist_pitch_joint", "left_shoulder_pitch_joint",
-    "left_shoulder_roll_joint", "left_shoulder_yaw_joint", "left_elbow_joint", "left_wrist_roll_joint",
-    "left_wrist_pitch_joint", "left_wrist_yaw_joint", "right_shoulder_pitch_joint", "right_shoulder_roll_joint",
-    "right_shoulder_yaw_joint", "right_elbow_joint", "right_wrist_roll_joint", "right_wrist_pitch_joint",
+    "left_hip_pitch_joint",     "left_hip_roll_joint",     "left_hip_yaw_joint",         "left_knee_joint",
+    "left_ankle_pitch_joint",   "left_ankle_roll_joint",   "right_hip_pitch_joint",      "right_hip_roll_joint",
+    "right_hip_yaw_joint",      "right_knee_joint",        "right_ankle_pitch_joint",    "right_ankle_roll_joint",
+    "waist_yaw_joint",          "waist_roll_joint",        "waist_pitch_joint",          "left_shoulder_pitch_joint",
+    "left_shoulder_roll_joint", "left_shoulder_yaw_joint", "left_elbow_joint",           "left_wrist_roll_joint",
+    "left_wrist_pitch_joint",   "left_wrist_yaw_joint",    "right_shoulder_pitch_joint", "right_shoulder_roll_joint",
+    "right_shoulder_yaw_joint", "right_elbow_joint",       "right_wrist_roll_joint",     "right_wrist_pitch_joint",
     "right_wrist_yaw_joint"};
 
 TEST(Robot, ShippedModelLoadsWithTheG1Structure) {
@@ -69,6 +69,33 @@ TEST(Robot, TorqueLimitsMassAndRangesMatchConfigAndFacts) {
   EXPECT_NEAR(robot->range_high()[3], 2.8798, 1e-6);
   // Physics settings of the config are applied to the model.
   EXPECT_DOUBLE_EQ(m->opt.timestep, c.timestep);
+}
+
+// The robot facts the tasks read from robot data (not code) agree with the model and with each other.
+TEST(Robot, ConfigFactsAgreeWithTheModel) {
+  auto robot = Robot::Load(LoadRobotConfig(DefaultRobotConfig()));
+  const mjModel* m = robot->model();
+  const RobotConfig& c = robot->config();
+  // Hands: the two wrist-yaw links, the last bodies of each arm chain.
+  ASSERT_EQ(robot->hands().size(), 2u);
+  for (int h : robot->hands()) {
+    const std::string name = mj_id2name(m, mjOBJ_BODY, h);
+    EXPECT_NE(name.find("wrist_yaw_link"), std::string::npos) << name;
+    for (int b = 1; b < m->nbody; ++b) EXPECT_NE(m->body_parentid[b], h) << name << " is not an end effector";
+  }
+  // Feet: the ankle-roll links, with collision geoms.
+  ASSERT_EQ(robot->feet().size(), 2u);
+  EXPECT_FALSE(robot->foot_geoms().empty());
+  // Joint weights of the tracking rewards: one per joint, left and right alike.
+  ASSERT_EQ(c.tracking_joint_weights.size(), 29u);
+  for (int j = 0; j < 6; ++j)
+    EXPECT_EQ(c.tracking_joint_weights[j], c.tracking_joint_weights[6 + j]) << c.joint_names[j];
+  for (int j = 15; j < 22; ++j)
+    EXPECT_EQ(c.tracking_joint_weights[j], c.tracking_joint_weights[7 + j]) << c.joint_names[j];
+  // The nominal root height is the pelvis height of the default pose standing on the floor.
+  DataPtr d = MakeData(m);
+  PlaceOnFloor(*robot, d.get());
+  EXPECT_NEAR(d->qpos[m->jnt_qposadr[m->body_jntadr[robot->root_body()]] + 2], c.root_height, 0.01);
 }
 
 TEST(Robot, DataIsSmallAndStackSuffices) {
@@ -180,13 +207,15 @@ class RobotBadInput : public ::testing::Test {
 };
 
 TEST_F(RobotBadInput, MissingMjcf) {
-  const std::string msg = LoadError(VariantConfig("mjcf = \"envs/assets/g1/g1.xml\"", "mjcf = \"/nonexistent/g1.xml\""));
+  const std::string msg =
+      LoadError(VariantConfig("mjcf = \"envs/assets/g1/g1.xml\"", "mjcf = \"/nonexistent/g1.xml\""));
   EXPECT_NE(msg.find("/nonexistent/g1.xml: MJCF file not found"), std::string::npos) << msg;
 }
 
 TEST_F(RobotBadInput, MalformedMjcf) {
   WriteFile(dir_.Path("broken.xml"), "<mujoco><worldbody><body name=\"a\"><geom size=\"0.1\"/></worldbody></mujoco>");
-  const std::string msg = LoadError(VariantConfig("mjcf = \"envs/assets/g1/g1.xml\"", "mjcf = \"" + dir_.Path("broken.xml") + "\""));
+  const std::string msg =
+      LoadError(VariantConfig("mjcf = \"envs/assets/g1/g1.xml\"", "mjcf = \"" + dir_.Path("broken.xml") + "\""));
   EXPECT_NE(msg.find("broken.xml: cannot load MJCF"), std::string::npos) << msg;
 }
 
@@ -197,7 +226,8 @@ TEST_F(RobotBadInput, UnknownKey) {
 
 TEST_F(RobotBadInput, JointTheModelLacks) {
   const std::string msg = LoadError(VariantConfig("\"waist_yaw_joint\",", "\"waist_twist_joint\","));
-  EXPECT_NE(msg.find("robot.joints[12] = \"waist_twist_joint\": the model has no such joint"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("robot.joints[12] = \"waist_twist_joint\": the model has no such joint"), std::string::npos)
+      << msg;
 }
 
 TEST_F(RobotBadInput, WrongNumberOfGains) {
@@ -215,7 +245,8 @@ TEST_F(RobotBadInput, KeyPointTheModelLacks) {
 TEST_F(RobotBadInput, BinaryReportsErrorsOnStderrWithNonZeroExit) {
   const std::string cfg = VariantConfig("action_scale = 0.5", "action_scale = \"half\"");
   std::string out;
-  const int status = ::mimicpool::testing::RunCommand(std::string(MIMICPOOL_BINARY) + " robot info --robot " + cfg, &out);
+  const int status =
+      ::mimicpool::testing::RunCommand(std::string(MIMICPOOL_BINARY) + " robot info --robot " + cfg, &out);
   EXPECT_EQ(status, 1);
   EXPECT_NE(out.find("robot.action_scale: expected a number, got a string"), std::string::npos) << out;
 }

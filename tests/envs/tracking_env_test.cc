@@ -1,45 +1,77 @@
 // The env pool and the tracking task: layout, determinism, resets, DR, pushes, blow-ups.
+#include <gtest/gtest.h>
+
 #include <cmath>
 #include <cstring>
 
-#include <gtest/gtest.h>
-
+#include "envs/common/random.h"
 #include "envs/core/env_pool.h"
 #include "tracking_fixture.h"
 
 namespace mimicpool {
 namespace {
 
+using ::mimicpool::testing::ErrorOf;
+using ::mimicpool::testing::MakeTrackingPool;
 using ::mimicpool::testing::SlotBuffers;
 using ::mimicpool::testing::TestShared;
 
 // DR and pushes off, RSI noise off: a deterministic starting state for comparisons.
-const std::vector<std::string> kQuiet = {
-    "domain_randomization.friction.enabled=false", "domain_randomization.base_mass.enabled=false",
-    "domain_randomization.link_mass.enabled=false", "domain_randomization.base_com.enabled=false",
-    "domain_randomization.kp.enabled=false", "domain_randomization.kd.enabled=false",
-    "domain_randomization.motor_strength.enabled=false", "domain_randomization.gravity.enabled=false",
-    "domain_randomization.torque_noise.enabled=false", "domain_randomization.control_delay.enabled=false",
-    "domain_randomization.push_interval.enabled=false", "domain_randomization.hand_push_interval.enabled=false",
-    "motion.rsi_joint_noise=0.0", "observations.noise_ang_vel=0.0", "observations.noise_gravity=0.0",
-    "observations.noise_joint_pos=0.0", "observations.noise_joint_vel=0.0"};
+const std::vector<std::string> kQuiet = {"domain_randomization.friction.enabled=false",
+                                         "domain_randomization.base_mass.enabled=false",
+                                         "domain_randomization.link_mass.enabled=false",
+                                         "domain_randomization.base_com.enabled=false",
+                                         "domain_randomization.kp.enabled=false",
+                                         "domain_randomization.kd.enabled=false",
+                                         "domain_randomization.motor_strength.enabled=false",
+                                         "domain_randomization.gravity.enabled=false",
+                                         "domain_randomization.torque_noise.enabled=false",
+                                         "domain_randomization.control_delay.enabled=false",
+                                         "domain_randomization.push_interval.enabled=false",
+                                         "domain_randomization.hand_push_interval.enabled=false",
+                                         "motion.rsi_joint_noise=0.0",
+                                         "observations.noise_ang_vel=0.0",
+                                         "observations.noise_gravity=0.0",
+                                         "observations.noise_joint_pos=0.0",
+                                         "observations.noise_joint_vel=0.0"};
 
 TEST(TrackingLayout, GroupSizesFollowFromTheTerms) {
   auto shared = TestShared();
   const int nj = 29, nk = 9;
   const int frame = 1 + 2 + 1 + 3 + 1 + nj + 3 * nk;  // 64
   const int proprio = 3 + 2 + 3 * nj;                 // 92
-  EXPECT_EQ(shared->layout.future_frame_dim, frame);
-  EXPECT_EQ(shared->layout.proprio_dim, proprio);
-  EXPECT_EQ(shared->layout.group("teacher").dim, 20 * frame + proprio + 3 + 1 + 3 * nk + 2 + DrObservationDim(nj));
-  EXPECT_EQ(shared->layout.group("student").dim, (frame - 3 * nk) + proprio + 10 * proprio);
+  EXPECT_EQ(shared->obs.future_frame_dim, frame);
+  EXPECT_EQ(shared->obs.proprio_dim, proprio);
+  EXPECT_EQ(shared->obs.layout.group("teacher").dim, 20 * frame + proprio + 3 + 1 + 3 * nk + 2 + DrObservationDim(nj));
+  EXPECT_EQ(shared->obs.layout.group("student").dim, (frame - 3 * nk) + proprio + 10 * proprio);
   EXPECT_EQ(shared->spec.action_dim, 29);
-  EXPECT_EQ(shared->layout.group("teacher").Offset("joint_pos"), 20 * frame + 3 + 2);
+  EXPECT_EQ(shared->obs.layout.group("teacher").Offset("joint_pos"), 20 * frame + 3 + 2);
   // Projected gravity adds one float per proprio frame.
   auto g = TestShared({"observations.projected_gravity=true"});
-  EXPECT_EQ(g->layout.proprio_dim, proprio + 1);
-  EXPECT_NE(shared->layout.ToText().find("future_reference"), std::string::npos);
-  EXPECT_NE(shared->layout.ToJson().find("\"proprio_history\""), std::string::npos);
+  EXPECT_EQ(g->obs.proprio_dim, proprio + 1);
+  EXPECT_NE(shared->obs.layout.ToText().find("future_reference"), std::string::npos);
+  EXPECT_NE(shared->obs.layout.GroupJson("student").find("\"proprio_history\""), std::string::npos);
+}
+
+TEST(TrackingLayout, AWriterThatDisagreesWithItsLayoutEntryIsNamed) {
+  auto shared = TestShared();
+  // Swap the writers of two terms of different sizes (base_ang_vel: 3, joint_pos: 29).
+  auto& teacher = shared->obs.writers[0];
+  const ObsGroup& g = shared->obs.layout.group("teacher");
+  int ang = -1, pos = -1;
+  for (size_t k = 0; k < g.terms.size(); ++k) {
+    if (g.terms[k].name == "base_ang_vel") ang = static_cast<int>(k);
+    if (g.terms[k].name == "joint_pos") pos = static_cast<int>(k);
+  }
+  ASSERT_GE(ang, 0);
+  ASSERT_GE(pos, 0);
+  std::swap(teacher[ang], teacher[pos]);
+  TrackingEnv env(shared, 1, 0);
+  SlotBuffers s(shared->spec);
+  const std::string err = ErrorOf([&] { env.Reset(s.slot); });
+  EXPECT_NE(err.find("observation term 'base_ang_vel' of group 'teacher' wrote 29 values; its layout entry says 3"),
+            std::string::npos)
+      << err;
 }
 
 // Runs `steps` steps of random actions on `threads` threads and returns every buffer, concatenated.
@@ -90,7 +122,8 @@ TEST(EnvPool, RandomActionsNeverPutNaNInAnyBuffer) {
     for (float& a : actions) a = static_cast<float>(6 * Uniform01(rng) - 3);
     pool->Step(actions.data());
     for (size_t g = 0; g < v.obs.size(); ++g)
-      for (int k = 0; k < envs * v.obs_dim[g]; ++k) ASSERT_TRUE(std::isfinite(v.obs[g][k])) << "group " << g << " step " << s;
+      for (int k = 0; k < envs * v.obs_dim[g]; ++k)
+        ASSERT_TRUE(std::isfinite(v.obs[g][k])) << "group " << g << " step " << s;
     for (int i = 0; i < envs; ++i) {
       ASSERT_TRUE(std::isfinite(v.reward[i]));
       resets += v.terminated[i] || v.truncated[i];
@@ -288,7 +321,40 @@ TEST(TrackingEnv, EpisodeInfoCarriesTermSumsAndReason) {
   EXPECT_EQ(s.info[shared->info_done], 1.f);
   EXPECT_EQ(s.info[shared->info_length], static_cast<float>(steps));
   EXPECT_NEAR(s.info[shared->info_progress], 1.0, 1e-6);
-  EXPECT_GT(s.info[shared->info_rew0 + kRewKeyBody], 0.f);
+  EXPECT_GT(s.info[shared->info_rew0 + RewardTermIndex("key_body")], 0.f);
+}
+
+// [rewards] weights terms by name; a term of weight 0 is not computed and adds nothing; the step reward is
+// the weighted sum of the terms x control dt.
+TEST(TrackingEnv, RewardTermsAreWeightedByNameAndZeroWeightsSkipped) {
+  auto run = [](const std::vector<std::string>& overrides) {
+    std::vector<std::string> o = kQuiet;
+    o.insert(o.end(), overrides.begin(), overrides.end());
+    auto shared = TestShared(o);
+    TrackingEnv env(shared, 1, 0);
+    SlotBuffers s(shared->spec);
+    env.QueueClip(1, 3.5);
+    env.Reset(s.slot);
+    std::vector<float> zero(29, 0.f);
+    double total = 0;
+    do {
+      env.Step(zero.data(), s.slot);
+      total += s.reward;
+    } while (!s.truncated && !s.terminated);
+    std::vector<float> sums(s.info.begin() + shared->info_rew0,
+                            s.info.begin() + shared->info_rew0 + RewardTable().size());
+    return std::make_pair(total, sums);
+  };
+  const auto [base_total, base] = run({});
+  const int key = RewardTermIndex("key_body"), pose = RewardTermIndex("joint_pos");
+  const auto [no_key_total, no_key] = run({"rewards.key_body=0.0", "rewards.joint_pos=1.2"});
+  EXPECT_EQ(no_key[key], 0.f) << "a zero weight adds nothing";
+  EXPECT_GT(base[key], 0.f);
+  EXPECT_NEAR(no_key[pose], 2 * base[pose], 1e-4 * std::abs(base[pose])) << "joint_pos weighted 1.2 instead of 0.6";
+  double sum = 0;
+  for (float v : no_key) sum += v;
+  EXPECT_NEAR(no_key_total, sum, 1e-4) << "the episode's return is the sum of its weighted terms";
+  EXPECT_NEAR(no_key_total, base_total - base[key] + base[pose], 1e-4);
 }
 
 TEST(EnvPool, SaveAndLoadStateContinuesExactly) {
@@ -370,8 +436,8 @@ TEST(EnvPool, ResumedPoolMatchesStepByStepOverManyEpisodes) {
     pool2->Step(act.data());
     for (size_t g = 0; g < a.obs.size(); ++g)
       for (int i = 0; i < envs * a.obs_dim[g]; ++i)
-        ASSERT_EQ(a.obs[g][i], b.obs[g][i]) << "step " << s << " group " << g << " env " << i / a.obs_dim[g] << " index "
-                                            << i % a.obs_dim[g];
+        ASSERT_EQ(a.obs[g][i], b.obs[g][i])
+            << "step " << s << " group " << g << " env " << i / a.obs_dim[g] << " index " << i % a.obs_dim[g];
     for (int i = 0; i < envs; ++i) ASSERT_EQ(a.reward[i], b.reward[i]) << "step " << s << " env " << i;
   }
 }

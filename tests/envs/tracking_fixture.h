@@ -6,6 +6,7 @@
 
 #include "envs/robot/robot_checks.h"
 #include "envs/tasks/tracking/tracking_env.h"
+#include "envs/tasks/tracking/tracking_task.h"
 #include "test_util.h"
 
 namespace mimicpool::testing {
@@ -44,6 +45,12 @@ inline std::shared_ptr<TrackingShared> TestShared(const std::vector<std::string>
   const TrackingConfig c = TestTaskConfig(overrides);
   auto robot = Robot::Load(c.robot);
   return MakeTrackingShared(c, TestMotions(robot));
+}
+
+// A pool of tracking envs over `shared` (env i seeds from (seed, i)).
+inline std::unique_ptr<EnvPool> MakeTrackingPool(std::shared_ptr<TrackingShared> shared, int num_envs, int threads,
+                                                 uint64_t seed) {
+  return MakeTaskPool(std::make_shared<TrackingTask>(std::move(shared)), num_envs, threads, seed).pool;
 }
 
 // Slot over caller-owned buffers, for driving one env directly.

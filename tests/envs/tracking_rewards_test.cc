@@ -1,9 +1,11 @@
 // Reward and termination terms on constructed states.
-#include "envs/tasks/tracking/rewards.h"
+#include <gtest/gtest.h>
 
 #include <cmath>
+#include <map>
+#include <set>
 
-#include <gtest/gtest.h>
+#include "envs/tasks/tracking/rewards.h"
 
 namespace mimicpool {
 namespace {
@@ -13,7 +15,8 @@ constexpr int kJ = 3, kK = 2, kB = 2;
 void MakePerfect(TrackedState* s, ReferenceState* r) {
   for (auto* p : {s->root_pos, r->root_pos}) p[0] = 0, p[1] = 0, p[2] = 0.8;
   for (auto* q : {s->root_quat, r->root_quat}) q[0] = 1, q[1] = q[2] = q[3] = 0;
-  for (int k = 0; k < 3; ++k) s->lin_vel_b[k] = r->lin_vel_b[k] = s->ang_vel_b[k] = r->ang_vel_b[k] = s->lin_vel_w[k] = 0.1 * k;
+  for (int k = 0; k < 3; ++k)
+    s->lin_vel_b[k] = r->lin_vel_b[k] = s->ang_vel_b[k] = r->ang_vel_b[k] = s->lin_vel_w[k] = 0.1 * k;
   s->rpy[0] = s->rpy[1] = s->rpy[2] = 0;
   s->q = r->q = {0.1, 0.2, 0.3};
   s->qd = r->qd = {1, -1, 0.5};
@@ -29,52 +32,69 @@ void MakePerfect(TrackedState* s, ReferenceState* r) {
   s->foot_air_time_at_touchdown = {0, 0};
 }
 
-RewardWeights Weights() {
-  RewardWeights w;
-  w.joint_weights = {1.0, 0.8, 0.5};
-  return w;
+RewardParams Params() {
+  RewardParams p;
+  p.joint_weights = {1.0, 0.8, 0.5};
+  return p;
 }
 
 const std::vector<double> kLo = {-1, -1, -1}, kHi = {1, 1, 1}, kTau = {10, 10, 10};
+
+// Every term's value by name.
+std::map<std::string, double> Terms(const TrackedState& s, const ReferenceState& r, const RewardParams& p) {
+  const std::vector<double> v = ComputeRewardTerms(RewardInputs{s, r, p, kLo, kHi, kTau, 0.02});
+  std::map<std::string, double> t;
+  for (size_t k = 0; k < v.size(); ++k) t[RewardTable()[k].name] = v[k];
+  return t;
+}
+
+TEST(TrackingRewards, TheTableHasUniqueNamesAndIndexFindsThem) {
+  std::set<std::string> names;
+  for (const RewardTermDef& t : RewardTable()) {
+    EXPECT_TRUE(names.insert(t.name).second) << "duplicate reward term " << t.name;
+    EXPECT_EQ(RewardTable()[RewardTermIndex(t.name)].name, std::string(t.name));
+  }
+  EXPECT_EQ(RewardTermIndex("no_such_term"), -1);
+  EXPECT_EQ(names.size(), 14u);
+}
 
 TEST(TrackingRewards, PerfectTrackingGivesTheMaximum) {
   TrackedState s;
   ReferenceState r;
   MakePerfect(&s, &r);
-  double t[kNumRewardTerms];
-  ComputeRewardTerms(s, r, Weights(), kLo, kHi, kTau, 0.02, t);
-  for (int k : {kRewJointPos, kRewJointVel, kRewRootPose, kRewRootVel, kRewKeyBody}) EXPECT_DOUBLE_EQ(t[k], 1.0) << RewardTermName(k);
-  EXPECT_DOUBLE_EQ(t[kRewJointLimit], 0.0);
-  EXPECT_DOUBLE_EQ(t[kRewActionRate], 0.0);
-  EXPECT_DOUBLE_EQ(t[kRewJointAcc], 0.0);
-  EXPECT_DOUBLE_EQ(t[kRewContactForce], 50.0);  // 150 N on one foot, 100 N allowed
+  auto t = Terms(s, r, Params());
+  for (const char* k : {"joint_pos", "joint_vel", "root_pose", "root_vel", "key_body"})
+    EXPECT_DOUBLE_EQ(t[k], 1.0) << k;
+  EXPECT_DOUBLE_EQ(t["joint_limit"], 0.0);
+  EXPECT_DOUBLE_EQ(t["action_rate"], 0.0);
+  EXPECT_DOUBLE_EQ(t["joint_acc"], 0.0);
+  EXPECT_DOUBLE_EQ(t["feet_contact_force"], 50.0);  // 150 N on one foot, 100 N allowed
 }
 
 TEST(TrackingRewards, KnownErrorsGiveTheFormulasValues) {
   TrackedState s;
   ReferenceState r;
   MakePerfect(&s, &r);
-  const RewardWeights w = Weights();
-  s.q[1] += 0.5;                        // weighted squared error 0.8 * 0.25
-  s.qd[0] += 2.0;                       // 1.0 * 4
-  s.root_pos[2] += 0.1;                 // dz^2 = 0.01
-  s.root_quat[0] = std::cos(0.25);      // 0.5 rad about z
+  const RewardParams w = Params();
+  s.q[1] += 0.5;                    // weighted squared error 0.8 * 0.25
+  s.qd[0] += 2.0;                   // 1.0 * 4
+  s.root_pos[2] += 0.1;             // dz^2 = 0.01
+  s.root_quat[0] = std::cos(0.25);  // 0.5 rad about z
   s.root_quat[3] = std::sin(0.25);
   s.lin_vel_b[0] += 0.3;
   s.ang_vel_b[2] += 1.0;
   s.point_rel[0] += 0.1;
   s.point_rel[4] -= 0.2;
   s.action = {0.5, 0, 0};
-  s.q[2] = 0.99;                        // soft limit 0.95: 0.04 beyond
-  double t[kNumRewardTerms];
-  ComputeRewardTerms(s, r, w, kLo, kHi, kTau, 0.02, t);
-  EXPECT_NEAR(t[kRewJointPos], std::exp(-0.15 * (0.8 * 0.25 + 0.5 * std::pow(0.99 - 0.3, 2))), 1e-12);
-  EXPECT_NEAR(t[kRewJointVel], std::exp(-0.01 * 4.0), 1e-12);
-  EXPECT_NEAR(t[kRewRootPose], std::exp(-5.0 * (0.01 + 0.1 * 0.25)), 1e-9);
-  EXPECT_NEAR(t[kRewRootVel], std::exp(-(0.09 + 0.5 * 1.0)), 1e-12);
-  EXPECT_NEAR(t[kRewKeyBody], std::exp(-10.0 * (0.01 + 0.04)), 1e-12);
-  EXPECT_NEAR(t[kRewActionRate], 0.25, 1e-12);
-  EXPECT_NEAR(t[kRewJointLimit], 0.04, 1e-12);
+  s.q[2] = 0.99;  // soft limit 0.95: 0.04 beyond
+  auto t = Terms(s, r, w);
+  EXPECT_NEAR(t["joint_pos"], std::exp(-0.15 * (0.8 * 0.25 + 0.5 * std::pow(0.99 - 0.3, 2))), 1e-12);
+  EXPECT_NEAR(t["joint_vel"], std::exp(-0.01 * 4.0), 1e-12);
+  EXPECT_NEAR(t["root_pose"], std::exp(-5.0 * (0.01 + 0.1 * 0.25)), 1e-9);
+  EXPECT_NEAR(t["root_vel"], std::exp(-(0.09 + 0.5 * 1.0)), 1e-12);
+  EXPECT_NEAR(t["key_body"], std::exp(-10.0 * (0.01 + 0.04)), 1e-12);
+  EXPECT_NEAR(t["action_rate"], 0.25, 1e-12);
+  EXPECT_NEAR(t["joint_limit"], 0.04, 1e-12);
 }
 
 TEST(TrackingRewards, PenaltiesOnConstructedStates) {
@@ -87,15 +107,14 @@ TEST(TrackingRewards, PenaltiesOnConstructedStates) {
   s.tau = {9.5, 0, -2};       // soft torque limit 0.9 x 10
   s.qd_prev = {0, -1, 0.5};   // 1 rad/s change in 0.02 s on joint 0
   s.foot_air_time_at_touchdown = {0.5, 0};
-  double t[kNumRewardTerms];
-  RewardWeights w = Weights();
-  ComputeRewardTerms(s, r, w, kLo, kHi, kTau, 0.02, t);
-  EXPECT_NEAR(t[kRewFeetSlip], 0.25, 1e-12);
-  EXPECT_NEAR(t[kRewStumble], 1.0, 1e-12);
-  EXPECT_NEAR(t[kRewTorqueLimit], 0.5, 1e-12);
-  EXPECT_NEAR(t[kRewJointAcc], 2500.0, 1e-9);
-  EXPECT_NEAR(t[kRewJointVelPenalty], 1 + 1 + 0.25, 1e-12);
-  EXPECT_NEAR(t[kRewFeetAirTime], 0.5 - w.air_time_target, 1e-12);
+  const RewardParams w = Params();
+  auto t = Terms(s, r, w);
+  EXPECT_NEAR(t["feet_slip"], 0.25, 1e-12);
+  EXPECT_NEAR(t["stumble"], 1.0, 1e-12);
+  EXPECT_NEAR(t["torque_limit"], 0.5, 1e-12);
+  EXPECT_NEAR(t["joint_acc"], 2500.0, 1e-9);
+  EXPECT_NEAR(t["joint_vel_penalty"], 1 + 1 + 0.25, 1e-12);
+  EXPECT_NEAR(t["feet_air_time"], 0.5 - w.air_time_target, 1e-12);
 }
 
 TEST(TrackingTerminations, EachConditionEndsTheEpisode) {

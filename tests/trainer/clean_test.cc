@@ -1,19 +1,20 @@
 // `mimicpool clean` (H2O's sim-to-data filter) and `mimicpool motion merge`, driven through the binary
 // with a known imitator: the zero-action policy, which holds the default pose (a standing clip is tracked,
 // a clip whose root rises is not, from the frame where the rise passes the threshold).
+#include <gtest/gtest.h>
+#include <torch/script.h>
+
 #include <cmath>
 #include <filesystem>
-#include <sstream>
-
-#include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
-#include <torch/script.h>
+#include <sstream>
 
 #include "envs/common/config.h"
 #include "envs/common/files.h"
 #include "envs/mujoco/mj_util.h"
 #include "envs/robot/robot.h"
 #include "envs/robot/robot_checks.h"
+#include "envs/tasks/tracking/tracking_env.h"
 #include "motion_data/clean_report.h"
 #include "motion_data/motion_dataset.h"
 #include "test_util.h"
@@ -34,10 +35,12 @@ class Clean : public ::testing::Test {
     root_ = ::mimicpool::testing::FreshSuiteDir("clean");
     std::string out;
     const std::string synth = root_ + "/synth.h5";
-    ASSERT_EQ(RunCommand(Bin() + " motion synth --kinds stand arm_raise_one --clips-per-kind 2 --infeasible-per-kind 1 --out " +
-                             synth,
-                         &out),
-              0)
+    ASSERT_EQ(
+        RunCommand(Bin() +
+                       " motion synth --kinds stand arm_raise_one --clips-per-kind 2 --infeasible-per-kind 1 --out " +
+                       synth,
+                   &out),
+        0)
         << out;
     // The input: the generated clips, a clip the zero policy tracks (its own rollout, recorded: joint PD
     // at the default pose stands for about 1.5 s before it tips over) and that clip with its root rising.
@@ -75,30 +78,34 @@ class Clean : public ::testing::Test {
     for (int f = 0; f < 4 * frames; ++f) {  // longer than the recording: its end is no time-out
       still.root_pos.insert(still.root_pos.end(), {data->qpos[0], data->qpos[1], data->qpos[2]});
       still.root_quat.insert(still.root_quat.end(), {1.0, 0.0, 0.0, 0.0});
-      still.joint_pos.insert(still.joint_pos.end(), robot->config().default_pose.begin(), robot->config().default_pose.end());
+      still.joint_pos.insert(still.joint_pos.end(), robot->config().default_pose.begin(),
+                             robot->config().default_pose.end());
     }
     MotionDataset one = like;
     one.clips = {still};
     const std::string path = root_ + "/still.h5";
     WriteDataset(path, one);
     const std::string cfg = Config::Load(ResolveDataPath("configs/tasks/teacher_quickstart.toml")).Dump();
-    auto shared = MakeTrackingShared(EvalTaskConfig(cfg, "teacher_quickstart", {path}, {}, /*dr=*/false));
-    auto pool = MakeTrackingPool(shared, 1, 1, 1);
-    auto& env = static_cast<TrackingEnv&>(pool->env(0));
+    const std::shared_ptr<Task> task =
+        EvalTask(cfg, "teacher_quickstart", std::vector<std::string>{path}, std::vector<std::string>{}, /*dr=*/false);
+    TaskPool tp = MakeTaskPool(task, 1, 1, 1);
+    EnvPool* pool = tp.pool.get();
+    auto& env = static_cast<TrackingEnv&>(*tp.envs[0]);
+    const int done = task->spec().InfoIndex("done");
     env.QueueClip(0, 0.0);
     pool->Reset();
     MotionClip rec = still;
     rec.root_pos.clear();
     rec.root_quat.clear();
     rec.joint_pos.clear();
-    std::vector<float> zero(shared->spec.action_dim, 0.0f);
+    std::vector<float> zero(task->spec().action_dim, 0.0f);
     for (int f = 0; f < frames; ++f) {
       const TrackedState& s = env.state();
       rec.root_pos.insert(rec.root_pos.end(), s.root_pos, s.root_pos + 3);
       rec.root_quat.insert(rec.root_quat.end(), s.root_quat, s.root_quat + 4);
       rec.joint_pos.insert(rec.joint_pos.end(), s.q.begin(), s.q.end());
       pool->Step(zero.data());
-      EXPECT_EQ(pool->view().info[shared->info_done], 0) << "the zero policy fell before frame " << f;
+      EXPECT_EQ(pool->view().info[done], 0) << "the zero policy fell before frame " << f;
     }
     return rec;
   }
@@ -172,8 +179,8 @@ TEST_F(Clean, ShardsPartitionTheClipsAndMergeEqualsOneRun) {
     shard_reports += " " + root_ + "/" + name + "_report";
   }
   for (size_t c = 0; c < seen.size(); ++c) EXPECT_EQ(seen[c], 1) << "clip " << c << " in exactly one shard";
-  ASSERT_EQ(RunCommand(Bin() + " motion merge" + shard_outs + " --out " + root_ + "/merged.h5 --reports" + shard_reports +
-                           " --report-out " + root_ + "/merged_report",
+  ASSERT_EQ(RunCommand(Bin() + " motion merge" + shard_outs + " --out " + root_ + "/merged.h5 --reports" +
+                           shard_reports + " --report-out " + root_ + "/merged_report",
                        &out),
             0)
       << out;
@@ -187,8 +194,8 @@ TEST_F(Clean, ShardsPartitionTheClipsAndMergeEqualsOneRun) {
     EXPECT_EQ(a.clips[c].label, b.clips[c].label);
   }
   // A clip in two reports is refused.
-  EXPECT_EQ(RunCommand(Bin() + " motion merge" + shard_outs + " --out " + root_ + "/m2.h5 --reports" + shard_reports + " " +
-                           root_ + "/shard1_report --report-out " + root_ + "/m2_report",
+  EXPECT_EQ(RunCommand(Bin() + " motion merge" + shard_outs + " --out " + root_ + "/m2.h5 --reports" + shard_reports +
+                           " " + root_ + "/shard1_report --report-out " + root_ + "/m2_report",
                        &out),
             1);
   EXPECT_NE(out.find("is also in"), std::string::npos) << out;
@@ -224,9 +231,9 @@ TEST_F(Clean, TrainsTheImitatorWithMiningWhenNoPolicyIsGiven) {
   MotionDataset ds = ReadDataset(in_);
   ds.clips.resize(3);
   WriteDataset(small, ds);
-  const std::string cmd = Bin() + " -j2 clean --motions " + small + " --out " + root_ + "/trained.h5 --train-iterations 2 " +
-                          "--config " + ResolveDataPath("configs/imitator_privileged.toml") +
-                          " ppo.num_envs=8 ppo.steps_per_env=8 mining.eval_every=1";
+  const std::string cmd =
+      Bin() + " -j2 clean --motions " + small + " --out " + root_ + "/trained.h5 --train-iterations 2 " + "--config " +
+      ResolveDataPath("configs/imitator_privileged.toml") + " ppo.num_envs=8 ppo.steps_per_env=8 mining.eval_every=1";
   ASSERT_EQ(RunCommand(cmd, &out), 0) << out;
   EXPECT_NE(out.find("training the privileged imitator"), std::string::npos) << out;
   EXPECT_NE(out.find("mining at iteration 2"), std::string::npos) << out;
@@ -245,18 +252,20 @@ TEST_F(Clean, TrainsTheImitatorWithMiningWhenNoPolicyIsGiven) {
 TEST_F(Clean, OneAndTwoThreadsGiveTheSameReport) {
   std::string out;
   const std::string imitator = root_ + "/threads_imitator";
-  ASSERT_EQ(RunCommand(Bin() + " -j2 train --config " + ResolveDataPath("tests/testdata/teacher_smoke.toml") + " --runs-root " +
-                           root_ + " --run threads_imitator 'motion.datasets=[\"" + in_ + "\"]' run.iterations=3 ppo.num_envs=8",
+  ASSERT_EQ(RunCommand(Bin() + " -j2 train --config " + ResolveDataPath("tests/testdata/teacher_smoke.toml") +
+                           " --runs-root " + root_ + " --run threads_imitator 'motion.datasets=[\"" + in_ +
+                           "\"]' run.iterations=3 ppo.num_envs=8",
                        &out),
             0)
       << out;
   for (const char* j : {"1", "2"})
-    ASSERT_EQ(RunCommand(Bin() + " -j" + j + " clean --motions " + in_ + " --policy " + imitator + " --out " + root_ + "/threads" +
-                             j + ".h5 --report " + root_ + "/threads" + j + "_report",
+    ASSERT_EQ(RunCommand(Bin() + " -j" + j + " clean --motions " + in_ + " --policy " + imitator + " --out " + root_ +
+                             "/threads" + j + ".h5 --report " + root_ + "/threads" + j + "_report",
                          &out),
               0)
         << out;
-  const std::string one = ReadText(root_ + "/threads1_report/report.csv"), two = ReadText(root_ + "/threads2_report/report.csv");
+  const std::string one = ReadText(root_ + "/threads1_report/report.csv"),
+                    two = ReadText(root_ + "/threads2_report/report.csv");
   ASSERT_EQ(ReadCleanRows(root_ + "/threads1_report/report.csv").size(), ReadDataset(in_).clips.size());
   EXPECT_EQ(one, two);
   EXPECT_EQ(ClipNames(root_ + "/threads1.h5"), ClipNames(root_ + "/threads2.h5"));
@@ -268,14 +277,19 @@ TEST_F(Clean, BadArgumentsGiveClearErrors) {
   EXPECT_NE(out.find("expected 1 <= i <= n"), std::string::npos) << out;
   EXPECT_EQ(RunClean("bad", " --shard two", &out), 1);
   EXPECT_NE(out.find("expected i/n"), std::string::npos) << out;
-  EXPECT_EQ(RunCommand(Bin() + " clean --motions " + in_ + " --policy " + root_ + "/missing.pt --out " + root_ + "/x.h5", &out), 1);
+  EXPECT_EQ(
+      RunCommand(Bin() + " clean --motions " + in_ + " --policy " + root_ + "/missing.pt --out " + root_ + "/x.h5",
+                 &out),
+      1);
   EXPECT_NE(out.find("policy not found"), std::string::npos) << out;
   EXPECT_EQ(RunCommand(Bin() + " clean --motions " + in_ + " --policy " + policy_ + " --out " + in_, &out), 1);
   EXPECT_NE(out.find("the input is never modified"), std::string::npos) << out;
   MotionDataset other = ReadDataset(in_);
   other.robot = "h1";
   WriteDataset(root_ + "/h1.h5", other);
-  EXPECT_EQ(RunCommand(Bin() + " clean --motions " + root_ + "/h1.h5 --policy " + policy_ + " --out " + root_ + "/y.h5", &out), 1);
+  EXPECT_EQ(RunCommand(Bin() + " clean --motions " + root_ + "/h1.h5 --policy " + policy_ + " --out " + root_ + "/y.h5",
+                       &out),
+            1);
   EXPECT_NE(out.find("h1.h5: the dataset is for robot 'h1', not 'g1'"), std::string::npos) << out;
   EXPECT_FALSE(fs::exists(root_ + "/y.h5"));
   EXPECT_EQ(RunCommand(Bin() + " clean --motions " + in_ + " --out " + root_ + "/z.h5 --shard 1/2", &out), 1);

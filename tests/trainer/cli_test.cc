@@ -1,9 +1,10 @@
 // Every subcommand of the binary that no other test drives, run once through the binary: exit statuses and
 // what they print. (train, distill, eval, export, clean, motion synth/import/retarget/merge have their own
 // tests.)
-#include <filesystem>
-
 #include <gtest/gtest.h>
+
+#include <filesystem>
+#include <sstream>
 
 #include "envs/common/files.h"
 #include "motion_data/motion_dataset.h"
@@ -22,7 +23,9 @@ class Cli : public ::testing::Test {
     root_ = ::mimicpool::testing::FreshSuiteDir("cli");
     data_ = root_ + "/stand.h5";
     std::string out;
-    ASSERT_EQ(RunCommand(Bin() + " motion synth --kinds stand --clips-per-kind 2 --no-infeasible --out " + data_, &out), 0) << out;
+    ASSERT_EQ(RunCommand(Bin() + " motion synth --kinds stand --clips-per-kind 2 --no-infeasible --out " + data_, &out),
+              0)
+        << out;
   }
   static void TearDownTestSuite() { fs::remove_all(root_); }
   static std::string Bin() { return std::string(MIMICPOOL_BINARY) + " -j2"; }
@@ -36,10 +39,54 @@ TEST_F(Cli, RobotHoldPassesOnTheShippedModelAndFailsWithUnstableControl) {
   EXPECT_EQ(RunCommand(Bin() + " robot hold" + Robot(), &out), 0) << out;
   EXPECT_NE(out.find("check 1 PASSED"), std::string::npos) << out;
   // Explicit PD at 5 ms rings (robot_checks_test has the same case on the library): exit status 1.
-  EXPECT_EQ(RunCommand(Bin() + " robot hold" + Robot() + " --set physics.timestep=0.005 --set physics.decimation=4", &out), 1)
+  EXPECT_EQ(
+      RunCommand(Bin() + " robot hold" + Robot() + " --set physics.timestep=0.005 --set physics.decimation=4", &out), 1)
       << out;
   EXPECT_NE(out.find("check 1 FAILED"), std::string::npos) << out;
   EXPECT_NE(out.find("check 1 failed (see the table above)"), std::string::npos) << out;
+}
+
+// The second task trains through the same `train` command as tracking: its own metrics columns (from its info
+// names), an exact resume, an export that says which task it is, and a clear refusal of `eval` (no clips).
+TEST_F(Cli, StandTaskTrainsResumesAndExportsThroughTheSameCommands) {
+  std::string out;
+  const std::string cfg = ResolveDataPath("configs/tasks/stand_g1.toml");
+  const std::string common = " --runs-root " + root_ + " ppo.num_envs=8 ppo.steps_per_env=8 run.deterministic=true";
+  ASSERT_EQ(RunCommand(Bin() + " train --config " + cfg + " --run stand_full" + common + " run.iterations=4", &out), 0)
+      << out;
+  ASSERT_EQ(RunCommand(Bin() + " train --config " + cfg + " --run stand_half" + common + " run.iterations=2", &out), 0)
+      << out;
+  ASSERT_EQ(RunCommand(Bin() + " train --resume " + root_ + "/stand_half run.iterations=4", &out), 0) << out;
+  const std::string full = ReadText(root_ + "/stand_full/metrics.csv"),
+                    half = ReadText(root_ + "/stand_half/metrics.csv");
+  const std::string header = full.substr(0, full.find('\n'));
+  for (const char* column : {"mean_pose_error_rad", "rew/pose", "rew/upright", "rew/height", "rew/action_rate",
+                             "term/fell", "term/physics", "term/time_out"})
+    EXPECT_NE(header.find(column), std::string::npos) << column << " missing from " << header;
+  EXPECT_EQ(header.find("key_body"), std::string::npos) << "no tracking column in the stand task's metrics";
+  // Rows agree after the resume except for the timing columns (2-4: samples/s, collect and learn seconds).
+  auto untimed = [](const std::string& csv) {
+    std::vector<std::string> rows;
+    std::istringstream in(csv);
+    for (std::string line; std::getline(in, line);) {
+      std::vector<std::string> cells;
+      std::istringstream cs(line);
+      for (std::string c; std::getline(cs, c, ',');) cells.push_back(c);
+      cells.erase(cells.begin() + 2, cells.begin() + 5);
+      std::string joined;
+      for (const auto& c : cells) joined += c + ",";
+      rows.push_back(joined);
+    }
+    return rows;
+  };
+  EXPECT_EQ(untimed(full), untimed(half));
+  EXPECT_EQ(untimed(full).size(), 5u);
+  ASSERT_EQ(RunCommand(Bin() + " export " + root_ + "/stand_full", &out), 0) << out;
+  const std::string json = ReadText(root_ + "/stand_full/policy.json");
+  EXPECT_NE(json.find("\"task\": \"stand\""), std::string::npos) << json.substr(0, 400);
+  EXPECT_NE(json.find("\"observation_group\": \"policy\""), std::string::npos);
+  EXPECT_EQ(RunCommand(Bin() + " eval --policy " + root_ + "/stand_full/policy.pt --motions " + data_, &out), 1) << out;
+  EXPECT_NE(out.find("the stand task plays no reference clips"), std::string::npos) << out;
 }
 
 TEST_F(Cli, RobotInfoListsTheJoints) {
@@ -51,12 +98,13 @@ TEST_F(Cli, RobotInfoListsTheJoints) {
 
 TEST_F(Cli, EnvLayoutPrintsEveryGroupWithOffsets) {
   std::string out;
-  ASSERT_EQ(RunCommand(Bin() + " env layout --task " + ResolveDataPath("configs/tasks/teacher_quickstart.toml") + " --motions " +
-                           data_,
+  ASSERT_EQ(RunCommand(Bin() + " env layout --task " + ResolveDataPath("configs/tasks/teacher_quickstart.toml") +
+                           " --motions " + data_,
                        &out),
             0)
       << out;
-  for (const char* s : {"teacher", "future_reference", "joint_pos", "proprio"}) EXPECT_NE(out.find(s), std::string::npos) << s << "\n" << out;
+  for (const char* s : {"teacher", "future_reference", "joint_pos", "proprio"})
+    EXPECT_NE(out.find(s), std::string::npos) << s << "\n" << out;
 }
 
 TEST_F(Cli, MotionCheckExitsOneOnABrokenClipAndNamesIt) {
@@ -75,7 +123,8 @@ TEST_F(Cli, MotionCheckExitsOneOnABrokenClipAndNamesIt) {
 // Each benchmark runs briefly and prints its table (its figures are timings: not asserted).
 TEST_F(Cli, EveryBenchPrintsItsTable) {
   const std::string smoke = ResolveDataPath("tests/testdata/teacher_smoke.toml");
-  const std::string small = " --set ppo.num_envs=8 --set ppo.steps_per_env=4 --set 'motion.datasets=[\"" + data_ + "\"]'";
+  const std::string small =
+      " --set ppo.num_envs=8 --set ppo.steps_per_env=4 --set 'motion.datasets=[\"" + data_ + "\"]'";
   struct Case {
     std::string command, expect;
   };
@@ -90,8 +139,8 @@ TEST_F(Cli, EveryBenchPrintsItsTable) {
   };
   const std::string ref = ReferenceDir();
   if (!ref.empty())
-    cases.push_back({" bench retarget --skeleton " + ResolveDataPath("configs/retarget/bandai.toml") + " --repeat 1 " + ref +
-                         "/motions/bandai2/dataset-2_raise-up-both-hands_normal_001.bvh",
+    cases.push_back({" bench retarget --skeleton " + ResolveDataPath("configs/retarget/bandai.toml") + " --repeat 1 " +
+                         ref + "/motions/bandai2/dataset-2_raise-up-both-hands_normal_001.bvh",
                      "frames/s"});
   else
     std::printf("MIMICPOOL_REFERENCE is unset: bench retarget (it needs a BVH file) is not run\n");

@@ -1,11 +1,11 @@
 // Student distillation (TWIST): DAgger's data flow, the KL falling in a short run, resume of a distillation,
 // and the exported student driven frame by frame as a deployment would.
+#include <gtest/gtest.h>
+#include <torch/script.h>
+
 #include <cmath>
 #include <filesystem>
 #include <sstream>
-
-#include <gtest/gtest.h>
-#include <torch/script.h>
 
 #include "envs/common/files.h"
 #include "test_util.h"
@@ -34,8 +34,7 @@ class Distill : public ::testing::Test {
                          &out),
               0)
         << out;
-    for (const char* m : {"rlkl", "dagger"})
-      ASSERT_EQ(RunCommand(Distil(m, m, " run.iterations=20"), &out), 0) << out;
+    for (const char* m : {"rlkl", "dagger"}) ASSERT_EQ(RunCommand(Distil(m, m, " run.iterations=20"), &out), 0) << out;
   }
   static void TearDownTestSuite() { fs::remove_all(root_); }
   static std::string Bin() { return MIMICPOOL_BINARY; }
@@ -104,14 +103,14 @@ TEST_F(Distill, TheStudentNotTheTeacherChoosesTheSteppedActions) {
   EXPECT_LT((student_mu - s.mu.reshape({-1, s.mu.size(-1)})).abs().max().item<double>(), 1e-5);
   EXPECT_GT((s.mu - runner.teacher_mu()).abs().mean().item<double>(), 1e-3) << "teacher and student differ";
   // The env stepped the student's sampled action: it reappears as last_action in the next observation.
-  const TrackingShared& sh = runner.shared();
-  const int g = sh.spec.GroupIndex("student");
-  const int off = sh.layout.group("student").Offset("last_action");
+  const Task& task = runner.task();
+  const int g = task.spec().GroupIndex("student"), done = task.spec().InfoIndex("done");
+  const int off = task.layout().group("student").Offset("last_action");
   const BatchView v = runner.pool().view();
-  const int a = sh.spec.action_dim;
+  const int a = task.spec().action_dim;
   int compared = 0;
   for (int i = 0; i < 8; ++i) {
-    if (v.info[static_cast<size_t>(i) * v.info_dim + sh.info_done] > 0) continue;  // reset: last_action is zero
+    if (v.info[static_cast<size_t>(i) * v.info_dim + done] > 0) continue;  // reset: last_action is zero
     const float* obs = v.obs[g] + static_cast<size_t>(i) * v.obs_dim[g] + off;
     const torch::Tensor stepped = torch::from_blob(const_cast<float*>(obs), {a}).clone();
     EXPECT_LT((stepped - s.actions[s.steps - 1][i]).abs().max().item<double>(), 1e-6) << "env " << i;
@@ -139,7 +138,10 @@ TEST_F(Distill, BadArgumentsGiveClearErrors) {
   std::string out;
   EXPECT_EQ(RunCommand(Distil("ppo", "bad1", ""), &out), 1);
   EXPECT_NE(out.find("--method must be rlkl, rl or dagger"), std::string::npos) << out;
-  EXPECT_EQ(RunCommand(Bin() + " distill --teacher " + root_ + "/nope --method rl --config " + Data("student_smoke.toml"), &out), 1);
+  EXPECT_EQ(
+      RunCommand(Bin() + " distill --teacher " + root_ + "/nope --method rl --config " + Data("student_smoke.toml"),
+                 &out),
+      1);
   EXPECT_NE(out.find("not a run directory"), std::string::npos) << out;
   // A teacher trained on other observations than the student's task gives it.
   EXPECT_EQ(RunCommand(Distil("rl", "bad2", " 'observations.future_steps=[1,2]'"), &out), 1);
@@ -155,15 +157,16 @@ TEST_F(Distill, ExportedStudentDrivenFrameByFrameMatchesTheTrainer) {
   EXPECT_NE(ReadText(root_ + "/student.json").find("proprio_history"), std::string::npos);
   torch::jit::Module module = torch::jit::load(pt);
   LoadedPolicy p = LoadRunPolicy(root_ + "/rlkl");
-  RunSetup setup = p.setup;
-  setup.task.datasets = {dataset_};
-  auto shared = MakeTrackingShared(setup.task);
+  TaskOptions options;
+  options.datasets = std::vector<std::string>{dataset_};
+  const std::shared_ptr<Task> task = MakeTask(p.setup.config, options);
   const int n = 4;
-  auto pool = MakeTrackingPool(shared, n, 1, 7);
+  TaskPool tp = MakeTaskPool(task, n, 1, 7);
+  EnvPool* pool = tp.pool.get();
   pool->Reset();
-  const ObsGroup& sg = shared->layout.group("student");
-  const int g = shared->spec.GroupIndex("student");
-  const int dim = sg.dim, pd = shared->layout.proprio_dim, hist_off = sg.Offset("proprio_history");
+  const ObsGroup& sg = task->layout().group("student");
+  const int g = task->spec().GroupIndex("student"), done = task->spec().InfoIndex("done");
+  const int hist_off = sg.Offset("proprio_history"), pd = hist_off - sg.Offset("base_ang_vel"), dim = sg.dim;
   const int history = (dim - hist_off) / pd;
   ASSERT_EQ(hist_off + history * pd, dim);
   const int frame_dim = hist_off, proprio_off = hist_off - pd;  // the current proprio frame ends the frame part
@@ -176,8 +179,8 @@ TEST_F(Distill, ExportedStudentDrivenFrameByFrameMatchesTheTrainer) {
     torch::Tensor fed = torch::zeros({n, dim});
     for (int i = 0; i < n; ++i) {
       const float* obs = v.obs[g] + static_cast<size_t>(i) * dim;
-      const float* frame = obs;                      // what the robot's sensors and the reference give now
-      if (fresh[i]) {                                // start of an episode: every slot holds the first frame
+      const float* frame = obs;  // what the robot's sensors and the reference give now
+      if (fresh[i]) {            // start of an episode: every slot holds the first frame
         hist[i].clear();
         for (int h = 0; h < history; ++h) hist[i].insert(hist[i].end(), frame + proprio_off, frame + proprio_off + pd);
         fresh[i] = false;
@@ -197,7 +200,7 @@ TEST_F(Distill, ExportedStudentDrivenFrameByFrameMatchesTheTrainer) {
     const torch::Tensor action = trainer.contiguous();
     pool->Step(action.data_ptr<float>());
     for (int i = 0; i < n; ++i)
-      if (v.info[static_cast<size_t>(i) * v.info_dim + shared->info_done] > 0) {
+      if (v.info[static_cast<size_t>(i) * v.info_dim + done] > 0) {
         fresh[i] = true;
         ++resets;
       }

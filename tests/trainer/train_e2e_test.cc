@@ -1,11 +1,11 @@
 // End to end through the binary: training, resume, export (C++ and Python TorchScript), eval.
+#include <gtest/gtest.h>
+#include <torch/script.h>
+
 #include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
-
-#include <gtest/gtest.h>
-#include <torch/script.h>
 
 #include "envs/common/files.h"
 #include "test_util.h"
@@ -28,9 +28,10 @@ class TrainE2E : public ::testing::Test {
     root_ = ::mimicpool::testing::FreshSuiteDir("e2e");
     dataset_ = root_ + "/motions.h5";
     std::string out;
-    ASSERT_EQ(RunCommand(Bin() + " motion synth --clips-per-kind 1 --infeasible-per-kind 1 --out " + dataset_, &out), 0) << out;
-    ASSERT_EQ(RunCommand(Bin() + " -j2 train --config " + Config() + " --runs-root " + root_ + " --run full " + Common() +
-                             " run.iterations=10",
+    ASSERT_EQ(RunCommand(Bin() + " motion synth --clips-per-kind 1 --infeasible-per-kind 1 --out " + dataset_, &out), 0)
+        << out;
+    ASSERT_EQ(RunCommand(Bin() + " -j2 train --config " + Config() + " --runs-root " + root_ + " --run full " +
+                             Common() + " run.iterations=10",
                          &out),
               0)
         << out;
@@ -71,12 +72,14 @@ TEST_F(TrainE2E, FivePlusResumePlusFiveEqualsTenInOneGo) {
 // network large enough for OpenBLAS to split its products over threads.
 TEST_F(TrainE2E, TwoDeterministicRunsOnTwoThreadsWriteIdenticalMetrics) {
   std::string out;
-  const std::string big = " network.actor_hidden=[256,256] network.critic_hidden=[256,256] ppo.num_envs=32 run.iterations=4";
+  const std::string big =
+      " network.actor_hidden=[256,256] network.critic_hidden=[256,256] ppo.num_envs=32 run.iterations=4";
   for (const char* run : {"det_a", "det_b"})
-    ASSERT_EQ(RunCommand("env -u OPENBLAS_NUM_THREADS -u OMP_NUM_THREADS " + Bin() + " -j2 train --config " + Config() +
-                             " --runs-root " + root_ + " --run " + run + " " + Common() + big + " run.deterministic=true",
-                         &out),
-              0)
+    ASSERT_EQ(
+        RunCommand("env -u OPENBLAS_NUM_THREADS -u OMP_NUM_THREADS " + Bin() + " -j2 train --config " + Config() +
+                       " --runs-root " + root_ + " --run " + run + " " + Common() + big + " run.deterministic=true",
+                   &out),
+        0)
         << out;
   const auto a = DeterministicRows(root_ + "/det_a/metrics.csv"), b = DeterministicRows(root_ + "/det_b/metrics.csv");
   ASSERT_EQ(a.size(), 5u);
@@ -101,7 +104,7 @@ TEST_F(TrainE2E, ExportRoundTripsInCppAndPython) {
   LoadedPolicy p = LoadRunPolicy(root_ + "/full");
   torch::jit::Module m = torch::jit::load(pt);
   torch::manual_seed(5);
-  const int dim = p.shared->spec.obs_groups[0].dim;
+  const int dim = p.task->spec().obs_groups[0].dim;
   const torch::Tensor obs = torch::randn({64, dim}) * 2;
   torch::NoGradGuard ng;
   const torch::Tensor expected = p.model->ActionMean(p.model->actor_norm->forward(obs));
@@ -151,34 +154,38 @@ TEST_F(TrainE2E, SignalSavesACheckpointAndTheRunResumes) {
   // SIGINT once the first metrics row is written (an event, not a delay: a slow machine only waits longer):
   // the iteration in progress finishes, a checkpoint is written, exit status 0.
   const std::string metrics = root_ + "/interrupted/metrics.csv";
-  const int status = RunCommand("(" + Bin() + " -j2 train --config " + Config() + " --runs-root " + root_ +
-                                    " --run interrupted " + Common() + " run.iterations=100000 & pid=$!; "
-                                    "for i in $(seq 6000); do [ -f " + metrics + " ] && [ $(wc -l < " + metrics +
-                                    ") -ge 2 ] && break; sleep 0.1; done; kill -INT $pid; wait $pid)",
-                                &out);
+  const int status = RunCommand(
+      "(" + Bin() + " -j2 train --config " + Config() + " --runs-root " + root_ + " --run interrupted " + Common() +
+          " run.iterations=100000 & pid=$!; "
+          "for i in $(seq 6000); do [ -f " +
+          metrics + " ] && [ $(wc -l < " + metrics + ") -ge 2 ] && break; sleep 0.1; done; kill -INT $pid; wait $pid)",
+      &out);
   EXPECT_EQ(status, 0) << out;
   EXPECT_NE(out.find("interrupted at iteration"), std::string::npos) << out;
   ASSERT_TRUE(fs::exists(root_ + "/interrupted/checkpoint.pt"));
   const auto rows = DeterministicRows(root_ + "/interrupted/metrics.csv");
   const int done = static_cast<int>(rows.size()) - 1;
   ASSERT_GT(done, 0);
-  ASSERT_EQ(RunCommand(Bin() + " -j2 train --resume " + root_ + "/interrupted run.iterations=" + std::to_string(done + 2), &out), 0)
+  ASSERT_EQ(
+      RunCommand(Bin() + " -j2 train --resume " + root_ + "/interrupted run.iterations=" + std::to_string(done + 2),
+                 &out),
+      0)
       << out;
   EXPECT_EQ(DeterministicRows(root_ + "/interrupted/metrics.csv").size(), rows.size() + 2);
 }
 
 TEST_F(TrainE2E, EvalWithDomainRandomizationSaysSoAndDiffersFromWithout) {
   std::string out;
-  ASSERT_EQ(RunCommand(Bin() + " -j2 eval --policy " + root_ + "/full --motions " + dataset_ + " --split test --dr on --out " +
-                           root_ + "/eval_dr",
+  ASSERT_EQ(RunCommand(Bin() + " -j2 eval --policy " + root_ + "/full --motions " + dataset_ +
+                           " --split test --dr on --out " + root_ + "/eval_dr",
                        &out),
             0)
       << out;
   EXPECT_NE(out.find("DR on"), std::string::npos) << out;
   const std::string json = ReadText(root_ + "/eval_dr/eval.json");
   EXPECT_NE(json.find("\"domain_randomization\": true"), std::string::npos) << json;
-  ASSERT_EQ(RunCommand(Bin() + " -j2 eval --policy " + root_ + "/full --motions " + dataset_ + " --split test --out " + root_ +
-                           "/eval_nodr",
+  ASSERT_EQ(RunCommand(Bin() + " -j2 eval --policy " + root_ + "/full --motions " + dataset_ + " --split test --out " +
+                           root_ + "/eval_nodr",
                        &out),
             0)
       << out;
@@ -193,7 +200,8 @@ TEST_F(TrainE2E, BadArgumentsGiveClearErrors) {
   EXPECT_NE(out.find("policy not found"), std::string::npos) << out;
   EXPECT_EQ(RunCommand(Bin() + " train --config " + Config() + " --runs-root " + root_ + " ppo.num_envz=3", &out), 1);
   EXPECT_NE(out.find("unknown key 'ppo.num_envz'"), std::string::npos) << out;
-  EXPECT_EQ(RunCommand(Bin() + " train --config " + Config() + " --runs-root " + root_ + " --run full " + Common(), &out), 1);
+  EXPECT_EQ(
+      RunCommand(Bin() + " train --config " + Config() + " --runs-root " + root_ + " --run full " + Common(), &out), 1);
   EXPECT_NE(out.find("already holds a run"), std::string::npos) << out;
 }
 

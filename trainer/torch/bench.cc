@@ -33,7 +33,7 @@ double MatmulGflops(int64_t rows, int64_t in, int64_t out) {
 
 int BenchTrain(const BenchTrainOptions& o) {
   RunSetup setup = LoadRunSetup(o.config, o.overrides);
-  if (!o.motions.empty()) setup.task.datasets = o.motions;
+  if (!o.motions.empty()) setup.task_options.datasets = o.motions;
   const TrainConfig tc = setup.train;
   Runner runner(std::move(setup), std::filesystem::temp_directory_path().string() + "/mimicpool_bench_train");
   const long samples = runner.samples_per_iteration();
@@ -65,15 +65,17 @@ int BenchTrain(const BenchTrainOptions& o) {
   const double matmul_gflops = weight / weighted;
   std::printf("bench train: %s, %d envs x %d steps = %ld samples per iteration, %d iterations, %d threads\n",
               o.config.c_str(), tc.ppo.num_envs, tc.ppo.steps_per_env, samples, n, torch::get_num_threads());
-  std::printf("actor %lld -> %s -> %lld, critic %lld inputs; %.2f M multiply-adds per sample (both nets)\n\n",
-              static_cast<long long>(model->actor->linears().front()->weight.size(1)),
-              [&] {
-                std::string s;
-                for (int h : tc.network.actor_hidden) s += (s.empty() ? "" : "x") + std::to_string(h);
-                return s;
-              }().c_str(),
-              static_cast<long long>(model->actor->linears().back()->weight.size(0)),
-              static_cast<long long>(model->critic->linears().front()->weight.size(1)), macs / 1e6);
+  std::printf(
+      "actor %lld -> %s -> %lld, critic %lld inputs; %.2f M multiply-adds per sample (both nets)\n\n",
+      static_cast<long long>(model->actor->linears().front()->weight.size(1)),
+      [&] {
+        std::string s;
+        for (int h : tc.network.actor_hidden) s += (s.empty() ? "" : "x") + std::to_string(h);
+        return s;
+      }()
+          .c_str(),
+      static_cast<long long>(model->actor->linears().back()->weight.size(0)),
+      static_cast<long long>(model->critic->linears().front()->weight.size(1)), macs / 1e6);
   std::printf("| part | samples/s | share of the loop | core-ms per sample |\n|---|---|---|---|\n");
   const int threads = torch::get_num_threads();
   std::printf("| collection (env pool + policy inference) | %.0f | %.0f%% | %.3f |\n", samples * n / collect,
@@ -81,9 +83,10 @@ int BenchTrain(const BenchTrainOptions& o) {
   std::printf("| PPO update (%d epochs x %d minibatches) | %.0f | %.0f%% | %.3f |\n", tc.ppo.epochs, tc.ppo.minibatches,
               samples * n / learn, 100 * learn / total, 1e3 * learn * threads / (samples * n));
   std::printf("| whole loop | %.0f | 100%% | %.3f |\n", samples * n / total, 1e3 * total * threads / (samples * n));
-  std::printf("\nupdate: %.1f GFLOP/s achieved vs %.1f GFLOP/s for plain matrix products of the same shapes "
-              "(minibatch %lld rows): %.0f%%\n",
-              update_gflops, matmul_gflops, static_cast<long long>(mb), 100 * update_gflops / matmul_gflops);
+  std::printf(
+      "\nupdate: %.1f GFLOP/s achieved vs %.1f GFLOP/s for plain matrix products of the same shapes "
+      "(minibatch %lld rows): %.0f%%\n",
+      update_gflops, matmul_gflops, static_cast<long long>(mb), 100 * update_gflops / matmul_gflops);
   return 0;
 }
 

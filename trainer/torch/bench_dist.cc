@@ -32,7 +32,8 @@ int BenchDist(const BenchDistOptions& o) {
   if (o.processes < 1) throw Error("bench dist --processes: expected at least 1, got " + std::to_string(o.processes));
   if (o.processes > 1) {
     if (ReadDistEnv().distributed()) throw Error("bench dist --processes: already launched as a rank");
-    std::vector<std::string> args = {"bench", "dist", "--config", o.config, "--iterations", std::to_string(o.iterations)};
+    std::vector<std::string> args = {"bench",  "dist",         "--config",
+                                     o.config, "--iterations", std::to_string(o.iterations)};
     for (const std::string& s : o.overrides) args.insert(args.end(), {"--set", s});
     return LaunchLocalRanks(o.processes, std::max(1, ConfiguredThreads() / o.processes), args, 120);
   }
@@ -57,7 +58,7 @@ int BenchDist(const BenchDistOptions& o) {
   const int threads = torch::get_num_threads();
   int64_t params = 0;
   for (const torch::Tensor& p : runner.model()->parameters()) params += p.numel();
-  const int obs = runner.shared().spec.obs_groups[runner.shared().spec.GroupIndex(tc.run.actor_group)].dim;
+  const int obs = runner.task().spec().obs_groups[runner.task().spec().GroupIndex(tc.run.actor_group)].dim;
   double grad_s = 0, norm_s = 0, tiny_s = 0;
   if (dist) {
     torch::Tensor one = torch::zeros({1});
@@ -68,21 +69,25 @@ int BenchDist(const BenchDistOptions& o) {
     norm_s = TimeCollective([&] { dist->AllReduceSum(moments); }, 300);
   }
   if (dist && !dist->is_root()) return 0;
-  std::printf("bench dist: %s, %d process(es) x %d thread(s), %d envs x %d steps per process = %ld samples per "
-              "iteration, %d iterations\n\n",
-              o.config.c_str(), world, threads, tc.ppo.num_envs, tc.ppo.steps_per_env, samples, o.iterations);
+  std::printf(
+      "bench dist: %s, %d process(es) x %d thread(s), %d envs x %d steps per process = %ld samples per "
+      "iteration, %d iterations\n\n",
+      o.config.c_str(), world, threads, tc.ppo.num_envs, tc.ppo.steps_per_env, samples, o.iterations);
   std::printf("| processes x threads | whole loop samples/s | collect s/it | learn s/it |\n|---|---|---|---|\n");
-  std::printf("| %d x %d | %.0f | %.3f | %.3f |\n", world, threads, samples * o.iterations / total, collect / o.iterations,
-              learn / o.iterations);
+  std::printf("| %d x %d | %.0f | %.3f | %.3f |\n", world, threads, samples * o.iterations / total,
+              collect / o.iterations, learn / o.iterations);
   if (dist) {
     const int per_it_grad = tc.ppo.epochs * tc.ppo.minibatches;
     // One all-reduce per observation group and env step.
     const int groups = tc.run.actor_group == tc.run.critic_group ? 1 : 2;
     const int per_it_norm = groups * tc.ppo.steps_per_env;
     const double comm = per_it_grad * grad_s + per_it_norm * norm_s;
-    std::printf("\n| collective (Gloo, loopback) | size | per call | calls per iteration | per iteration |\n|---|---|---|---|---|\n");
+    std::printf(
+        "\n| collective (Gloo, loopback) | size | per call | calls per iteration | per iteration "
+        "|\n|---|---|---|---|---|\n");
     std::printf("| gradient bucket all-reduce | %lld floats (%.2f MB) | %.3f ms | %d | %.1f ms |\n",
-                static_cast<long long>(params + 3), (params + 3) * 4 / 1e6, 1e3 * grad_s, per_it_grad, 1e3 * per_it_grad * grad_s);
+                static_cast<long long>(params + 3), (params + 3) * 4 / 1e6, 1e3 * grad_s, per_it_grad,
+                1e3 * per_it_grad * grad_s);
     std::printf("| normaliser moments all-reduce | %d doubles | %.3f ms | %d | %.1f ms |\n", 2 * obs + 1, 1e3 * norm_s,
                 per_it_norm, 1e3 * per_it_norm * norm_s);
     std::printf("| one float (latency) | 4 bytes | %.3f ms | | |\n", 1e3 * tiny_s);

@@ -1,13 +1,13 @@
 // `mimicpool clean`: H2O's sim-to-data filter. Trains (or takes) a privileged imitator, plays every clip of
 // the input from its first frame in evaluation mode, and keeps the clips it tracks. Verdicts go to a journal
 // as they come, so an interrupted job restarts where it stopped; --shard i/n splits the clips between jobs.
+#include <torch/torch.h>
+
 #include <algorithm>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <map>
-
-#include <torch/torch.h>
 
 #include "envs/common/error.h"
 #include "envs/common/files.h"
@@ -15,6 +15,7 @@
 #include "envs/common/threads.h"
 #include "motion_data/clean_report.h"
 #include "motion_data/motion_dataset.h"
+#include "motion_data/motion_library.h"
 #include "trainer/torch/clip_player.h"
 #include "trainer/torch/distributed.h"
 #include "trainer/torch/runner.h"
@@ -36,10 +37,12 @@ std::pair<int, int> ParseShard(const std::string& s) {
     n = std::stoi(s.substr(slash + 1), &b);
     if (a != slash || b != s.size() - slash - 1) throw std::invalid_argument("trailing text");
   } catch (const std::exception&) {
-    throw Error("clean --shard '" + s + "': expected i/n, e.g. 2/8 (this job takes every n-th clip, starting at the i-th)");
+    throw Error("clean --shard '" + s +
+                "': expected i/n, e.g. 2/8 (this job takes every n-th clip, starting at the i-th)");
   }
   if (n < 1 || i < 1 || i > n)
-    throw Error("clean --shard '" + s + "': expected 1 <= i <= n, got i = " + std::to_string(i) + ", n = " + std::to_string(n));
+    throw Error("clean --shard '" + s + "': expected 1 <= i <= n, got i = " + std::to_string(i) +
+                ", n = " + std::to_string(n));
   return {i, n};
 }
 
@@ -54,18 +57,21 @@ int Clean(const CleanOptions& o) {
   Distributed* dist = JoinWorld(o.dist_timeout_s);
   if (dist && o.shard != "1/1")
     throw Error("clean --shard " + o.shard + ": this process is rank " + std::to_string(dist->rank()) + " of " +
-                std::to_string(dist->world()) + " and takes its shard from the launcher; give --shard or launch ranks, not both");
+                std::to_string(dist->world()) +
+                " and takes its shard from the launcher; give --shard or launch ranks, not both");
   const auto [shard_i, shard_n] = dist ? std::pair<int, int>{dist->rank() + 1, dist->world()} : ParseShard(o.shard);
   const std::string shard = dist ? std::to_string(shard_i) + "/" + std::to_string(shard_n) : o.shard;
-  if (!(o.threshold > 0)) throw Error("clean --threshold: expected a positive distance in m, got " + std::to_string(o.threshold));
+  if (!(o.threshold > 0))
+    throw Error("clean --threshold: expected a positive distance in m, got " + std::to_string(o.threshold));
   if (o.motions.empty() || o.out.empty()) throw Error("clean: --motions IN.h5 and --out CLEAN.h5 are required");
   if (fs::absolute(o.motions).lexically_normal() == fs::absolute(o.out).lexically_normal())
     throw Error("clean --out " + o.out + ": is the input; the input is never modified, write elsewhere");
   if (!o.policy.empty() && o.train_iterations >= 0)
     throw Error("clean: give --policy (use that imitator) or --train-iterations (train one), not both");
   if (o.policy.empty() && shard_n > 1 && !dist)
-    throw Error("clean --shard " + o.shard + ": shards must share one imitator; train it first (mimicpool train --config " +
-                o.config + ") and pass it with --policy");
+    throw Error("clean --shard " + o.shard +
+                ": shards must share one imitator; train it first (mimicpool train --config " + o.config +
+                ") and pass it with --policy");
   const MotionDataset in = ReadDataset(o.motions);
   const std::string report_dir =
       o.report_dir.empty() ? (fs::path(o.out).parent_path() / (fs::path(o.out).stem().string() + "_report")).string()
@@ -87,7 +93,8 @@ int Clean(const CleanOptions& o) {
     t.overrides.insert(t.overrides.end(), o.overrides.begin(), o.overrides.end());
     const bool resume = fs::exists(run_dir + "/checkpoint.pt");
     const RunSetup setup = resume ? LoadRunSetup(run_dir + "/config.toml", {}) : LoadRunSetup(o.config, t.overrides);
-    CheckDatasetRobot(in, setup.task.robot.name, setup.task.robot.joint_names, o.motions);
+    const RobotConfig robot = ParseRobotConfig(setup.config);
+    CheckDatasetRobot(in, robot.name, robot.joint_names, o.motions);
     if (resume) {
       t.resume_dir = run_dir;
       t.overrides.clear();
@@ -101,8 +108,9 @@ int Clean(const CleanOptions& o) {
     const int status = Train(t);
     if (status != 0) return status;
     if (Runner::StopRequested()) {
-      std::fprintf(stderr, "clean: interrupted while training the imitator (checkpoint saved); run the same command "
-                           "again to continue\n");
+      std::fprintf(stderr,
+                   "clean: interrupted while training the imitator (checkpoint saved); run the same command "
+                   "again to continue\n");
       return 130;
     }
     policy_path = run_dir;
@@ -111,12 +119,17 @@ int Clean(const CleanOptions& o) {
   PlayablePolicy policy = LoadPlayablePolicy(policy_path);
   char threshold[32];
   std::snprintf(threshold, sizeof threshold, "%.17g", o.threshold);
-  const TrackingConfig task =
-      EvalTaskConfig(policy.config_text, policy.source, {o.motions}, {}, /*dr=*/false,
-                     {std::string("termination.eval_body_error=") + threshold});
-  CheckDatasetRobot(in, task.robot.name, task.robot.joint_names, o.motions);
-  auto shared = MakeTrackingShared(task);
-  const MotionLibrary& lib = *shared->motions;
+  const std::vector<std::string> eval_overrides = {std::string("termination.eval_body_error=") + threshold};
+  {
+    // The dataset's robot is checked before its clips are loaded for that robot.
+    Config cfg = Config::FromString(policy.config_text, policy.source + " (training config)");
+    cfg.ApplyOverrides(eval_overrides);
+    const RobotConfig robot = ParseRobotConfig(cfg);
+    CheckDatasetRobot(in, robot.name, robot.joint_names, o.motions);
+  }
+  const std::shared_ptr<Task> task = EvalTask(policy.config_text, policy.source, std::vector<std::string>{o.motions},
+                                              std::vector<std::string>{}, /*dr=*/false, eval_overrides);
+  const MotionLibrary& lib = *task->motions();
   if (lib.num_clips() != static_cast<int>(in.clips.size()))
     throw Error(o.motions + ": the library holds " + std::to_string(lib.num_clips()) + " clips, the file " +
                 std::to_string(in.clips.size()));
@@ -128,7 +141,8 @@ int Clean(const CleanOptions& o) {
   if (fs::exists(journal)) {
     rows = ReadCleanRows(journal, /*journal=*/true);
     for (const CleanRow& r : rows)
-      if (r.index < 0 || r.index >= lib.num_clips() || lib.info(r.index).name != r.clip || (r.index % shard_n) != shard_i - 1)
+      if (r.index < 0 || r.index >= lib.num_clips() || lib.info(r.index).name != r.clip ||
+          (r.index % shard_n) != shard_i - 1)
         throw Error(journal + ": clip " + std::to_string(r.index) + " ('" + r.clip + "') is not clip " +
                     std::to_string(r.index) + " of shard " + shard + " of " + o.motions +
                     " (a report of another job? use another --report folder)");
@@ -161,12 +175,12 @@ int Clean(const CleanOptions& o) {
 
   std::ofstream log(journal, std::ios::app);
   if (!log) throw Error(journal + ": cannot open for appending");
-  const double dt = task.robot.control_dt();
+  const double dt = task->robot().config().control_dt();
   Progress progress(dist ? "clean (rank " + std::to_string(dist->rank()) + ")" : std::string("clean"),
                     static_cast<int64_t>(todo.size()), "clips");
   long frames = 0;
   int played = 0;
-  PlayClips(policy.module, policy.group, shared, todo, o.num_envs, ConfiguredThreads(), [&](const ClipResult& r) {
+  PlayClips(policy.module, policy.group, task, todo, o.num_envs, ConfiguredThreads(), [&](const ClipResult& r) {
     const ClipMetrics c = SummarizeClip(r.sums, dt);
     const ClipInfo& ci = lib.info(r.clip);
     CleanRow row;
@@ -225,10 +239,11 @@ int Clean(const CleanOptions& o) {
   WriteCleanReport(report_dir, rows, joined);
   const double seconds = progress.ElapsedSeconds();
   std::printf("%s\n", CleanSummaryText(rows).c_str());
-  std::printf("played %d clips, %ld frames in %.1f s (%.2f clips/s, %.0f frames/s, %d threads x %d process(es)); wrote %s and "
-              "%s/report.csv\n",
-              played, frames, seconds, seconds > 0 ? played / seconds : 0.0, seconds > 0 ? frames / seconds : 0.0,
-              ConfiguredThreads(), dist ? dist->world() : 1, o.out.c_str(), report_dir.c_str());
+  std::printf(
+      "played %d clips, %ld frames in %.1f s (%.2f clips/s, %.0f frames/s, %d threads x %d process(es)); wrote %s and "
+      "%s/report.csv\n",
+      played, frames, seconds, seconds > 0 ? played / seconds : 0.0, seconds > 0 ? frames / seconds : 0.0,
+      ConfiguredThreads(), dist ? dist->world() : 1, o.out.c_str(), report_dir.c_str());
   return 0;
 }
 

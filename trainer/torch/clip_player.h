@@ -3,21 +3,23 @@
 // `mimicpool clean` and the trainer's hard-negative mining.
 #pragma once
 
+#include <torch/script.h>
+
 #include <functional>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
-#include <torch/script.h>
-
-#include "envs/tasks/tracking/tracking_env.h"
+#include "envs/tasks/h2o_metrics.h"
+#include "envs/tasks/task.h"
 
 namespace mimicpool {
 
 struct ClipResult {
-  int clip = 0;               // index into the library the clips were played from
+  int clip = 0;  // index into the library the clips were played from
   EvalSums sums;
-  std::vector<double> body;   // per-body error sums (m x frames), body 1 .. nbody-1
+  std::vector<double> body;  // per-body error sums (m x frames), body 1 .. nbody-1
 };
 
 // A policy to play: the TorchScript module (normaliser inside), the config it was trained with and the
@@ -25,23 +27,24 @@ struct ClipResult {
 struct PlayablePolicy {
   torch::jit::Module module;
   std::string config_text, group, source;
-  std::string run_dir;        // when loaded from a run directory
+  std::string run_dir;  // when loaded from a run directory
 };
 // From a run directory (config.toml + checkpoint.pt) or an exported policy.pt with its .json.
 PlayablePolicy LoadPlayablePolicy(const std::string& path);
 
-// The policy's training task in evaluation mode on `datasets` (all clips of `splits`; empty = every split).
-// Without `dr`, domain randomisation and observation noise are off, so every clip's result depends on the
-// clip and the policy only. `overrides` (KEY=VALUE) are applied last.
-TrackingConfig EvalTaskConfig(const std::string& config_text, const std::string& source,
-                              const std::vector<std::string>& datasets, const std::vector<std::string>& splits, bool dr,
-                              const std::vector<std::string>& overrides = {});
+// The policy's training task in evaluation mode on `datasets` (all clips of `splits`; empty = every split;
+// nullopt = the config's). Without `dr`, domain randomisation and observation noise are off, so every clip's
+// result depends on the clip and the policy only. `overrides` (KEY=VALUE) are applied to the config first.
+// The task must play reference clips (Task::motions()).
+std::shared_ptr<Task> EvalTask(const std::string& config_text, const std::string& source,
+                               const std::optional<std::vector<std::string>>& datasets,
+                               const std::optional<std::vector<std::string>>& splits, bool dr,
+                               const std::vector<std::string>& overrides = {});
 
 // Plays `clips` on up to `num_envs` envs; `on_result` sees each clip as it finishes (completion order).
 // Returns the results sorted by clip. Checks that the module fits the task's group and action sizes.
 std::vector<ClipResult> PlayClips(torch::jit::Module& module, const std::string& group,
-                                  const std::shared_ptr<TrackingShared>& shared, const std::vector<int>& clips,
-                                  int num_envs, int threads,
-                                  const std::function<void(const ClipResult&)>& on_result = nullptr);
+                                  const std::shared_ptr<Task>& task, const std::vector<int>& clips, int num_envs,
+                                  int threads, const std::function<void(const ClipResult&)>& on_result = nullptr);
 
 }  // namespace mimicpool

@@ -1,17 +1,18 @@
 // `mimicpool eval`: play every clip from its first frame to its last with deterministic actions and
 // report H2O's metrics (success, E_g-mpjpe, E_mpjpe, E_vel, E_acc) per clip and over the set.
+#include <torch/torch.h>
+
 #include <algorithm>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
-
 #include <nlohmann/json.hpp>
-#include <torch/torch.h>
 
 #include "envs/common/error.h"
 #include "envs/common/files.h"
 #include "envs/common/progress.h"
 #include "envs/common/threads.h"
+#include "motion_data/motion_library.h"
 #include "trainer/torch/clip_player.h"
 #include "trainer/trainer.h"
 
@@ -22,8 +23,13 @@ namespace {
 
 // The set's figures as eval.json holds them.
 nlohmann::json SetJson(const SetMetrics& m) {
-  return {{"clips", m.clips}, {"success_rate", m.success_rate}, {"frames", m.frames}, {"e_g_mpjpe_mm", m.e_g_mpjpe_mm},
-          {"e_mpjpe_mm", m.e_mpjpe_mm}, {"e_vel_mm_per_frame", m.e_vel_mm_per_frame}, {"e_acc_mm_per_frame2", m.e_acc_mm_per_frame2},
+  return {{"clips", m.clips},
+          {"success_rate", m.success_rate},
+          {"frames", m.frames},
+          {"e_g_mpjpe_mm", m.e_g_mpjpe_mm},
+          {"e_mpjpe_mm", m.e_mpjpe_mm},
+          {"e_vel_mm_per_frame", m.e_vel_mm_per_frame},
+          {"e_acc_mm_per_frame2", m.e_acc_mm_per_frame2},
           {"action_rate_rad_per_step", m.action_rate_rad_per_step}};
 }
 
@@ -37,10 +43,10 @@ int Evaluate(const EvalOptions& o) {
   std::string out_dir = o.out_dir;
   if (out_dir.empty()) out_dir = policy.run_dir.empty() ? fs::path(o.policy).parent_path().string() : policy.run_dir;
   if (out_dir.empty()) out_dir = ".";
-  const TrackingConfig task = EvalTaskConfig(policy.config_text, policy.source, o.motions, o.split.empty() ? std::vector<std::string>{}
-                                                                                : std::vector<std::string>{o.split}, o.dr);
-  auto shared = MakeTrackingShared(task);
-  const MotionLibrary& lib = *shared->motions;
+  const std::shared_ptr<Task> task =
+      EvalTask(policy.config_text, policy.source, o.motions,
+               o.split.empty() ? std::vector<std::string>{} : std::vector<std::string>{o.split}, o.dr);
+  const MotionLibrary& lib = *task->motions();
   const int clips = lib.num_clips();
   std::vector<int> all_clips(clips);
   for (int c = 0; c < clips; ++c) all_clips[c] = c;
@@ -49,7 +55,7 @@ int Evaluate(const EvalOptions& o) {
   int done = 0;
   std::vector<ClipResult> results;
   try {
-    results = PlayClips(policy.module, policy.group, shared, all_clips, o.num_envs > 0 ? o.num_envs : 64,
+    results = PlayClips(policy.module, policy.group, task, all_clips, o.num_envs > 0 ? o.num_envs : 64,
                         ConfiguredThreads(), [&](const ClipResult& r) {
                           frames += static_cast<long>(r.sums.frames) + 1;
                           progress.Update(++done);
@@ -57,15 +63,17 @@ int Evaluate(const EvalOptions& o) {
   } catch (const Error& e) {
     throw Error(o.policy + ": " + e.what());
   }
-  const int nb = shared->robot->model()->nbody - 1;
+  const mjModel* m = task->robot().model();
+  const int nb = m->nbody - 1;
   progress.Finish();
 
   // Per clip, then the set (all clips, successful clips), then per body.
   MetricTotals all, ok;
   std::vector<double> body(nb, 0.0);
-  std::string csv = "clip,split,label,frames,success,fail_frame,fail_time_s,fail_error_m,e_g_mpjpe_mm,e_mpjpe_mm,"
-                    "e_vel_mm_per_frame,e_acc_mm_per_frame2,action_rate_rad_per_step\n";
-  const double dt = task.robot.control_dt();
+  std::string csv =
+      "clip,split,label,frames,success,fail_frame,fail_time_s,fail_error_m,e_g_mpjpe_mm,e_mpjpe_mm,"
+      "e_vel_mm_per_frame,e_acc_mm_per_frame2,action_rate_rad_per_step\n";
+  const double dt = task->robot().config().control_dt();
   for (const auto& r : results) {
     const ClipInfo& ci = lib.info(r.clip);
     all.Add(r.sums);
@@ -73,9 +81,10 @@ int Evaluate(const EvalOptions& o) {
     for (int b = 0; b < nb; ++b) body[b] += r.body[b];
     const ClipMetrics c = SummarizeClip(r.sums, dt);
     char line[512];
-    std::snprintf(line, sizeof line, "%s,%s,%s,%.0f,%d,%.0f,%.3f,%.4f,%.2f,%.2f,%.3f,%.3f,%.4f\n", ci.name.c_str(), ci.split.c_str(),
-                  ci.label.c_str(), c.frames, c.success, c.fail_frame, c.fail_time_s, c.fail_error_m, c.e_g_mpjpe_mm,
-                  c.e_mpjpe_mm, c.e_vel_mm_per_frame, c.e_acc_mm_per_frame2, c.action_rate_rad_per_step);
+    std::snprintf(line, sizeof line, "%s,%s,%s,%.0f,%d,%.0f,%.3f,%.4f,%.2f,%.2f,%.3f,%.3f,%.4f\n", ci.name.c_str(),
+                  ci.split.c_str(), ci.label.c_str(), c.frames, c.success, c.fail_frame, c.fail_time_s, c.fail_error_m,
+                  c.e_g_mpjpe_mm, c.e_mpjpe_mm, c.e_vel_mm_per_frame, c.e_acc_mm_per_frame2,
+                  c.action_rate_rad_per_step);
     csv += line;
   }
   fs::create_directories(out_dir);
@@ -88,21 +97,23 @@ int Evaluate(const EvalOptions& o) {
   const SetMetrics a = all.Summary(), s = ok.Summary();
   summary["all"] = SetJson(a);
   summary["successful"] = SetJson(s);
-  const mjModel* m = shared->robot->model();
   for (int b = 0; b < nb; ++b)
     summary["per_body_e_g_mpjpe_mm"][mj_id2name(m, mjOBJ_BODY, b + 1)] = a.frames > 0 ? 1000 * body[b] / a.frames : 0.0;
   WriteTextAtomically(out_dir + "/eval.json", summary.dump(2));
 
   const std::string label = o.label.empty() ? fs::path(o.policy).filename().string() : o.label;
   std::printf("\n%d clips (%s), %ld frames, DR %s; results in %s/eval.csv and eval.json\n\n", clips,
-              o.split.empty() ? "all splits" : ("split " + o.split).c_str(), frames, o.dr ? "on" : "off", out_dir.c_str());
+              o.split.empty() ? "all splits" : ("split " + o.split).c_str(), frames, o.dr ? "on" : "off",
+              out_dir.c_str());
   std::printf("| | All sequences | | | | | Successful sequences | | | |\n");
   std::printf("|---|---|---|---|---|---|---|---|---|---|\n");
-  std::printf("| Method | Succ ↑ | E_g-mpjpe ↓ | E_mpjpe ↓ | E_acc ↓ | E_vel ↓ | E_g-mpjpe ↓ | E_mpjpe ↓ | E_acc ↓ | E_vel ↓ |\n");
+  std::printf(
+      "| Method | Succ ↑ | E_g-mpjpe ↓ | E_mpjpe ↓ | E_acc ↓ | E_vel ↓ | E_g-mpjpe ↓ | E_mpjpe ↓ | E_acc ↓ | E_vel ↓ "
+      "|\n");
   char ok_cols[128] = " - | - | - | - ";  // no successful clip: nothing to average
   if (s.clips > 0)
-    std::snprintf(ok_cols, sizeof ok_cols, " %.1f | %.1f | %.2f | %.2f ", s.e_g_mpjpe_mm, s.e_mpjpe_mm, s.e_acc_mm_per_frame2,
-                  s.e_vel_mm_per_frame);
+    std::snprintf(ok_cols, sizeof ok_cols, " %.1f | %.1f | %.2f | %.2f ", s.e_g_mpjpe_mm, s.e_mpjpe_mm,
+                  s.e_acc_mm_per_frame2, s.e_vel_mm_per_frame);
   std::printf("| %s | %.1f%% | %.1f | %.1f | %.2f | %.2f |%s|\n", label.c_str(), 100 * a.success_rate, a.e_g_mpjpe_mm,
               a.e_mpjpe_mm, a.e_acc_mm_per_frame2, a.e_vel_mm_per_frame, ok_cols);
   std::printf("\n(E_g-mpjpe, E_mpjpe in mm; E_acc in mm/frame^2; E_vel in mm/frame; frames at %.0f Hz)\n", 1.0 / dt);

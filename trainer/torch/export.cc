@@ -1,9 +1,8 @@
 #include "trainer/torch/export.h"
 
 #include <filesystem>
-#include <sstream>
-
 #include <nlohmann/json.hpp>
+#include <sstream>
 
 #include "envs/common/error.h"
 #include "envs/common/files.h"
@@ -36,7 +35,12 @@ torch::jit::Module BuildPolicyModule(ActorCritic model) {
           << ", 1e-05)\n";
     }
     const std::string& act = mlp->activation();
-    src << "    x = torch." << (act == "silu" ? "silu" : act == "elu" ? "elu" : act == "relu" ? "relu" : "tanh") << "(x)\n";
+    src << "    x = torch."
+        << (act == "silu"   ? "silu"
+            : act == "elu"  ? "elu"
+            : act == "relu" ? "relu"
+                            : "tanh")
+        << "(x)\n";
   }
   src << "    return x\n";
   m.define(src.str());
@@ -44,39 +48,27 @@ torch::jit::Module BuildPolicyModule(ActorCritic model) {
   return m;
 }
 
-std::string DeploymentJson(const TrackingShared& shared, const std::string& group, int iteration,
-                           const std::string& config_toml) {
-  const RobotConfig& rc = shared.config.robot;
+std::string DeploymentJson(const Task& task, const std::string& group, int iteration, const std::string& config_toml) {
+  const RobotConfig& rc = task.robot().config();
   nlohmann::json j;
   j["format"] = "mimicpool-policy";
   j["format_version"] = 1;
+  j["task"] = task.name();
   j["robot"] = rc.name;
   j["iteration"] = iteration;
   j["joint_names"] = rc.joint_names;
   j["default_pose"] = rc.default_pose;
   j["action_scale"] = rc.action_scale;
-  j["action"] = "joint targets q* = default_pose + action_scale * action, robot joint order; the trainer clips each "
-                "action to +-action_clip and zeroes fixed_joints before use, and last_action in the observation is "
-                "that processed action (zeros on the first frame of an episode)";
-  j["action_clip"] = shared.config.action_clip;
   j["kp"] = rc.kp;
   j["kd"] = rc.kd;
   j["torque_limit"] = rc.torque_limit;
   j["control_period_s"] = rc.control_dt();
   j["physics_timestep_s"] = rc.timestep;
-  j["fixed_joints"] = shared.config.fixed_joints;
   j["observation_group"] = group;
   j["quaternion_convention"] = "wxyz";
-  const nlohmann::json layout = nlohmann::json::parse(shared.layout.ToJson());
-  j["observation"] = layout["groups"][group];
-  j["observation"]["history"] =
-      group == "student" ? "proprio_history holds the last " + std::to_string(shared.config.obs.history) +
-                               " proprioception frames (oldest first), kept by the caller: after each step append the "
-                               "current frame's 5 proprio terms (base_ang_vel .. last_action, as fed) and drop the oldest; "
-                               "at the start of an episode every history slot holds the first frame"
-                         : "none";
-  j["future_steps"] = shared.config.obs.future_steps;
-  j["key_points"] = rc.key_points;
+  // The task's part: what the action means, how the observation is fed.
+  const nlohmann::json task_part = nlohmann::json::parse(task.DeploymentJson(group));
+  for (auto it = task_part.begin(); it != task_part.end(); ++it) j[it.key()] = it.value();
   j["config_toml"] = config_toml;
   return j.dump(2);
 }
@@ -91,10 +83,10 @@ int Export(const ExportOptions& o) {
   torch::jit::Module m = BuildPolicyModule(p.model);
   WriteAtomically(out, [&](const std::string& tmp) { m.save(tmp); });
   const std::string json_path = fs::path(out).replace_extension(".json").string();
-  WriteTextAtomically(json_path, DeploymentJson(*p.shared, group, p.iteration, p.setup.config.Dump()));
+  WriteTextAtomically(json_path, DeploymentJson(*p.task, group, p.iteration, p.setup.config.Dump()));
   std::printf("exported %s (iteration %d, group %s, %ld inputs -> %d actions) and %s\n", out.c_str(), p.iteration,
-              group.c_str(), static_cast<long>(p.shared->spec.obs_groups[p.shared->spec.GroupIndex(group)].dim),
-              p.shared->spec.action_dim, json_path.c_str());
+              group.c_str(), static_cast<long>(p.task->spec().obs_groups[p.task->spec().GroupIndex(group)].dim),
+              p.task->spec().action_dim, json_path.c_str());
   return 0;
 }
 

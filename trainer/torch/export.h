@@ -1,9 +1,9 @@
 // TorchScript export of a trained actor, normaliser inside, and the JSON a deployment needs.
 #pragma once
 
-#include <string>
-
 #include <torch/script.h>
+
+#include <string>
 
 #include "trainer/torch/runner.h"
 
@@ -16,7 +16,6 @@ torch::jit::Module BuildPolicyModule(ActorCritic model);
 // Everything a deployment needs beside the module: joints, default pose, action scale, gains, control
 // period, the observation layout of `group`.
 // The resolved run config is embedded so that `mimicpool eval --policy policy.pt` rebuilds the same task.
-std::string DeploymentJson(const TrackingShared& shared, const std::string& group, int iteration,
-                           const std::string& config_toml);
+std::string DeploymentJson(const Task& task, const std::string& group, int iteration, const std::string& config_toml);
 
 }  // namespace mimicpool

@@ -1,6 +1,10 @@
 // The on-policy training loop: rollouts from the env pool, PPO updates, metrics, checkpoints, resume,
-// signals. One runner for teacher and student training (the student adds a frozen teacher).
+// signals. One runner for every task and for teacher and student training (the student adds a frozen
+// teacher). Its parts: runner.cc (the loop), runner_checkpoint.cc, runner_distill.cc (teacher labels and
+// the distillation loss), runner_mining.cc (hard-negative mining), episode_stats.cc (metrics.csv).
 #pragma once
+
+#include <torch/torch.h>
 
 #include <atomic>
 #include <deque>
@@ -9,10 +13,9 @@
 #include <string>
 #include <vector>
 
-#include <torch/torch.h>
-
 #include "envs/common/config.h"
-#include "envs/tasks/tracking/tracking_env.h"
+#include "envs/tasks/task.h"
+#include "trainer/torch/episode_stats.h"
 #include "trainer/torch/ppo.h"
 #include "trainer/train_config.h"
 
@@ -22,36 +25,36 @@ class Distributed;
 
 // Everything a run is built from, resolved from one config file.
 struct RunSetup {
-  Config config;             // the resolved document (written to RUN_DIR/config.toml)
-  TrackingConfig task;
+  Config config;  // the resolved document (written to RUN_DIR/config.toml)
   TrainConfig train;
+  TaskOptions task_options;  // how the runner builds the task (bench train: other datasets)
 };
 RunSetup LoadRunSetup(const std::string& path, const std::vector<std::string>& overrides);
 // The same from a resolved document's text (what rank 0 sends the other ranks); `name` stands for its file.
 RunSetup RunSetupFromText(const std::string& text, const std::string& name);
 
 // Builds the actor-critic for a task's observation groups.
-ActorCritic MakeActorCritic(const TrackingShared& shared, const TrainConfig& train);
+ActorCritic MakeActorCritic(const Task& task, const TrainConfig& train);
 
 // Loads the model of a run directory (RUN_DIR/config.toml + RUN_DIR/checkpoint.pt).
 struct LoadedPolicy {
   RunSetup setup;
-  std::shared_ptr<TrackingShared> shared;
+  std::shared_ptr<Task> task;
   ActorCritic model{nullptr};
   int iteration = 0;
 };
-// Without `motions` the run's datasets are not loaded (enough for export and inference).
-LoadedPolicy LoadRunPolicy(const std::string& run_dir, std::shared_ptr<MotionLibrary> motions = nullptr);
+// The run's datasets are not loaded (enough for export and inference).
+LoadedPolicy LoadRunPolicy(const std::string& run_dir);
 
 // Optional distillation: a frozen teacher labels each state with its action distribution.
 struct Distillation {
   ActorCritic teacher{nullptr};
-  int teacher_group = 0;             // observation group the teacher reads
+  int teacher_group = 0;  // observation group the teacher reads
   DistillConfig config;
 };
 // Loads the frozen teacher of `config.distill.teacher` and checks that the student's task gives it the
 // observations it was trained on.
-std::unique_ptr<Distillation> LoadDistillation(const RunSetup& student);
+std::unique_ptr<Distillation> LoadDistillation(const DistillConfig& config, const Task& student);
 // lambda of TWIST's equation 1 at an iteration: a function of the iteration only (0 for rl).
 double KlLambda(const DistillConfig& d, int iteration);
 
@@ -64,7 +67,7 @@ class Runner {
   // One iteration's parts, for `bench train`.
   double CollectOnly();
   UpdateStats UpdateOnly();
-  const TrackingShared& shared() const { return *shared_; }
+  const Task& task() const { return *task_; }
   ActorCritic model() { return model_; }
   // Over all ranks of a multi-process run.
   long samples_per_iteration() const;
@@ -73,13 +76,15 @@ class Runner {
   // The last rollout, and the teacher's labels of it when distilling (for tests).
   const RolloutStorage& storage() const { return *storage_; }
   const torch::Tensor& teacher_mu() const { return teacher_mu_; }
-  EnvPool& pool() { return *pool_; }
+  EnvPool& pool() { return *pool_.pool; }
 
   static std::atomic<bool>& StopRequested();
 
  private:
-  struct EpisodeStats;
   void Collect(EpisodeStats* stats);
+  // The teacher's labels of the current observations (distillation), and the loss term of the update.
+  void LabelWithTeacher(int t, const BatchView& v);
+  ExtraLoss DistillationLoss(int iteration, double* lambda, double* rl_scale) const;
   // Hard-negative mining: plays every training clip, boosts the failed ones; returns how many failed.
   int Mine();
   // Sampling weights from mining_failures_ (PHC's soft mode).
@@ -89,27 +94,27 @@ class Runner {
   // Collective in a multi-process run (every rank calls it; rank 0 writes).
   void SaveCheckpoint(int iteration);
   int LoadCheckpoint();
-  void WriteMetricsHeader(bool resume, int iteration);
   void Log(const std::string& line);
 
   RunSetup setup_;
   std::string run_dir_;
   std::unique_ptr<Distillation> distill_;
   Distributed* dist_ = nullptr;  // null in a single-process run
-  std::shared_ptr<TrackingShared> shared_;
-  std::unique_ptr<EnvPool> pool_;
+  std::shared_ptr<Task> task_;
+  InfoSlots info_;
+  TaskPool pool_;
   ActorCritic model_{nullptr};
   std::unique_ptr<Ppo> ppo_;
   std::unique_ptr<RolloutStorage> storage_;
   torch::Tensor teacher_mu_, teacher_sigma_;  // [T, N, a] labels when distilling
   int actor_group_ = 0, critic_group_ = 0;
   bool update_normalizer_ = true;
-  int iteration_ = 0;
   long env_steps_ = 0;
   std::deque<double> recent_lengths_, recent_returns_;
-  std::shared_ptr<TrackingShared> mining_shared_;  // the training clips in evaluation mode
-  std::vector<double> mining_failures_;            // per training clip: evaluations it failed
-  std::ofstream log_, metrics_;
+  std::shared_ptr<Task> mining_task_;    // the training clips in evaluation mode
+  std::vector<double> mining_failures_;  // per training clip: evaluations it failed
+  std::ofstream log_;
+  std::unique_ptr<MetricsLog> metrics_;
 };
 
 }  // namespace mimicpool

@@ -6,6 +6,7 @@
 
 #include "envs/common/error.h"
 #include "envs/common/files.h"
+#include "motion_data/motion_library.h"
 #include "trainer/torch/distributed.h"
 #include "trainer/torch/runner.h"
 
@@ -46,8 +47,8 @@ void Runner::SaveCheckpoint(int iteration) {
   const std::string path = run_dir_ + "/checkpoint.pt";
   // What each process owns alone: its envs, its clip sampler, its random stream, its recent episodes.
   auto write_local = [&](torch::serialize::OutputArchive& ar) {
-    ar.write("pool_state", BytesTensor(pool_->SaveState()));
-    ar.write("difficulty", DoubleTensor(shared_->motions->difficulty()));
+    ar.write("pool_state", BytesTensor(pool_.pool->SaveState()));
+    ar.write("difficulty", DoubleTensor(task_->motions() ? task_->motions()->difficulty() : std::vector<double>{}));
     ar.write("generator", at::detail::getDefaultCPUGenerator().get_state());
     ar.write("recent_lengths", DoubleTensor(std::vector<double>(recent_lengths_.begin(), recent_lengths_.end())));
     ar.write("recent_returns", DoubleTensor(std::vector<double>(recent_returns_.begin(), recent_returns_.end())));
@@ -98,8 +99,10 @@ int Runner::LoadCheckpoint() {
   // Rank 0 reads the file and sends it to the others: they need no shared file system.
   std::string bytes, problem;
   if (is_root()) {
-    if (!fs::exists(path)) problem = run_dir_ + ": no checkpoint.pt to resume from";
-    else bytes = ReadText(path);
+    if (!fs::exists(path))
+      problem = run_dir_ + ": no checkpoint.pt to resume from";
+    else
+      bytes = ReadText(path);
   }
   if (dist_) {
     problem = dist_->BroadcastBytes(problem);
@@ -126,8 +129,8 @@ int Runner::LoadCheckpoint() {
     torch::Tensor saved_world;
     const int64_t processes = ar.try_read("world_size", saved_world) ? saved_world.item<int64_t>() : 1;
     if (processes != world())
-      throw Error("written by a run of " + std::to_string(processes) + " process(es), this run has " + std::to_string(world()) +
-                  "; resume it with " + std::to_string(processes) +
+      throw Error("written by a run of " + std::to_string(processes) + " process(es), this run has " +
+                  std::to_string(world()) + "; resume it with " + std::to_string(processes) +
                   " (--processes, or the launcher's WORLD_SIZE): each process's envs and random stream are part of "
                   "the exact resume");
     torch::serialize::InputArchive rank_ar;
@@ -136,8 +139,8 @@ int Runner::LoadCheckpoint() {
       rank_ar.load_from(mine.data(), mine.size());
     }
     torch::serialize::InputArchive& local = dist_ ? rank_ar : ar;
-    pool_->LoadState(TensorBytes(get(local, "pool_state")));
-    shared_->motions->set_difficulty(TensorDoubles(get(local, "difficulty")));
+    pool_.pool->LoadState(TensorBytes(get(local, "pool_state")));
+    if (task_->motions()) task_->motions()->set_difficulty(TensorDoubles(get(local, "difficulty")));
     at::Generator gen = at::detail::getDefaultCPUGenerator();
     gen.set_state(get(local, "generator"));
     const auto lengths = TensorDoubles(get(local, "recent_lengths"));
@@ -147,14 +150,15 @@ int Runner::LoadCheckpoint() {
     torch::Tensor failures;
     if (ar.try_read("mining_failures", failures)) mining_failures_ = TensorDoubles(failures);
     if (!mining_failures_.empty()) {
-      if (static_cast<int>(mining_failures_.size()) != shared_->motions->num_clips())
-        throw Error("mining failure counts are for " + std::to_string(mining_failures_.size()) + " clips, the run has " +
-                    std::to_string(shared_->motions->num_clips()));
+      if (static_cast<int>(mining_failures_.size()) != task_->motions()->num_clips())
+        throw Error("mining failure counts are for " + std::to_string(mining_failures_.size()) +
+                    " clips, the run has " + std::to_string(task_->motions()->num_clips()));
       ApplyMiningBoost();
     }
     return iteration;
   } catch (const c10::Error& e) {
-    throw Error(path + ": cannot restore the checkpoint (" + std::string(e.what_without_backtrace()).substr(0, 300) + ")");
+    throw Error(path + ": cannot restore the checkpoint (" + std::string(e.what_without_backtrace()).substr(0, 300) +
+                ")");
   } catch (const Error& e) {
     throw Error(path + ": cannot restore the checkpoint: " + e.what());
   }

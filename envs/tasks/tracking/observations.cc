@@ -1,119 +1,141 @@
 #include "envs/tasks/tracking/observations.h"
 
-#include <cstdio>
-#include <sstream>
+#include <cmath>
 
-#include <nlohmann/json.hpp>
-
-#include "envs/common/error.h"
+#include "envs/mujoco/quat.h"
+#include "motion_data/motion_library.h"
 
 namespace mimicpool {
+namespace {
+
+double WrapAngle(double a) { return std::atan2(std::sin(a), std::cos(a)); }
+
+// One reference frame as the policy sees it, relative to the robot's heading.
+void PutReferenceFrame(const ReferenceState& r, const TrackedState& s, bool key_points, ObsOut& out) {
+  double rpy[3];
+  quat::ToRollPitchYaw(r.root_quat, rpy);
+  out.Put(r.root_pos[2]);
+  out.Put(rpy[0]);
+  out.Put(rpy[1]);
+  out.Put(WrapAngle(rpy[2] - s.rpy[2]));  // heading relative to the robot's
+  for (int i = 0; i < 3; ++i) out.Put(r.lin_vel_b[i]);
+  // Yaw rate: the world z component of the angular velocity.
+  double ang_w[3];
+  mju_rotVecQuat(ang_w, r.ang_vel_b, r.root_quat);
+  out.Put(ang_w[2]);
+  for (double q : r.q) out.Put(q);
+  if (key_points)
+    for (double p : r.point_rel) out.Put(p);
+}
+
+// ---- Writers ----
+void FutureReference(const ObsSource& src, ObsOut& out) {
+  for (int step : src.cfg->obs.future_steps)
+    PutReferenceFrame(src.reference(*src.time + step * src.cfg->robot.control_dt(), kRoot | kJoints | kPoints),
+                      *src.state, true, out);
+}
+void NextReference(const ObsSource& src, ObsOut& out) {
+  PutReferenceFrame(src.reference(*src.time + src.cfg->robot.control_dt(), kRoot | kJoints), *src.state, false, out);
+}
+void BaseAngVel(const ObsSource& src, ObsOut& out) {
+  for (double v : src.state->ang_vel_b) out.Put(v);
+}
+void BaseRollPitch(const ObsSource& src, ObsOut& out) {
+  out.Put(src.state->rpy[0]);
+  out.Put(src.state->rpy[1]);
+}
+void ProjectedGravity(const ObsSource& src, ObsOut& out) {
+  double g[3];
+  quat::ProjectedGravity(src.state->root_quat, g);
+  for (double v : g) out.Put(v);
+}
+void JointPos(const ObsSource& src, ObsOut& out) {
+  for (size_t j = 0; j < src.state->q.size(); ++j) out.Put(src.state->q[j] - src.cfg->robot.default_pose[j]);
+}
+void JointVel(const ObsSource& src, ObsOut& out) {
+  for (double v : src.state->qd) out.Put(v);
+}
+void LastAction(const ObsSource& src, ObsOut& out) {
+  for (double v : *src.last_action) out.Put(v);
+}
+void BaseLinVel(const ObsSource& src, ObsOut& out) {
+  for (double v : src.state->lin_vel_b) out.Put(v);
+}
+void RootHeight(const ObsSource& src, ObsOut& out) { out.Put(src.state->root_pos[2]); }
+void KeyPoints(const ObsSource& src, ObsOut& out) {
+  for (double v : src.state->point_rel) out.Put(v);
+}
+void FootContact(const ObsSource& src, ObsOut& out) {
+  for (double v : src.state->foot_contact) out.Put(v);
+}
+void DrParameters(const ObsSource& src, ObsOut& out) {
+  thread_local std::vector<float> v;  // no allocation per step
+  v.resize(DrObservationDim(static_cast<int>(src.dr->kp_scale.size())));
+  WriteDrObservation(*src.dr, src.cfg->robot.timestep, v.data());
+  for (float x : v) out.Put(x);
+}
+void ProprioHistory(const ObsSource& src, ObsOut& out) {
+  for (double v : *src.history) out.Put(v);
+}
+
+using Term = ObsTermWriter<ObsSource>;
+
+}  // namespace
 
 int FutureFrameDim(int num_joints, int num_points) { return 1 + 2 + 1 + 3 + 1 + num_joints + 3 * num_points; }
 int NextFrameDim(int num_joints) { return 1 + 2 + 1 + 3 + 1 + num_joints; }
 
-int ObsGroup::Offset(const std::string& term) const {
-  int offset = 0;
-  for (const auto& t : terms) {
-    if (t.name == term) return offset;
-    offset += t.dim;
-  }
-  return -1;
-}
-
-const ObsGroup& ObsLayout::group(const std::string& name) const {
-  for (const auto& g : groups)
-    if (g.name == name) return g;
-  throw Error("observation layout has no group '" + name + "'");
-}
-
-ObsLayout MakeObsLayout(const TrackingConfig& config, int num_points, int dr_dim) {
+TrackingObs MakeTrackingObs(const TrackingConfig& config, int num_points, int dr_dim) {
   const int nj = config.robot.num_joints();
   const ObservationConfig& o = config.obs;
-  ObsLayout layout;
-  layout.future_frame_dim = FutureFrameDim(nj, num_points);
+  TrackingObs obs;
+  obs.future_frame_dim = FutureFrameDim(nj, num_points);
   const int nf = static_cast<int>(o.future_steps.size());
   std::string steps;
   for (int s : o.future_steps) steps += (steps.empty() ? "" : ",") + std::to_string(s);
 
-  const int orient_dim = o.projected_gravity ? 3 : 2;
-  std::vector<ObsTerm> proprio = {
-      {ObsTermId::kBaseAngVel, "base_ang_vel", 3, o.ang_vel_scale, o.noise_ang_vel, "root angular velocity, root frame (rad/s)"},
-      {ObsTermId::kBaseOrientation, o.projected_gravity ? "projected_gravity" : "base_roll_pitch", orient_dim, 1.0,
-       o.noise_gravity, o.projected_gravity ? "gravity direction in the root frame" : "root roll, pitch (rad)"},
-      {ObsTermId::kJointPos, "joint_pos", nj, 1.0, o.noise_joint_pos, "q - q_default (rad), robot joint order"},
-      {ObsTermId::kJointVel, "joint_vel", nj, o.joint_vel_scale, o.noise_joint_vel, "qdot (rad/s)"},
-      {ObsTermId::kLastAction, "last_action", nj, 1.0, 0.0, "previous action"},
+  const std::vector<Term> proprio = {
+      {{"base_ang_vel", 3, o.ang_vel_scale, o.noise_ang_vel, "root angular velocity, root frame (rad/s)"}, BaseAngVel},
+      o.projected_gravity ? Term{{"projected_gravity", 3, 1.0, o.noise_gravity, "gravity direction in the root frame"},
+                                 ProjectedGravity}
+                          : Term{{"base_roll_pitch", 2, 1.0, o.noise_gravity, "root roll, pitch (rad)"}, BaseRollPitch},
+      {{"joint_pos", nj, 1.0, o.noise_joint_pos, "q - q_default (rad), robot joint order"}, JointPos},
+      {{"joint_vel", nj, o.joint_vel_scale, o.noise_joint_vel, "qdot (rad/s)"}, JointVel},
+      {{"last_action", nj, 1.0, 0.0, "previous action"}, LastAction},
   };
-  for (const auto& t : proprio) layout.proprio_dim += t.dim;
+  for (const auto& t : proprio) obs.proprio_dim += t.entry.dim;
 
-  ObsGroup teacher{"teacher", {}, 0, false};
-  teacher.terms.push_back({ObsTermId::kFutureReference, "future_reference", nf * layout.future_frame_dim, 1.0, 0.0,
-                           std::to_string(nf) + " frames at steps +" + steps + "; per frame " +
-                               std::to_string(layout.future_frame_dim) +
-                               ": root height, roll, pitch, yaw - robot yaw, lin vel (ref root frame), yaw rate, "
-                               "joints, key points rel. root (heading frame)"});
-  for (const auto& t : proprio) teacher.terms.push_back(t);
-  teacher.terms.push_back({ObsTermId::kPrivBaseLinVel, "priv_base_lin_vel", 3, 1.0, 0.0, "root linear velocity, root frame (m/s)"});
-  teacher.terms.push_back({ObsTermId::kPrivRootHeight, "priv_root_height", 1, 1.0, 0.0, "root z (m)"});
-  teacher.terms.push_back({ObsTermId::kPrivKeyPoints, "priv_key_points", 3 * num_points, 1.0, 0.0,
-                           "key points relative to the root, heading frame (m)"});
-  teacher.terms.push_back({ObsTermId::kPrivFootContact, "priv_foot_contact", static_cast<int>(config.robot.feet.size()), 1.0, 0.0,
-                           "foot touches the floor (0/1)"});
-  teacher.terms.push_back({ObsTermId::kPrivDr, "priv_dr", dr_dim, 1.0, 0.0,
-                           "friction, base mass, link mass, CoM (3), gravity offset (3), delay (s), mean Kp, mean Kd scale, motor strength per joint"});
+  std::vector<Term> teacher = {
+      {{"future_reference", nf * obs.future_frame_dim, 1.0, 0.0,
+        std::to_string(nf) + " frames at steps +" + steps + "; per frame " + std::to_string(obs.future_frame_dim) +
+            ": root height, roll, pitch, yaw - robot yaw, lin vel (ref root frame), yaw rate, joints, key points rel. "
+            "root (heading frame)"},
+       FutureReference}};
+  teacher.insert(teacher.end(), proprio.begin(), proprio.end());
+  teacher.push_back({{"priv_base_lin_vel", 3, 1.0, 0.0, "root linear velocity, root frame (m/s)"}, BaseLinVel});
+  teacher.push_back({{"priv_root_height", 1, 1.0, 0.0, "root z (m)"}, RootHeight});
+  teacher.push_back(
+      {{"priv_key_points", 3 * num_points, 1.0, 0.0, "key points relative to the root, heading frame (m)"}, KeyPoints});
+  teacher.push_back(
+      {{"priv_foot_contact", static_cast<int>(config.robot.feet.size()), 1.0, 0.0, "foot touches the floor (0/1)"},
+       FootContact});
+  teacher.push_back({{"priv_dr", dr_dim, 1.0, 0.0,
+                      "friction, base mass, link mass, CoM (3), gravity offset (3), delay (s), mean Kp, mean Kd scale, "
+                      "motor strength per joint"},
+                     DrParameters});
 
-  ObsGroup student{"student", {}, 0, true};
-  student.terms.push_back({ObsTermId::kNextReference, "next_reference", NextFrameDim(nj), 1.0, 0.0,
-                           "reference at step +1: root height, roll, pitch, yaw - robot yaw, lin vel, yaw rate, joints"});
-  for (const auto& t : proprio) student.terms.push_back(t);
-  student.terms.push_back({ObsTermId::kProprioHistory, "proprio_history", o.history * layout.proprio_dim, 1.0, 0.0,
-                           std::to_string(o.history) + " past frames of the 5 terms above (oldest first, noisy)"});
+  std::vector<Term> student = {
+      {{"next_reference", NextFrameDim(nj), 1.0, 0.0,
+        "reference at step +1: root height, roll, pitch, yaw - robot yaw, lin vel, yaw rate, joints"},
+       NextReference}};
+  student.insert(student.end(), proprio.begin(), proprio.end());
+  student.push_back({{"proprio_history", o.history * obs.proprio_dim, 1.0, 0.0,
+                      std::to_string(o.history) + " past frames of the 5 terms above (oldest first, noisy)"},
+                     ProprioHistory});
 
-  for (ObsGroup* g : {&teacher, &student}) {
-    for (const auto& t : g->terms) g->dim += t.dim;
-    layout.groups.push_back(*g);
-  }
-  return layout;
-}
-
-std::string ObsLayout::ToText() const {
-  std::ostringstream os;
-  char line[512];
-  for (const auto& g : groups) {
-    os << "group " << g.name << ": " << g.dim << " floats" << (g.noisy ? " (with sensor noise)" : "")
-       << (g.name == "teacher" ? "  [the critic of teacher and student reads this group]" : "") << "\n";
-    std::snprintf(line, sizeof line, "  %-20s %7s %6s %7s %7s  %s\n", "term", "offset", "size", "scale", "noise", "what");
-    os << line;
-    int offset = 0;
-    for (const auto& t : g.terms) {
-      std::snprintf(line, sizeof line, "  %-20s %7d %6d %7.3g %7.3g  %s\n", t.name.c_str(), offset, t.dim, t.scale,
-                    g.noisy ? t.noise : 0.0, t.what.c_str());
-      os << line;
-      offset += t.dim;
-    }
-    os << "\n";
-  }
-  return os.str();
-}
-
-std::string ObsLayout::ToJson() const {
-  nlohmann::json j;
-  j["proprio_dim"] = proprio_dim;
-  j["future_frame_dim"] = future_frame_dim;
-  for (const auto& g : groups) {
-    nlohmann::json jg;
-    jg["dim"] = g.dim;
-    jg["noisy"] = g.noisy;
-    int offset = 0;
-    for (const auto& t : g.terms) {
-      jg["terms"].push_back({{"name", t.name}, {"offset", offset}, {"size", t.dim}, {"scale", t.scale},
-                             {"noise", g.noisy ? t.noise : 0.0}, {"what", t.what}});
-      offset += t.dim;
-    }
-    j["groups"][g.name] = jg;
-  }
-  return j.dump(2);
+  obs.AddGroup("teacher", teacher, false, "the critic of teacher and student reads this group");
+  obs.AddGroup("student", student, true);
+  return obs;
 }
 
 }  // namespace mimicpool

@@ -1,57 +1,37 @@
-// Observation terms of the tracking task, defined once (name, size, scale, noise) and assembled into
-// groups. The layout is a pure function of the config: `mimicpool env layout` prints it, and it is
-// written next to every exported policy so a deployment knows what to feed.
+// Observation terms of the tracking task. Each term is defined once, with its layout entry (name, size,
+// scale, noise) and its writer, and assembled into the "teacher" and "student" groups. The layout is a pure
+// function of the config: `mimicpool env layout` prints it, and it is written next to every exported policy.
 #pragma once
 
+#include <functional>
 #include <string>
 #include <vector>
 
+#include "envs/randomization/randomizer.h"
+#include "envs/tasks/obs_layout.h"
+#include "envs/tasks/tracking/rewards.h"
 #include "envs/tasks/tracking/tracking_config.h"
 
 namespace mimicpool {
 
-enum class ObsTermId {
-  kFutureReference,  // teacher: reference frames ahead (per frame: see FutureFrameDim)
-  kNextReference,    // student: the next reference frame, without key points
-  kBaseAngVel,       // root angular velocity, root frame (rad/s)
-  kBaseOrientation,  // roll, pitch (rad) or projected gravity
-  kJointPos,         // q - q_default (rad)
-  kJointVel,         // qdot (rad/s)
-  kLastAction,       // the previous action (policy units)
-  kPrivBaseLinVel,   // root linear velocity, root frame (m/s)
-  kPrivRootHeight,   // root z (m)
-  kPrivKeyPoints,    // key-point positions relative to the root, heading frame (m)
-  kPrivFootContact,  // 1 when the foot touches the floor
-  kPrivDr,           // randomised parameters of this env
-  kProprioHistory,   // student: the last `history` proprioception frames (oldest first)
+// What the writers read: one env's state, set up once per env (the pointers stay valid).
+struct ObsSource {
+  const TrackingConfig* cfg = nullptr;
+  const TrackedState* state = nullptr;
+  const std::vector<double>* last_action = nullptr;  // as applied (policy units)
+  const std::vector<double>* history = nullptr;      // proprio frames, oldest first
+  const DrSample* dr = nullptr;
+  const double* time = nullptr;  // s, the clip time of the current frame
+  // The reference at clip time t with the given MotionFields (kRoot | kJoints | kPoints).
+  std::function<const ReferenceState&(double t, unsigned fields)> reference;
 };
 
-struct ObsTerm {
-  ObsTermId id;
-  std::string name;
-  int dim = 0;
-  double scale = 1.0;  // multiplies the value before it is written
-  double noise = 0.0;  // uniform +- noise (student), in the value's own units, before scaling
-  std::string what;    // one line for the layout printout
-};
+using ObsWriter = void (*)(const ObsSource& src, ObsOut& out);
 
-struct ObsGroup {
-  std::string name;
-  std::vector<ObsTerm> terms;
-  int dim = 0;
-  bool noisy = false;  // terms get their sensor noise
-  int Offset(const std::string& term) const;
-};
-
-struct ObsLayout {
-  std::vector<ObsGroup> groups;  // "teacher", "student"; the critic reads "teacher"
-  int proprio_dim = 0;           // one frame of proprioception (the history unit)
-  int future_frame_dim = 0;      // one future reference frame of the teacher
-  const ObsGroup& group(const std::string& name) const;
-  // Human-readable table: every group's terms with offsets, sizes, scales and noise.
-  std::string ToText() const;
-  // The same as JSON (for exported policies).
-  std::string ToJson() const;
+// The layout with every term's writer.
+struct TrackingObs : ObsWriters<ObsSource> {
+  int proprio_dim = 0;       // one frame of proprioception (the history unit)
+  int future_frame_dim = 0;  // one future reference frame of the teacher
 };
 
 // Size of one future reference frame: height 1, roll+pitch 2, relative yaw 1, linear velocity in the
@@ -60,6 +40,6 @@ int FutureFrameDim(int num_joints, int num_points);
 // The next reference frame of the student: the same without key points.
 int NextFrameDim(int num_joints);
 
-ObsLayout MakeObsLayout(const TrackingConfig& config, int num_points, int dr_dim);
+TrackingObs MakeTrackingObs(const TrackingConfig& config, int num_points, int dr_dim);
 
 }  // namespace mimicpool

@@ -7,74 +7,131 @@
 
 namespace mimicpool {
 namespace {
+
 inline double Sq(double x) { return x * x; }
-}  // namespace
 
-const char* RewardTermName(int term) {
-  static const char* kNames[kNumRewardTerms] = {
-      "joint_pos", "joint_vel", "root_pose", "root_vel", "key_body", "feet_slip", "feet_contact_force",
-      "stumble", "joint_limit", "torque_limit", "joint_vel_penalty", "joint_acc", "action_rate", "feet_air_time"};
-  return kNames[term];
+// ---- Tracking (TWIST) ----
+double JointPos(const RewardInputs& in) {
+  double e = 0;
+  for (size_t j = 0; j < in.s.q.size(); ++j) e += in.p.joint_weights[j] * Sq(in.s.q[j] - in.r.q[j]);
+  return std::exp(-in.p.joint_pos_scale * e);
 }
-
-std::vector<double> RewardWeightVector(const RewardWeights& w) {
-  return {w.joint_pos, w.joint_vel, w.root_pose, w.root_vel, w.key_body, w.feet_slip, w.feet_contact_force,
-          w.stumble, w.joint_limit, w.torque_limit, w.joint_vel_penalty, w.joint_acc, w.action_rate, w.feet_air_time};
+double JointVel(const RewardInputs& in) {
+  double e = 0;
+  for (size_t j = 0; j < in.s.q.size(); ++j) e += in.p.joint_weights[j] * Sq(in.s.qd[j] - in.r.qd[j]);
+  return std::exp(-in.p.joint_vel_scale * e);
 }
-
-void ComputeRewardTerms(const TrackedState& s, const ReferenceState& r, const RewardWeights& w,
-                        const std::vector<double>& lo, const std::vector<double>& hi,
-                        const std::vector<double>& torque_limit, double dt, double* t) {
-  const size_t nj = s.q.size();
-  double e_q = 0, e_qd = 0;
-  for (size_t j = 0; j < nj; ++j) {
-    e_q += w.joint_weights[j] * Sq(s.q[j] - r.q[j]);
-    e_qd += w.joint_weights[j] * Sq(s.qd[j] - r.qd[j]);
-  }
-  t[kRewJointPos] = std::exp(-w.joint_pos_scale * e_q);
-  t[kRewJointVel] = std::exp(-w.joint_vel_scale * e_qd);
-  const double angle = quat::AngleBetween(s.root_quat, r.root_quat);
-  t[kRewRootPose] = std::exp(-w.root_pose_scale * (Sq(s.root_pos[2] - r.root_pos[2]) + w.root_pose_angle_factor * Sq(angle)));
+double RootPose(const RewardInputs& in) {
+  const double angle = quat::AngleBetween(in.s.root_quat, in.r.root_quat);
+  return std::exp(-in.p.root_pose_scale *
+                  (Sq(in.s.root_pos[2] - in.r.root_pos[2]) + in.p.root_pose_angle_factor * Sq(angle)));
+}
+double RootVel(const RewardInputs& in) {
   double dv = 0, dw = 0;
   for (int k = 0; k < 3; ++k) {
-    dv += Sq(s.lin_vel_b[k] - r.lin_vel_b[k]);
-    dw += Sq(s.ang_vel_b[k] - r.ang_vel_b[k]);
+    dv += Sq(in.s.lin_vel_b[k] - in.r.lin_vel_b[k]);
+    dw += Sq(in.s.ang_vel_b[k] - in.r.ang_vel_b[k]);
   }
-  t[kRewRootVel] = std::exp(-(dv + w.root_vel_ang_factor * dw));
+  return std::exp(-(dv + in.p.root_vel_ang_factor * dw));
+}
+double KeyBody(const RewardInputs& in) {
   double dp = 0;
-  for (size_t k = 0; k < s.point_rel.size(); ++k) dp += Sq(s.point_rel[k] - r.point_rel[k]);
-  t[kRewKeyBody] = std::exp(-w.key_body_scale * dp);
+  for (size_t k = 0; k < in.s.point_rel.size(); ++k) dp += Sq(in.s.point_rel[k] - in.r.point_rel[k]);
+  return std::exp(-in.p.key_body_scale * dp);
+}
 
-  double slip = 0, force = 0, stumble = 0, air = 0;
-  for (size_t f = 0; f < s.foot_contact.size(); ++f) {
-    slip += s.foot_contact[f] * Sq(s.foot_speed_xy[f]);
-    force += std::max(0.0, s.foot_force_n[f] - w.contact_force_limit);
-    stumble += s.foot_force_t[f] > 4.0 * std::max(s.foot_force_n[f], 1e-6) ? 1.0 : 0.0;
-    air += s.foot_air_time_at_touchdown[f] > 0 ? s.foot_air_time_at_touchdown[f] - w.air_time_target : 0.0;
+// ---- Feet ----
+double FeetSlip(const RewardInputs& in) {
+  double v = 0;
+  for (size_t f = 0; f < in.s.foot_contact.size(); ++f) v += in.s.foot_contact[f] * Sq(in.s.foot_speed_xy[f]);
+  return v;
+}
+double FeetContactForce(const RewardInputs& in) {
+  double v = 0;
+  for (double n : in.s.foot_force_n) v += std::max(0.0, n - in.p.contact_force_limit);
+  return v;
+}
+double Stumble(const RewardInputs& in) {
+  double v = 0;
+  for (size_t f = 0; f < in.s.foot_contact.size(); ++f)
+    v += in.s.foot_force_t[f] > 4.0 * std::max(in.s.foot_force_n[f], 1e-6) ? 1.0 : 0.0;
+  return v;
+}
+double FeetAirTime(const RewardInputs& in) {
+  double v = 0;
+  for (double t : in.s.foot_air_time_at_touchdown) v += t > 0 ? t - in.p.air_time_target : 0.0;
+  return v;
+}
+
+// ---- Joints and actions ----
+double JointLimit(const RewardInputs& in) {
+  double v = 0;
+  for (size_t j = 0; j < in.s.q.size(); ++j) {
+    const double mid = 0.5 * (in.range_low[j] + in.range_high[j]),
+                 half = 0.5 * (in.range_high[j] - in.range_low[j]) * in.p.soft_limit;
+    v += std::max(0.0, in.s.q[j] - (mid + half)) + std::max(0.0, (mid - half) - in.s.q[j]);
   }
-  t[kRewFeetSlip] = slip;
-  t[kRewContactForce] = force;
-  t[kRewStumble] = stumble;
-  t[kRewFeetAirTime] = air;
-  double limit = 0, torque = 0, vel = 0, acc = 0, rate = 0;
-  for (size_t j = 0; j < nj; ++j) {
-    const double mid = 0.5 * (lo[j] + hi[j]), half = 0.5 * (hi[j] - lo[j]) * w.soft_limit;
-    limit += std::max(0.0, s.q[j] - (mid + half)) + std::max(0.0, (mid - half) - s.q[j]);
-    torque += std::max(0.0, std::abs(s.tau[j]) - w.soft_torque_limit * torque_limit[j]);
-    vel += Sq(s.qd[j]);
-    acc += Sq((s.qd[j] - s.qd_prev[j]) / dt);
-    rate += Sq(s.action[j] - s.action_prev[j]);
-  }
-  t[kRewJointLimit] = limit;
-  t[kRewTorqueLimit] = torque;
-  t[kRewJointVelPenalty] = vel;
-  t[kRewJointAcc] = acc;
-  t[kRewActionRate] = rate;
+  return v;
+}
+double TorqueLimit(const RewardInputs& in) {
+  double v = 0;
+  for (size_t j = 0; j < in.s.q.size(); ++j)
+    v += std::max(0.0, std::abs(in.s.tau[j]) - in.p.soft_torque_limit * in.torque_limit[j]);
+  return v;
+}
+double JointVelPenalty(const RewardInputs& in) {
+  double v = 0;
+  for (double qd : in.s.qd) v += Sq(qd);
+  return v;
+}
+double JointAcc(const RewardInputs& in) {
+  double v = 0;
+  for (size_t j = 0; j < in.s.q.size(); ++j) v += Sq((in.s.qd[j] - in.s.qd_prev[j]) / in.dt);
+  return v;
+}
+double ActionRate(const RewardInputs& in) {
+  double v = 0;
+  for (size_t j = 0; j < in.s.q.size(); ++j) v += Sq(in.s.action[j] - in.s.action_prev[j]);
+  return v;
+}
+
+// The order is the order of the rew/ columns of metrics.csv.
+const std::vector<RewardTermDef> kRewardTable = {
+    {"joint_pos", JointPos, 0.6},
+    {"joint_vel", JointVel, 0.2},
+    {"root_pose", RootPose, 0.6},
+    {"root_vel", RootVel, 1.0},
+    {"key_body", KeyBody, 2.0},
+    {"feet_slip", FeetSlip, -0.1},
+    {"feet_contact_force", FeetContactForce, -5e-4},
+    {"stumble", Stumble, -0.0},
+    {"joint_limit", JointLimit, -5.0},
+    {"torque_limit", TorqueLimit, -0.0},
+    {"joint_vel_penalty", JointVelPenalty, -1e-4},
+    {"joint_acc", JointAcc, -2.5e-7},
+    {"action_rate", ActionRate, -0.01},
+    {"feet_air_time", FeetAirTime, 0.0},
+};
+
+}  // namespace
+
+const std::vector<RewardTermDef>& RewardTable() { return kRewardTable; }
+
+int RewardTermIndex(const std::string& name) {
+  for (size_t t = 0; t < kRewardTable.size(); ++t)
+    if (name == kRewardTable[t].name) return static_cast<int>(t);
+  return -1;
+}
+
+std::vector<double> ComputeRewardTerms(const RewardInputs& in) {
+  std::vector<double> v;
+  for (const RewardTermDef& t : kRewardTable) v.push_back(t.value(in));
+  return v;
 }
 
 const char* TerminationName(int reason) {
-  static const char* kNames[kNumTerminationReasons] = {"torso_contact", "height", "orientation", "root_speed",
-                                                       "key_body", "body_error", "physics"};
+  static const char* kNames[kNumTerminationReasons] = {"torso_contact", "height",     "orientation", "root_speed",
+                                                       "key_body",      "body_error", "physics"};
   return kNames[reason];
 }
 
@@ -89,7 +146,8 @@ double MeanBodyError(const std::vector<double>& a, const std::vector<double>& b)
 double MaxPointError(const std::vector<double>& a, const std::vector<double>& b) {
   double worst = 0;
   for (size_t i = 0; i < a.size() / 3; ++i)
-    worst = std::max(worst, std::sqrt(Sq(a[3 * i] - b[3 * i]) + Sq(a[3 * i + 1] - b[3 * i + 1]) + Sq(a[3 * i + 2] - b[3 * i + 2])));
+    worst = std::max(
+        worst, std::sqrt(Sq(a[3 * i] - b[3 * i]) + Sq(a[3 * i + 1] - b[3 * i + 1]) + Sq(a[3 * i + 2] - b[3 * i + 2])));
   return worst;
 }
 
@@ -98,7 +156,8 @@ int CheckTermination(const TrackedState& s, const ReferenceState& r, const Termi
   // A threshold <= 0 turns its test off.
   if (c.torso_contact && s.torso_contact) return kTermTorsoContact;
   if (c.height_error > 0 && std::abs(s.root_pos[2] - r.root_pos[2]) > c.height_error) return kTermHeight;
-  if (c.roll_pitch > 0 && (std::abs(s.rpy[0]) > c.roll_pitch || std::abs(s.rpy[1]) > c.roll_pitch)) return kTermOrientation;
+  if (c.roll_pitch > 0 && (std::abs(s.rpy[0]) > c.roll_pitch || std::abs(s.rpy[1]) > c.roll_pitch))
+    return kTermOrientation;
   if (c.root_speed > 0 && std::sqrt(Sq(s.lin_vel_w[0]) + Sq(s.lin_vel_w[1]) + Sq(s.lin_vel_w[2])) > c.root_speed)
     return kTermRootSpeed;
   if (c.key_body_error > 0 && MaxPointError(s.point_w, r.point_w) > c.key_body_error) return kTermKeyBody;

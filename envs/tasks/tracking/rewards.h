@@ -1,26 +1,22 @@
 // Reward and termination terms of the tracking task: small pure functions of the robot's and the
-// reference's state, so each can be tested on constructed states.
+// reference's state, so each can be tested on constructed states. The rewards are one table of
+// {name, function, default weight}; `[rewards] <name> = weight` sets a weight, and a term of weight 0 is
+// not computed. Adding a term: one function and one line of kRewardTable (plus a parameter, if it has one).
 #pragma once
 
 #include <string>
 #include <vector>
 
-#include "envs/tasks/tracking/tracking_config.h"
+#include "envs/robot/robot_sim.h"
 
 namespace mimicpool {
 
-// The robot's state after a control step, in the quantities the terms use.
-struct TrackedState {
-  double root_pos[3], root_quat[4];
-  double lin_vel_b[3], ang_vel_b[3];  // root frame
-  double lin_vel_w[3];
-  double rpy[3];
-  std::vector<double> q, qd, qd_prev, tau;           // joint order
-  std::vector<double> action, action_prev;
-  std::vector<double> point_w, point_rel;            // key points: world, relative to root in heading frame
-  std::vector<double> body_w;                        // all bodies, world
-  std::vector<double> foot_contact, foot_force_n, foot_force_t, foot_speed_xy, foot_air_time_at_touchdown;
-  bool torso_contact = false;
+// The robot's state after a control step, with what the tracking terms add to the shared robot state.
+struct TrackedState : RobotState {
+  std::vector<double> qd_prev;                                    // joint velocities one control step earlier
+  std::vector<double> action, action_prev;                        // as applied (policy units)
+  std::vector<double> point_rel;                                  // key points relative to the root, heading frame
+  std::vector<double> foot_speed_xy, foot_air_time_at_touchdown;  // per foot: m/s; s (on the touchdown step)
 };
 
 // The reference at the same time.
@@ -32,25 +28,63 @@ struct ReferenceState {
   std::vector<double> body_w;
 };
 
-enum RewardTerm {
-  kRewJointPos, kRewJointVel, kRewRootPose, kRewRootVel, kRewKeyBody,
-  kRewFeetSlip, kRewContactForce, kRewStumble, kRewJointLimit, kRewTorqueLimit,
-  kRewJointVelPenalty, kRewJointAcc, kRewActionRate, kRewFeetAirTime, kNumRewardTerms
+// Parameters of the terms (weights are separate: RewardWeights).
+struct RewardParams {
+  // Tracking terms (TWIST): exp(-scale x error).
+  double joint_pos_scale = 0.15, joint_vel_scale = 0.01;
+  double root_pose_scale = 5.0, root_pose_angle_factor = 0.1;
+  double root_vel_ang_factor = 0.5;
+  double key_body_scale = 10.0;
+  double contact_force_limit = 100.0;  // N
+  double soft_limit = 0.95, soft_torque_limit = 0.9;
+  double air_time_target = 0.3;       // s
+  std::vector<double> joint_weights;  // per joint, for joint_pos / joint_vel (robot data: tracking_joint_weights)
 };
-const char* RewardTermName(int term);
 
-// Unweighted value of each term (tracking terms in [0, 1], penalties >= 0 as counts or sums).
-void ComputeRewardTerms(const TrackedState& s, const ReferenceState& r, const RewardWeights& w,
-                        const std::vector<double>& range_low, const std::vector<double>& range_high,
-                        const std::vector<double>& torque_limit, double dt, double* terms);
-// The weight of each term (indexed like the terms).
-std::vector<double> RewardWeightVector(const RewardWeights& w);
+struct RewardInputs {
+  const TrackedState& s;
+  const ReferenceState& r;
+  const RewardParams& p;
+  const std::vector<double>& range_low;  // rad, per joint
+  const std::vector<double>& range_high;
+  const std::vector<double>& torque_limit;  // N m, per joint (this env's, randomised)
+  double dt;                                // s, control step
+};
+
+// One term: its value (tracking terms in [0, 1], penalties >= 0 as counts or sums) and default weight.
+struct RewardTermDef {
+  const char* name;
+  double (*value)(const RewardInputs& in);
+  double default_weight;
+};
+const std::vector<RewardTermDef>& RewardTable();
+// Index of a term in RewardTable(), -1 if there is none.
+int RewardTermIndex(const std::string& name);
+// Every term's value (tests and tools; the env computes only the weighted ones).
+std::vector<double> ComputeRewardTerms(const RewardInputs& in);
 
 enum TerminationReason {
-  kTermNone = -1, kTermTorsoContact = 0, kTermHeight, kTermOrientation, kTermRootSpeed, kTermKeyBody,
-  kTermBodyError, kTermPhysics, kNumTerminationReasons
+  kTermNone = -1,
+  kTermTorsoContact = 0,
+  kTermHeight,
+  kTermOrientation,
+  kTermRootSpeed,
+  kTermKeyBody,
+  kTermBodyError,
+  kTermPhysics,
+  kNumTerminationReasons
 };
 const char* TerminationName(int reason);
+
+struct TerminationConfig {
+  bool torso_contact = true;
+  double height_error = 0.2;     // m, |root z - reference root z|
+  double roll_pitch = 1.0;       // rad
+  double root_speed = 5.0;       // m/s
+  double key_body_error = 0.7;   // m, largest key-point error
+  double max_body_error = 0.0;   // m, PHC: any single body beyond this (0: off; the imitator uses 0.25)
+  double eval_body_error = 0.5;  // m, H2O: mean body-position error (evaluation mode)
+};
 
 // Training terminations (TWIST) or, in evaluation mode, only H2O's criterion.
 int CheckTermination(const TrackedState& s, const ReferenceState& r, const TerminationConfig& c, bool eval_mode);

@@ -13,6 +13,8 @@ TrackingConfig ParseTrackingConfig(const Config& config) {
   const int nj = c.robot.num_joints();
 
   const ConfigSection t = config.Section("task");
+  const std::string name = t.GetString("name", "tracking");
+  if (name != "tracking") throw Error(t.Where("name") + ": the tracking task's config says \"" + name + "\"");
   c.mode = t.GetString("mode", c.mode);
   if (c.mode != "train" && c.mode != "eval") throw Error(t.Where("mode") + ": expected \"train\" or \"eval\"");
   c.max_episode_s = t.GetDouble("max_episode_s", c.max_episode_s);
@@ -49,47 +51,24 @@ TrackingConfig ParseTrackingConfig(const Config& config) {
   c.obs.noise_joint_vel = o.GetDouble("noise_joint_vel", c.obs.noise_joint_vel);
 
   const ConfigSection r = config.Section("rewards");
-  RewardWeights& w = c.rewards;
-  w.joint_pos = r.GetDouble("joint_pos", w.joint_pos);
-  w.joint_pos_scale = r.GetDouble("joint_pos_scale", w.joint_pos_scale);
-  w.joint_vel = r.GetDouble("joint_vel", w.joint_vel);
-  w.joint_vel_scale = r.GetDouble("joint_vel_scale", w.joint_vel_scale);
-  w.root_pose = r.GetDouble("root_pose", w.root_pose);
-  w.root_pose_scale = r.GetDouble("root_pose_scale", w.root_pose_scale);
-  w.root_pose_angle_factor = r.GetDouble("root_pose_angle_factor", w.root_pose_angle_factor);
-  w.root_vel = r.GetDouble("root_vel", w.root_vel);
-  w.root_vel_ang_factor = r.GetDouble("root_vel_ang_factor", w.root_vel_ang_factor);
-  w.key_body = r.GetDouble("key_body", w.key_body);
-  w.key_body_scale = r.GetDouble("key_body_scale", w.key_body_scale);
-  w.feet_slip = r.GetDouble("feet_slip", w.feet_slip);
-  w.feet_contact_force = r.GetDouble("feet_contact_force", w.feet_contact_force);
-  w.contact_force_limit = r.GetDouble("contact_force_limit", w.contact_force_limit);
-  w.stumble = r.GetDouble("stumble", w.stumble);
-  w.joint_limit = r.GetDouble("joint_limit", w.joint_limit);
-  w.soft_limit = r.GetDouble("soft_limit", w.soft_limit);
-  w.torque_limit = r.GetDouble("torque_limit", w.torque_limit);
-  w.soft_torque_limit = r.GetDouble("soft_torque_limit", w.soft_torque_limit);
-  w.joint_vel_penalty = r.GetDouble("joint_vel_penalty", w.joint_vel_penalty);
-  w.joint_acc = r.GetDouble("joint_acc", w.joint_acc);
-  w.action_rate = r.GetDouble("action_rate", w.action_rate);
-  w.feet_air_time = r.GetDouble("feet_air_time", w.feet_air_time);
-  w.air_time_target = r.GetDouble("air_time_target", w.air_time_target);
-  // TWIST's joint weights: legs (1, .8, .8, 1, .5, .5), waist .6, arms (.8, .8, .8, 1) and wrists .5.
-  std::vector<double> jw;
-  for (const auto& name : c.robot.joint_names) {
-    double v = 0.5;
-    if (name.find("hip_pitch") != std::string::npos || name.find("knee") != std::string::npos) v = 1.0;
-    else if (name.find("hip") != std::string::npos) v = 0.8;
-    else if (name.find("ankle") != std::string::npos) v = 0.5;
-    else if (name.find("waist") != std::string::npos) v = 0.6;
-    else if (name.find("shoulder") != std::string::npos) v = 0.8;
-    else if (name.find("elbow") != std::string::npos) v = 1.0;
-    jw.push_back(v);
-  }
-  w.joint_weights = r.GetDoubles("joint_weights", jw);
-  if (static_cast<int>(w.joint_weights.size()) != nj)
+  for (const RewardTermDef& term : RewardTable())
+    c.reward_weights.push_back(r.GetDouble(term.name, term.default_weight));
+  RewardParams& p = c.rewards;
+  p.joint_pos_scale = r.GetDouble("joint_pos_scale", p.joint_pos_scale);
+  p.joint_vel_scale = r.GetDouble("joint_vel_scale", p.joint_vel_scale);
+  p.root_pose_scale = r.GetDouble("root_pose_scale", p.root_pose_scale);
+  p.root_pose_angle_factor = r.GetDouble("root_pose_angle_factor", p.root_pose_angle_factor);
+  p.root_vel_ang_factor = r.GetDouble("root_vel_ang_factor", p.root_vel_ang_factor);
+  p.key_body_scale = r.GetDouble("key_body_scale", p.key_body_scale);
+  p.contact_force_limit = r.GetDouble("contact_force_limit", p.contact_force_limit);
+  p.soft_limit = r.GetDouble("soft_limit", p.soft_limit);
+  p.soft_torque_limit = r.GetDouble("soft_torque_limit", p.soft_torque_limit);
+  p.air_time_target = r.GetDouble("air_time_target", p.air_time_target);
+  // The robot's joint weights (robot.tracking_joint_weights) unless the task sets its own.
+  p.joint_weights = r.GetDoubles("joint_weights", c.robot.tracking_joint_weights);
+  if (static_cast<int>(p.joint_weights.size()) != nj)
     throw Error(r.Where("joint_weights") + ": expected " + std::to_string(nj) + " numbers (one per robot joint), got " +
-                std::to_string(w.joint_weights.size()));
+                std::to_string(p.joint_weights.size()));
 
   const ConfigSection e = config.Section("termination");
   TerminationConfig& tc = c.termination;

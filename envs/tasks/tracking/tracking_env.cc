@@ -6,14 +6,12 @@
 #include <cstring>
 
 #include "envs/common/error.h"
+#include "envs/common/random.h"
 #include "envs/common/seed.h"
-#include "envs/core/env_pool.h"
 #include "envs/mujoco/quat.h"
 
 namespace mimicpool {
 namespace {
-
-inline double U01(std::mt19937_64& rng) { return (rng() >> 11) * (1.0 / 9007199254740992.0); }
 
 // Key points relative to the root, rotated into the root's heading (yaw-only) frame.
 void RelativeToHeading(const double* root_pos, const double* root_quat, const std::vector<double>& w,
@@ -43,10 +41,16 @@ class PartTimer {
   std::chrono::steady_clock::time_point t0_;
 };
 
-double WrapAngle(double a) { return std::atan2(std::sin(a), std::cos(a)); }
+RobotSimOptions SimOptions(const TrackingConfig& c) {
+  RobotSimOptions o;
+  o.own_model = c.dr.ModifiesModel();
+  o.max_delay_s = c.dr.control_delay.high;
+  o.action_clip = c.action_clip;
+  o.fixed_joints = c.fixed_joints;
+  return o;
+}
 
 }  // namespace
-
 
 std::shared_ptr<TrackingShared> MakeTrackingShared(const TrackingConfig& config, std::shared_ptr<MotionLibrary> motions,
                                                    bool load_motions) {
@@ -72,14 +76,9 @@ std::shared_ptr<TrackingShared> MakeTrackingShared(const TrackingConfig& config,
   s->motions = std::move(motions);
   s->randomizer = std::make_unique<Randomizer>(config.dr, *s->robot);
   const int nj = s->robot->num_joints();
-  s->layout = MakeObsLayout(config, static_cast<int>(s->robot->key_points().size()), DrObservationDim(nj));
-  for (const auto& g : s->layout.groups) s->spec.obs_groups.push_back({g.name, g.dim});
+  s->obs = MakeTrackingObs(config, static_cast<int>(s->robot->key_points().size()), DrObservationDim(nj));
+  for (const auto& g : s->obs.layout.groups) s->spec.obs_groups.push_back({g.name, g.dim});
   s->spec.action_dim = nj;
-  s->reward_weights = RewardWeightVector(config.rewards);
-  s->fixed_joint.assign(nj, 0);
-  for (const auto& name : config.fixed_joints)
-    for (int j = 0; j < nj; ++j)
-      if (config.robot.joint_names[j] == name) s->fixed_joint[j] = 1;
   auto& info = s->spec.info_names;
   auto add = [&](const std::string& n) {
     info.push_back(n);
@@ -92,10 +91,10 @@ std::shared_ptr<TrackingShared> MakeTrackingShared(const TrackingConfig& config,
   s->info_progress = add("episode_progress");
   s->info_clip = add("clip");
   s->info_physics = add("physics_reset");
-  s->info_body_error = add("mean_body_error");
+  s->info_body_error = add("step/body_error_m");
   s->info_hand_push = add("hand_push_active");
   s->info_rew0 = static_cast<int>(info.size());
-  for (int t = 0; t < kNumRewardTerms; ++t) add(std::string("rew/") + RewardTermName(t));
+  for (const RewardTermDef& t : RewardTable()) add(std::string("rew/") + t.name);
   s->info_term0 = static_cast<int>(info.size());
   for (int t = 0; t < kNumTerminationReasons; ++t) add(std::string("term/") + TerminationName(t));
   s->info_eval0 = static_cast<int>(info.size());
@@ -110,52 +109,52 @@ std::shared_ptr<TrackingShared> MakeTrackingShared(const TrackingConfig& config,
 }
 
 TrackingEnv::TrackingEnv(std::shared_ptr<TrackingShared> shared, uint64_t seed, int env_index)
-    : shared_(std::move(shared)), robot_(*shared_->robot), cfg_(shared_->config), env_index_(env_index),
-      rng_(MixSeed(seed, static_cast<uint64_t>(env_index))) {
-  if (cfg_.dr.ModifiesModel()) {
-    own_model_ = CopyModel(robot_.model());
-    model_ = own_model_.get();
-  } else {
-    model_ = robot_.model();
-  }
-  data_ = MakeData(model_);
-  const mjModel* m = model_;
-  if (robot_.num_joints() > 64) throw Error("tracking task: at most 64 joints are supported");
-  root_qpos_ = m->jnt_qposadr[m->body_jntadr[robot_.root_body()]];
-  root_dof_ = m->jnt_dofadr[m->body_jntadr[robot_.root_body()]];
-  const int nj = robot_.num_joints(), np = static_cast<int>(robot_.key_points().size()), nf = static_cast<int>(robot_.feet().size());
+    : shared_(std::move(shared)),
+      robot_(*shared_->robot),
+      cfg_(shared_->config),
+      env_index_(env_index),
+      rng_(MixSeed(seed, static_cast<uint64_t>(env_index))),
+      sim_(robot_, SimOptions(cfg_)) {
+  const int nj = robot_.num_joints(), nf = static_cast<int>(robot_.feet().size());
   frame_ = shared_->motions->MakeFrame();
-  for (TrackedState* s : {&state_}) {
-    s->q.assign(nj, 0);
-    s->qd.assign(nj, 0);
-    s->qd_prev.assign(nj, 0);
-    s->tau.assign(nj, 0);
-    s->action.assign(nj, 0);
-    s->action_prev.assign(nj, 0);
-    s->foot_contact.assign(nf, 0);
-    s->foot_force_n.assign(nf, 0);
-    s->foot_force_t.assign(nf, 0);
-    s->foot_speed_xy.assign(nf, 0);
-    s->foot_air_time_at_touchdown.assign(nf, 0);
-    s->point_w.assign(3 * np, 0);
-    s->body_w.assign(3 * (m->nbody - 1), 0);
-  }
-  const int max_delay_steps = static_cast<int>(std::ceil(cfg_.dr.control_delay.high / cfg_.robot.timestep / cfg_.robot.decimation)) + 1;
-  past_actions_.assign(std::max(1, max_delay_steps + 1), std::vector<double>(nj, 0.0));
-  history_.assign(static_cast<size_t>(cfg_.obs.history) * shared_->layout.proprio_dim, 0.0);
+  sim_.SizeState(&state_);
+  state_.qd_prev.assign(nj, 0);
+  state_.action.assign(nj, 0);
+  state_.action_prev.assign(nj, 0);
+  state_.foot_speed_xy.assign(nf, 0);
+  state_.foot_air_time_at_touchdown.assign(nf, 0);
+  episode_terms_.assign(RewardTable().size(), 0.0);
+  history_.assign(static_cast<size_t>(cfg_.obs.history) * shared_->obs.proprio_dim, 0.0);
   prev_foot_xy_.assign(2 * nf, 0);
   air_time_.assign(nf, 0);
-  hand_force_.assign(3 * shared_->randomizer->hand_bodies().size(), 0);
   torque_noise_.assign(nj, 0);
-  // First push times are drawn per env so that pushes do not hit every env on the same step.
-  const double dt = cfg_.robot.control_dt();
-  base_push_countdown_ = static_cast<int>(UniformRange(rng_, cfg_.dr.push_interval.low, cfg_.dr.push_interval.high) / dt);
-  hand_push_countdown_ = static_cast<int>(UniformRange(rng_, cfg_.dr.hand_push_interval.low, cfg_.dr.hand_push_interval.high) / dt);
+  // Observation writers read this env's state through obs_src_.
+  obs_src_.cfg = &cfg_;
+  obs_src_.state = &state_;
+  obs_src_.last_action = &sim_.last_action();
+  obs_src_.history = &history_;
+  obs_src_.dr = &dr_;
+  obs_src_.time = &time_;
+  obs_src_.reference = [this](double t, unsigned fields) -> const ReferenceState& {
+    return ReadReference(t, &scratch_ref_, fields);
+  };
+  int widest = 0;
+  for (const ObsGroup& g : shared_->obs.layout.groups)
+    for (const ObsTerm& t : g.terms) widest = std::max(widest, t.dim);
+  obs_scratch_.assign(widest, 0.0);
+  student_group_ = shared_->spec.GroupIndex("student");
+  if (student_group_ >= 0) {
+    const ObsGroup& g = shared_->obs.layout.groups[student_group_];
+    for (size_t k = 0; k < g.terms.size(); ++k)
+      if (g.terms[k].name == "proprio_history") history_term_ = static_cast<int>(k);
+    student_proprio_offset_ = g.Offset("base_ang_vel");
+  }
+  shared_->randomizer->InitPushes(rng_, cfg_.robot.control_dt(), &pushes_);
 }
 
-double TrackingEnv::Noise(double amplitude) { return amplitude * (2 * U01(rng_) - 1); }
+double TrackingEnv::Noise(double amplitude) { return UniformNoise(rng_, amplitude); }
 
-void TrackingEnv::ReadReference(double t, ReferenceState* r, unsigned fields) const {
+const ReferenceState& TrackingEnv::ReadReference(double t, ReferenceState* r, unsigned fields) const {
   const MotionLibrary& lib = *shared_->motions;
   lib.Query(clip_, t, &frame_, fields);
   if (fields & kRoot) {
@@ -173,6 +172,7 @@ void TrackingEnv::ReadReference(double t, ReferenceState* r, unsigned fields) co
     RelativeToHeading(r->root_pos, r->root_quat, r->point_w, &r->point_rel);
   }
   if (fields & kBodies) r->body_w = frame_.body_pos_w;
+  return *r;
 }
 
 void TrackingEnv::StartEpisode() {
@@ -181,7 +181,7 @@ void TrackingEnv::StartEpisode() {
   // The clip and start time are drawn even when queued, so a queued episode leaves the RNG stream as
   // a sampled one would.
   const int sampled = lib.SampleClip(rng_);
-  const double u = U01(rng_);
+  const double u = Uniform01(rng_);
   const bool queued = queued_clip_ >= 0;
   clip_ = queued ? queued_clip_ : sampled;
   queued_clip_ = -1;
@@ -191,36 +191,32 @@ void TrackingEnv::StartEpisode() {
   time_ = start_time_;
   steps_ = 0;
   episode_return_ = 0;
-  episode_terms_.fill(0.0);
+  std::fill(episode_terms_.begin(), episode_terms_.end(), 0.0);
 
   dr_ = shared_->randomizer->Sample(rng_);
-  shared_->randomizer->Apply(dr_, own_model_.get(), &gains_);
+  shared_->randomizer->Apply(dr_, sim_.own_model(), &sim_.gains());
+  sim_.set_delay_substeps(dr_.delay_substeps);
 
-  mjData* d = data_.get();
-  mj_resetData(model_, d);
+  mjData* d = sim_.data();
+  const int root_q = sim_.root_qpos(), root_v = sim_.root_dof();
+  mj_resetData(sim_.model(), d);
   ReadReference(time_, &ref_, kAllFields);
   const int nj = robot_.num_joints();
-  for (int k = 0; k < 3; ++k) d->qpos[root_qpos_ + k] = frame_.root_pos[k];
-  d->qpos[root_qpos_ + 2] += eval ? 0.0 : cfg_.rsi_height_offset;
-  for (int k = 0; k < 4; ++k) d->qpos[root_qpos_ + 3 + k] = frame_.root_quat[k];
+  for (int k = 0; k < 3; ++k) d->qpos[root_q + k] = frame_.root_pos[k];
+  d->qpos[root_q + 2] += eval ? 0.0 : cfg_.rsi_height_offset;
+  for (int k = 0; k < 4; ++k) d->qpos[root_q + 3 + k] = frame_.root_quat[k];
   // Free joint: linear velocity in the world frame, angular velocity in the body frame.
-  for (int k = 0; k < 3; ++k) d->qvel[root_dof_ + k] = frame_.root_lin_vel_w[k];
-  quat::RotateInverse(frame_.root_quat, frame_.root_ang_vel_w, d->qvel + root_dof_ + 3);
+  for (int k = 0; k < 3; ++k) d->qvel[root_v + k] = frame_.root_lin_vel_w[k];
+  quat::RotateInverse(frame_.root_quat, frame_.root_ang_vel_w, d->qvel + root_v + 3);
   for (int j = 0; j < nj; ++j) {
-    const double noise = eval || shared_->fixed_joint[j] ? 0.0 : Noise(cfg_.rsi_joint_noise);
-    const double q = shared_->fixed_joint[j] ? cfg_.robot.default_pose[j] : frame_.joint_pos[j] + noise;
+    const bool fixed = sim_.fixed(j);
+    const double noise = eval || fixed ? 0.0 : Noise(cfg_.rsi_joint_noise);
+    const double q = fixed ? cfg_.robot.default_pose[j] : frame_.joint_pos[j] + noise;
     d->qpos[robot_.qpos_adr()[j]] = std::clamp(q, robot_.range_low()[j], robot_.range_high()[j]);
-    d->qvel[robot_.dof_adr()[j]] = shared_->fixed_joint[j] ? 0.0 : frame_.joint_vel[j];
+    d->qvel[robot_.dof_adr()[j]] = fixed ? 0.0 : frame_.joint_vel[j];
   }
-  // No foot starts inside the floor.
-  mj_kinematics(model_, d);
-  const double lowest = robot_.LowestFootZ(d);
-  if (lowest < 0) d->qpos[root_qpos_ + 2] -= lowest;
-  std::string err;
-  if (!Guarded([&] { mj_forward(model_, d); }, &err)) throw Error("reset: " + err);
-  ClearWarnings(d);
+  sim_.FinishReset();
 
-  for (auto& a : past_actions_) std::fill(a.begin(), a.end(), 0.0);
   std::fill(state_.action.begin(), state_.action.end(), 0.0);
   std::fill(state_.action_prev.begin(), state_.action_prev.end(), 0.0);
   std::fill(air_time_.begin(), air_time_.end(), 0.0);
@@ -237,161 +233,34 @@ void TrackingEnv::StartEpisode() {
   // The history starts filled with the first frame as fed (written by the next WriteObservations, within
   // the same step, so the flag never needs saving).
   fill_history_ = true;
-  ApplyPushes();  // an active hand push continues into the new episode
-}
-
-void TrackingEnv::ApplyPushes() {
-  mjData* d = data_.get();
-  const auto& hands = shared_->randomizer->hand_bodies();
-  for (size_t h = 0; h < hands.size(); ++h)
-    for (int k = 0; k < 3; ++k) d->xfrc_applied[6 * hands[h] + k] = hand_push_left_ > 0 ? hand_force_[3 * h + k] : 0.0;
-}
-
-bool TrackingEnv::Simulate(const double* action) {
-  const RobotConfig& rc = cfg_.robot;
-  const int nj = robot_.num_joints();
-  mjData* d = data_.get();
-  // Shift the action history (for the control delay) and store the new action.
-  std::rotate(past_actions_.rbegin(), past_actions_.rbegin() + 1, past_actions_.rend());
-  std::copy(action, action + nj, past_actions_[0].begin());
-  if (cfg_.dr.torque_noise.enabled)
-    for (int j = 0; j < nj; ++j) torque_noise_[j] = Noise(cfg_.dr.torque_noise.high * gains_.torque_limit[j]);
-  double target[64];
-  std::string err;
-  for (int sub = 0; sub < rc.decimation; ++sub) {
-    // The action in force at this substep is the newest one issued at least `delay` substeps ago.
-    const int lag = dr_.delay_substeps > sub ? (dr_.delay_substeps - sub + rc.decimation - 1) / rc.decimation : 0;
-    const std::vector<double>& a = past_actions_[std::min<size_t>(lag, past_actions_.size() - 1)];
-    for (int j = 0; j < nj; ++j) target[j] = rc.default_pose[j] + rc.action_scale * a[j];
-    ApplyPd(robot_, gains_, target, cfg_.dr.torque_noise.enabled ? torque_noise_.data() : nullptr, d);
-    PartTimer timer(shared_->time_parts, &times_.mj_step);
-    if (!Guarded([&] { mj_step(model_, d); }, &err)) return false;
-  }
-  if (PhysicsDiverged(model_, d)) return false;
-  // Positions at the end of the step (mj_step leaves xpos one substep behind qpos).
-  mj_kinematics(model_, d);
-  return true;
+  shared_->randomizer->ApplyHandForces(pushes_, d);  // an active hand push continues into the new episode
 }
 
 void TrackingEnv::ReadState() {
-  const mjData* d = data_.get();
-  const int nj = robot_.num_joints();
-  TrackedState& s = state_;
-  std::memcpy(s.root_pos, d->qpos + root_qpos_, 3 * sizeof(double));
-  std::memcpy(s.root_quat, d->qpos + root_qpos_ + 3, 4 * sizeof(double));
-  quat::Normalize(s.root_quat);
-  std::memcpy(s.lin_vel_w, d->qvel + root_dof_, 3 * sizeof(double));
-  quat::RotateInverse(s.root_quat, s.lin_vel_w, s.lin_vel_b);
-  std::memcpy(s.ang_vel_b, d->qvel + root_dof_ + 3, 3 * sizeof(double));
-  quat::ToRollPitchYaw(s.root_quat, s.rpy);
-  for (int j = 0; j < nj; ++j) {
-    s.q[j] = d->qpos[robot_.qpos_adr()[j]];
-    s.qd[j] = d->qvel[robot_.dof_adr()[j]];
-    s.tau[j] = d->ctrl[robot_.actuator()[j]];
-  }
-  const auto& pts = robot_.key_points();
-  for (size_t k = 0; k < pts.size(); ++k) std::memcpy(&s.point_w[3 * k], Robot::PointPos(d, pts[k]), 3 * sizeof(double));
-  RelativeToHeading(s.root_pos, s.root_quat, s.point_w, &s.point_rel);
-  std::memcpy(s.body_w.data(), d->xpos + 3, s.body_w.size() * sizeof(double));
-  // Contacts: per foot, the normal and tangential force with the floor; torso contact.
-  const size_t nf = robot_.feet().size();
-  std::fill(s.foot_force_n.begin(), s.foot_force_n.end(), 0.0);
-  std::fill(s.foot_force_t.begin(), s.foot_force_t.end(), 0.0);
-  s.torso_contact = false;
-  const int torso = robot_.torso_body();
-  for (int c = 0; c < d->ncon; ++c) {
-    const mjContact& con = d->contact[c];
-    const int b1 = model_->geom_bodyid[con.geom1], b2 = model_->geom_bodyid[con.geom2];
-    if (b1 == torso || b2 == torso) s.torso_contact = true;
-    for (size_t f = 0; f < nf; ++f) {
-      const int fb = robot_.feet()[f];
-      if (b1 != fb && b2 != fb) continue;
-      mjtNum force[6];
-      mj_contactForce(model_, d, c, force);
-      s.foot_force_n[f] += std::abs(force[0]);
-      s.foot_force_t[f] += std::hypot(force[1], force[2]);
-    }
-  }
-  for (size_t f = 0; f < nf; ++f) s.foot_contact[f] = s.foot_force_n[f] > 1.0 ? 1.0 : 0.0;
+  sim_.ReadState(&state_);
+  RelativeToHeading(state_.root_pos, state_.root_quat, state_.point_w, &state_.point_rel);
 }
 
-void TrackingEnv::WriteReferenceFrame(const ReferenceState& r, bool key_points, float* out) const {
-  double rpy[3];
-  quat::ToRollPitchYaw(r.root_quat, rpy);
-  int k = 0;
-  out[k++] = static_cast<float>(r.root_pos[2]);
-  out[k++] = static_cast<float>(rpy[0]);
-  out[k++] = static_cast<float>(rpy[1]);
-  out[k++] = static_cast<float>(WrapAngle(rpy[2] - state_.rpy[2]));  // heading relative to the robot's
-  for (int i = 0; i < 3; ++i) out[k++] = static_cast<float>(r.lin_vel_b[i]);
-  // Yaw rate: the world z component of the angular velocity.
-  double ang_w[3];
-  mju_rotVecQuat(ang_w, r.ang_vel_b, r.root_quat);
-  out[k++] = static_cast<float>(ang_w[2]);
-  for (double q : r.q) out[k++] = static_cast<float>(q);
-  if (key_points)
-    for (double p : r.point_rel) out[k++] = static_cast<float>(p);
-}
-
-void TrackingEnv::WriteProprio(float* out, bool noisy) {
-  const ObservationConfig& o = cfg_.obs;
-  const int nj = robot_.num_joints();
-  auto n = [&](double amp) { return noisy && cfg_.obs.noise ? Noise(amp) : 0.0; };
-  int k = 0;
-  for (int i = 0; i < 3; ++i) out[k++] = static_cast<float>((state_.ang_vel_b[i] + n(o.noise_ang_vel)) * o.ang_vel_scale);
-  if (o.projected_gravity) {
-    double g[3];
-    quat::ProjectedGravity(state_.root_quat, g);
-    for (double v : g) out[k++] = static_cast<float>(v + n(o.noise_gravity));
-  } else {
-    out[k++] = static_cast<float>(state_.rpy[0] + n(o.noise_gravity));
-    out[k++] = static_cast<float>(state_.rpy[1] + n(o.noise_gravity));
-  }
-  for (int j = 0; j < nj; ++j) out[k++] = static_cast<float>(state_.q[j] - cfg_.robot.default_pose[j] + n(o.noise_joint_pos));
-  for (int j = 0; j < nj; ++j) out[k++] = static_cast<float>((state_.qd[j] + n(o.noise_joint_vel)) * o.joint_vel_scale);
-  for (int j = 0; j < nj; ++j) out[k++] = static_cast<float>(past_actions_[0][j]);
+void TrackingEnv::WriteGroup(int g, float* row) {
+  const ObsGroup& group = shared_->obs.layout.groups[g];
+  const auto fill_history = [&](int term) {
+    if (!fill_history_ || g != student_group_ || term != history_term_) return;
+    // The history starts filled with the episode's first proprio frame as fed (written just before).
+    const int pd = shared_->obs.proprio_dim;
+    for (size_t i = 0; i < history_.size(); ++i) history_[i] = row[student_proprio_offset_ + i % pd];
+  };
+  shared_->obs.WriteGroup(
+      g, obs_src_, group.noisy && cfg_.obs.noise, [this](double amplitude) { return Noise(amplitude); }, fill_history,
+      &obs_scratch_, row);
 }
 
 void TrackingEnv::WriteObservations(const StepSlot& slot) {
-  const ObsLayout& layout = shared_->layout;
-  const int nf = layout.future_frame_dim;
-  const int pd = layout.proprio_dim;
-  // ---- teacher ----
-  float* t = slot.obs[0];
-  int k = 0;
-  for (int step : cfg_.obs.future_steps) {
-    ReadReference(time_ + step * cfg_.robot.control_dt(), &scratch_ref_, kRoot | kJoints | kPoints);
-    WriteReferenceFrame(scratch_ref_, true, t + k);
-    k += nf;
-  }
-  WriteProprio(t + k, false);
-  k += pd;
-  for (double v : state_.lin_vel_b) t[k++] = static_cast<float>(v);
-  t[k++] = static_cast<float>(state_.root_pos[2]);
-  for (double v : state_.point_rel) t[k++] = static_cast<float>(v);
-  for (double v : state_.foot_contact) t[k++] = static_cast<float>(v);
-  WriteDrObservation(dr_, cfg_.robot.timestep, t + k);
-  k += DrObservationDim(robot_.num_joints());
-  if (k != layout.groups[0].dim) throw Error("teacher observation: wrote " + std::to_string(k) + " floats, layout says " + std::to_string(layout.groups[0].dim));
-  // ---- student ----
-  float* s = slot.obs[1];
-  k = 0;
-  ReadReference(time_ + cfg_.robot.control_dt(), &scratch_ref_, kRoot | kJoints);
-  WriteReferenceFrame(scratch_ref_, false, s);
-  k += NextFrameDim(robot_.num_joints());
-  float* proprio = s + k;
-  WriteProprio(proprio, true);
-  k += pd;
-  const int h = cfg_.obs.history;
-  if (fill_history_) {
-    for (int i = 0; i < h * pd; ++i) history_[i] = proprio[i % pd];
-    fill_history_ = false;
-  }
-  for (int i = 0; i < h * pd; ++i) s[k + i] = static_cast<float>(history_[i]);
-  k += h * pd;
-  if (k != layout.groups[1].dim) throw Error("student observation: wrote " + std::to_string(k) + " floats, layout says " + std::to_string(layout.groups[1].dim));
+  for (size_t g = 0; g < slot.obs.size(); ++g) WriteGroup(static_cast<int>(g), slot.obs[g]);
+  fill_history_ = false;
   // The current frame joins the history for the next step (oldest first).
-  if (h > 0) {
+  const int h = cfg_.obs.history, pd = shared_->obs.proprio_dim;
+  if (h > 0 && student_group_ >= 0) {
+    const float* proprio = slot.obs[student_group_] + student_proprio_offset_;
     std::copy(history_.begin() + pd, history_.end(), history_.begin());
     for (int i = 0; i < pd; ++i) history_[(h - 1) * pd + i] = proprio[i];
   }
@@ -409,46 +278,25 @@ void TrackingEnv::Reset(const StepSlot& slot) {
 void TrackingEnv::Step(const float* action, const StepSlot& slot) {
   const int nj = robot_.num_joints();
   const double dt = cfg_.robot.control_dt();
-  double a[64];
-  for (int j = 0; j < nj; ++j) {
-    const double v = std::isfinite(action[j]) ? action[j] : 0.0;
-    a[j] = shared_->fixed_joint[j] ? 0.0 : std::clamp(v, -cfg_.action_clip, cfg_.action_clip);
-  }
+  sim_.ProcessAction(action, &action_);
   state_.action_prev = state_.action;
-  state_.action.assign(a, a + nj);
+  state_.action = action_;
   state_.qd_prev = state_.qd;
 
   // Pushes: the base gets a velocity kick; the hands get a force held over a sampled duration.
-  mjData* d = data_.get();
-  if (cfg_.dr.push_interval.enabled && --base_push_countdown_ <= 0) {
-    d->qvel[root_dof_] += Noise(cfg_.dr.push_max_velocity);
-    d->qvel[root_dof_ + 1] += Noise(cfg_.dr.push_max_velocity);
-    base_push_countdown_ = static_cast<int>(UniformRange(rng_, cfg_.dr.push_interval.low, cfg_.dr.push_interval.high) / dt);
-  }
-  if (cfg_.dr.hand_push_interval.enabled && hand_push_left_ <= 0 && --hand_push_countdown_ <= 0) {
-    hand_push_left_ = std::max(1, static_cast<int>(UniformRange(rng_, cfg_.dr.hand_push_duration.low, cfg_.dr.hand_push_duration.high) / dt));
-    for (size_t h = 0; h < hand_force_.size() / 3; ++h) {
-      // A uniformly random direction, a uniformly drawn magnitude.
-      double v[3];
-      double norm = 0;
-      do {
-        for (double& x : v) x = 2 * U01(rng_) - 1;
-        norm = std::sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
-      } while (norm > 1 || norm < 1e-3);
-      const double f = UniformRange(rng_, cfg_.dr.hand_push_force.low, cfg_.dr.hand_push_force.high);
-      for (int k = 0; k < 3; ++k) hand_force_[3 * h + k] = f * v[k] / norm;
-    }
-    hand_push_countdown_ = static_cast<int>(UniformRange(rng_, cfg_.dr.hand_push_interval.low, cfg_.dr.hand_push_interval.high) / dt);
-  }
-  ApplyPushes();
-  const bool hand_pushed = hand_push_left_ > 0;  // the force acts during this step's physics
+  mjData* d = sim_.data();
+  shared_->randomizer->StepPushes(rng_, dt, sim_.root_dof(), d, &pushes_);
+  const bool hand_pushed = pushes_.hand_active();  // the force acts during this step's physics
 
   bool ok;
   {
     PartTimer timer(shared_->time_parts, &times_.physics);
-    ok = Simulate(a);
+    const bool noise = cfg_.dr.torque_noise.enabled;
+    if (noise)
+      for (int j = 0; j < nj; ++j) torque_noise_[j] = Noise(cfg_.dr.torque_noise.high * sim_.gains().torque_limit[j]);
+    ok = sim_.Step(action_, noise ? torque_noise_.data() : nullptr, shared_->time_parts ? &times_.mj_step : nullptr);
   }
-  if (hand_push_left_ > 0) --hand_push_left_;
+  Randomizer::EndPushStep(&pushes_);
   time_ += dt;
   ++steps_;
   float* info = slot.info;
@@ -480,17 +328,21 @@ void TrackingEnv::Step(const float* action, const StepSlot& slot) {
       }
     }
     ReadReference(time_, &ref_, kAllFields);
-    double terms[kNumRewardTerms];
-    ComputeRewardTerms(state_, ref_, cfg_.rewards, robot_.range_low(), robot_.range_high(), gains_.torque_limit, dt, terms);
-    for (int t = 0; t < kNumRewardTerms; ++t) {
-      const double r = shared_->reward_weights[t] * terms[t] * dt;
+    const RewardInputs in{
+        state_, ref_, cfg_.rewards, robot_.range_low(), robot_.range_high(), sim_.gains().torque_limit, dt};
+    const std::vector<RewardTermDef>& table = RewardTable();
+    for (size_t t = 0; t < table.size(); ++t) {
+      const double w = cfg_.reward_weights[t];
+      if (w == 0) continue;
+      const double r = w * table[t].value(in) * dt;
       reward += r;
       episode_terms_[t] += r;
     }
     info[shared_->info_body_error] = static_cast<float>(MeanBodyError(state_.body_w, ref_.body_w));
     reason = CheckTermination(state_, ref_, cfg_.termination, cfg_.eval_mode());
     if (cfg_.eval_mode())
-      eval_.AddFrame(state_.body_w, ref_.body_w, state_.action, state_.action_prev, cfg_.robot.action_scale, reason != kTermNone);
+      eval_.AddFrame(state_.body_w, ref_.body_w, state_.action, state_.action_prev, cfg_.robot.action_scale,
+                     reason != kTermNone);
     const double duration = shared_->motions->duration(clip_);
     const int max_steps = static_cast<int>(std::lround(cfg_.max_episode_s / dt));
     time_out = reason == kTermNone && (time_ >= duration - 1e-9 || (!cfg_.eval_mode() && steps_ >= max_steps));
@@ -520,10 +372,12 @@ void TrackingEnv::Step(const float* action, const StepSlot& slot) {
     info[shared_->info_return] = static_cast<float>(episode_return_);
     info[shared_->info_progress] = static_cast<float>(std::min(1.0, fraction));
     info[shared_->info_clip] = static_cast<float>(clip_);
-    for (int t = 0; t < kNumRewardTerms; ++t) info[shared_->info_rew0 + t] = static_cast<float>(episode_terms_[t]);
+    for (size_t t = 0; t < episode_terms_.size(); ++t)
+      info[shared_->info_rew0 + t] = static_cast<float>(episode_terms_[t]);
     if (reason != kTermNone) info[shared_->info_term0 + reason] = 1;
     if (cfg_.eval_mode()) {
-      if (reason == kTermPhysics) eval_.MarkFailed(ok ? eval_.frame() : eval_.frame() + 1);  // a bad reward: that frame was counted
+      if (reason == kTermPhysics)
+        eval_.MarkFailed(ok ? eval_.frame() : eval_.frame() + 1);  // a bad reward: that frame was counted
       eval_.sums().Write(info + shared_->info_eval0);
       const std::vector<double>& body = eval_.body_error_sums();
       for (size_t b = 0; b < body.size(); ++b) info[shared_->info_eval_body0 + b] = static_cast<float>(body[b]);
@@ -540,14 +394,6 @@ void TrackingEnv::Step(const float* action, const StepSlot& slot) {
 void TrackingEnv::AfterStep() {
   if (pending_clip_ >= 0 && !cfg_.eval_mode()) shared_->motions->ReportEpisode(pending_clip_, pending_fraction_);
   pending_clip_ = -1;
-}
-
-std::unique_ptr<EnvPool> MakeTrackingPool(std::shared_ptr<TrackingShared> shared, int num_envs, int num_threads,
-                                          uint64_t seed, int first_env_index) {
-  const EnvSpec spec = shared->spec;
-  return std::make_unique<EnvPool>(spec, num_envs, num_threads, [shared, seed, first_env_index](int i) {
-    return std::make_unique<TrackingEnv>(shared, seed, first_env_index + i);
-  });
 }
 
 }  // namespace mimicpool

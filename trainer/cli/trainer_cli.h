@@ -1,7 +1,7 @@
 // `mimicpool train|distill|eval|export` and `mimicpool bench train`.
 #pragma once
 
-#include "envs/common/commands.h"
+#include "trainer/cli/commands.h"
 
 namespace mimicpool {
 

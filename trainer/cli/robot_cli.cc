@@ -1,4 +1,4 @@
-#include "envs/robot/robot_cli.h"
+#include "trainer/cli/robot_cli.h"
 
 #include <cstdio>
 #include <memory>
@@ -40,7 +40,8 @@ int RunInfo(const RobotOptions& o) {
               stack_used * sizeof(mjtNum) / 1024.0);
   std::printf("\nbodies:");
   for (int b = 1; b < m->nbody; ++b) std::printf("%s %s", b % 6 == 1 ? "\n " : "", mj_id2name(m, mjOBJ_BODY, b));
-  std::printf("\n\n%-3s %-28s %9s %9s %8s %7s %6s %8s\n", "#", "joint", "low", "high", "default", "kp", "kd", "tau_max");
+  std::printf("\n\n%-3s %-28s %9s %9s %8s %7s %6s %8s\n", "#", "joint", "low", "high", "default", "kp", "kd",
+              "tau_max");
   for (int i = 0; i < robot->num_joints(); ++i)
     std::printf("%-3d %-28s %9.4f %9.4f %8.3f %7.1f %6.2f %8.1f\n", i, c.joint_names[i].c_str(), robot->range_low()[i],
                 robot->range_high()[i], c.default_pose[i], c.kp[i], c.kd[i], c.torque_limit[i]);
@@ -62,21 +63,24 @@ int RunHold(const RobotOptions& o) {
   std::printf("%-28s %10s %12s %14s\n", "joint", "settle [s]", "err@1s [rad]", "max 1-2s [rad]");
   for (const auto& j : h.joints) {
     char settle[16];
-    if (j.settle_time >= 0) std::snprintf(settle, sizeof settle, "%.3f", j.settle_time);
-    else std::snprintf(settle, sizeof settle, "never");
+    if (j.settle_time >= 0)
+      std::snprintf(settle, sizeof settle, "%.3f", j.settle_time);
+    else
+      std::snprintf(settle, sizeof settle, "never");
     std::printf("%-28s %10s %12.4f %14.4f%s\n", j.name.c_str(), settle, j.error_at_1s, j.max_error_late,
                 j.max_error_late >= h.tolerance ? "  FAIL" : "");
   }
   std::printf("\ncost: %.3f ms of wall time per control step (one thread)\n", h.wall_ms_per_policy_step);
-  std::printf("check 1 %s: every joint within %.2f rad of its target from 1 s on: %s\n\n", h.passed ? "PASSED" : "FAILED",
-              h.tolerance, h.passed ? "yes" : "no");
+  std::printf("check 1 %s: every joint within %.2f rad of its target from 1 s on: %s\n\n",
+              h.passed ? "PASSED" : "FAILED", h.tolerance, h.passed ? "yes" : "no");
 
   std::printf("check 2 (informational): standing on the floor from the default pose under joint PD alone\n");
   const StandResult s = RunStanding(*robot);
   std::printf("%8s %10s %10s %10s\n", "t [s]", "height [m]", "drift [m]", "tilt [rad]");
   for (const auto& p : s.samples) std::printf("%8.2f %10.3f %10.3f %10.3f\n", p.time, p.height, p.drift, p.tilt);
   if (s.fell)
-    std::printf("fell after %.2f s (expected: joint PD cannot balance a humanoid; that is the policy's job)\n", s.time_up);
+    std::printf("fell after %.2f s (expected: joint PD cannot balance a humanoid; that is the policy's job)\n",
+                s.time_up);
   else
     std::printf("stayed up for the whole %.1f s\n", s.time_up);
   if (!h.passed) std::fprintf(stderr, "mimicpool robot hold: check 1 failed (see the table above)\n");
@@ -110,7 +114,8 @@ int RunBenchPhysics(const BenchOptions& o) {
     auto other = Robot::Load(LoadRobotConfig(o.compare, o.robot.overrides));
     const auto theirs = BenchPhysics(*other, threads, o.seconds);
     PrintBench("--compare model", theirs);
-    std::printf("\nthis model / compared model, 1 thread: %.2fx\n", ours[0].steps_per_second / theirs[0].steps_per_second);
+    std::printf("\nthis model / compared model, 1 thread: %.2fx\n",
+                ours[0].steps_per_second / theirs[0].steps_per_second);
   }
   return 0;
 }

@@ -1,4 +1,4 @@
-#include "trainer/trainer_cli.h"
+#include "trainer/cli/trainer_cli.h"
 
 #include <memory>
 
@@ -49,7 +49,8 @@ void AddTrainerCommands(CLI::App& app, CLI::App& bench, Commands& commands) {
   commands.push_back({c, [distill] {
                         if (distill->resume_dir.empty()) {
                           if (distill->config.empty() || distill->teacher_dir.empty() || distill->method.empty())
-                            throw Error("distill: a new run needs --config, --teacher and --method (or --resume RUN_DIR)");
+                            throw Error(
+                                "distill: a new run needs --config, --teacher and --method (or --resume RUN_DIR)");
                         } else if (!distill->config.empty()) {
                           throw Error("distill: give --config for a new run or --resume RUN_DIR, not both");
                         }
@@ -67,7 +68,8 @@ void AddTrainerCommands(CLI::App& app, CLI::App& bench, Commands& commands) {
   c->add_option("--envs", eval->num_envs, "parallel envs (default: one per clip, at most 64)");
   c->add_option("--label", eval->label, "row name in the printed table");
   commands.push_back({c, [eval, dr] {
-                        if (*dr != "on" && *dr != "off") throw Error("eval --dr: expected on or off, got '" + *dr + "'");
+                        if (*dr != "on" && *dr != "off")
+                          throw Error("eval --dr: expected on or off, got '" + *dr + "'");
                         eval->dr = *dr == "on";
                         return Evaluate(*eval);
                       }});
@@ -87,8 +89,10 @@ void AddTrainerCommands(CLI::App& app, CLI::App& bench, Commands& commands) {
   c->add_option("--train-iterations", cl->train_iterations, "train the imitator for this many iterations first");
   c->add_option("--config", cl->config, "imitator config when training")->capture_default_str();
   c->add_option("--report", cl->report_dir, "report folder (default: <out stem>_report beside --out)");
-  c->add_option("--shard", cl->shard, "i/n: this job takes clips i-1, i-1+n, ... of IN (1 <= i <= n)")->capture_default_str();
-  c->add_option("--threshold", cl->threshold, "m: a clip fails when the mean body error exceeds it")->capture_default_str();
+  c->add_option("--shard", cl->shard, "i/n: this job takes clips i-1, i-1+n, ... of IN (1 <= i <= n)")
+      ->capture_default_str();
+  c->add_option("--threshold", cl->threshold, "m: a clip fails when the mean body error exceeds it")
+      ->capture_default_str();
   c->add_option("--envs", cl->num_envs, "parallel envs of the evaluation pass")->capture_default_str();
   c->add_option("overrides", cl->overrides, "imitator config overrides KEY=VALUE, e.g. ppo.num_envs=64");
   c->add_option("--dist-timeout", cl->dist_timeout_s,
@@ -105,7 +109,8 @@ void AddTrainerCommands(CLI::App& app, CLI::App& bench, Commands& commands) {
   commands.push_back({c, [bt] { return BenchTrain(*bt); }});
 
   auto bd = std::make_shared<BenchDistOptions>();
-  c = bench.add_subcommand("dist", "whole-loop samples/s on K local processes; cost of the gradient and normaliser all-reduces");
+  c = bench.add_subcommand(
+      "dist", "whole-loop samples/s on K local processes; cost of the gradient and normaliser all-reduces");
   c->add_option("--config", bd->config, "task + trainer config")->required();
   c->add_option("--processes", bd->processes, "local ranks (each gets -j / K threads)")->capture_default_str();
   c->add_option("--iterations", bd->iterations, "measured iterations")->capture_default_str();

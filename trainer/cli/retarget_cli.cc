@@ -1,4 +1,4 @@
-#include "motion_data/retarget/retarget_cli.h"
+#include "trainer/cli/retarget_cli.h"
 
 #include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
@@ -15,11 +15,11 @@
 #include "envs/common/error.h"
 #include "envs/common/progress.h"
 #include "envs/common/threads.h"
-#include "envs/robot/robot_cli.h"
 #include "motion_data/g1_csv.h"
 #include "motion_data/motion_check.h"
 #include "motion_data/motion_dataset.h"
 #include "motion_data/retarget/retargeter.h"
+#include "trainer/cli/robot_cli.h"
 
 namespace mimicpool {
 namespace {

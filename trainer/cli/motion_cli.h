@@ -1,7 +1,7 @@
 // `mimicpool motion import|info|check|synth` and `mimicpool bench motion`.
 #pragma once
 
-#include "envs/common/commands.h"
+#include "trainer/cli/commands.h"
 
 namespace mimicpool {
 

@@ -1,13 +1,15 @@
-#include "envs/tasks/env_cli.h"
+#include "trainer/cli/env_cli.h"
 
 #include <chrono>
 #include <cstdio>
 #include <memory>
 
 #include "envs/common/error.h"
+#include "envs/common/files.h"
+#include "envs/common/random.h"
 #include "envs/common/threads.h"
 #include "envs/robot/physics_bench.h"
-#include "envs/tasks/tracking/tracking_env.h"
+#include "envs/tasks/task.h"
 
 namespace mimicpool {
 namespace {
@@ -21,22 +23,25 @@ struct TaskArgs {
     cmd->add_option("--set", overrides, "override a config value, e.g. --set rewards.key_body=1.5 (repeatable)");
     cmd->add_option("--motions", motions, "motion datasets (.h5), instead of the config's motion.datasets");
   }
-  TrackingConfig Load() const {
-    TrackingConfig c = LoadTrackingConfig(config, overrides);
-    if (!motions.empty()) c.datasets = motions;
-    return c;
+  // The task of the config; `load_motions` = false reads no dataset.
+  std::shared_ptr<Task> Load(bool load_motions) const {
+    Config c = Config::Load(ResolveDataPath(config));
+    c.ApplyOverrides(overrides);
+    TaskOptions o;
+    o.load_motions = load_motions;
+    if (!motions.empty()) o.datasets = motions;
+    std::shared_ptr<Task> task = MakeTask(c, o);
+    // A task file may also hold the trainer's settings (configs/tasks/teacher_*.toml).
+    c.CheckAllUsed({"ppo", "network", "run", "distill", "mining"});
+    return task;
   }
 };
 
 int RunLayout(const TaskArgs& a) {
-  const TrackingConfig c = a.Load();
-  auto robot = Robot::Load(c.robot);
-  const ObsLayout layout =
-      MakeObsLayout(c, static_cast<int>(robot->key_points().size()), DrObservationDim(robot->num_joints()));
+  const std::shared_ptr<Task> task = a.Load(false);
   std::printf("observation layout of %s (all values float32, one row per env)\n\n%s", a.config.c_str(),
-              layout.ToText().c_str());
-  std::printf("actions: %d floats, joint targets q* = default_pose + %.3g x action (robot joint order)\n",
-              robot->num_joints(), c.robot.action_scale);
+              task->layout().ToText().c_str());
+  std::printf("%s\n", task->ActionText().c_str());
   return 0;
 }
 
@@ -53,25 +58,26 @@ double Seconds(std::chrono::steady_clock::time_point t0) {
 }
 
 int RunBench(const BenchArgs& a) {
-  const TrackingConfig c = a.task.Load();
-  auto shared = MakeTrackingShared(c);
-  shared->time_parts = true;
+  const std::shared_ptr<Task> task = a.task.Load(true);
+  task->set_time_parts(true);
+  const RobotConfig& rc = task->robot().config();
   const int max_threads = a.threads > 0 ? a.threads : ConfiguredThreads();
-  const int nj = shared->robot->num_joints();
+  const int nj = task->robot().num_joints();
   std::printf("env bench: %d envs, %d steps per measurement, %s actions, DR %s, %d substeps of %.4f s per step\n\n",
-              a.envs, a.steps, a.random_actions ? "random" : "zero", c.dr.ModifiesModel() ? "on (model)" : "off/partial",
-              c.robot.decimation, c.robot.timestep);
+              a.envs, a.steps, a.random_actions ? "random" : "zero",
+              task->copies_model() ? "on (model)" : "off/partial", rc.decimation, rc.timestep);
   std::printf("| threads | env-steps/s | raw physics steps/s / substeps | efficiency | vs 1 thread |\n");
   std::printf("|---|---|---|---|---|\n");
   double one = 0;
   for (int t = 1; t <= max_threads; ++t) {
-    auto pool = MakeTrackingPool(shared, a.envs, t, 1);
+    TaskPool tp = MakeTaskPool(task, a.envs, t, 1);
+    EnvPool* pool = tp.pool.get();
     pool->Reset();
     std::vector<float> actions(static_cast<size_t>(a.envs) * nj, 0.f);
     std::mt19937_64 rng(3);
     for (int s = 0; s < 20; ++s) pool->Step(actions.data());  // warm-up
     std::vector<StepTimes> t0s(a.envs);
-    for (int i = 0; i < a.envs; ++i) t0s[i] = static_cast<TrackingEnv&>(pool->env(i)).times();
+    for (int i = 0; i < a.envs; ++i) t0s[i] = tp.envs[i]->times();
     const auto start = std::chrono::steady_clock::now();
     for (int s = 0; s < a.steps; ++s) {
       if (a.random_actions)
@@ -81,15 +87,15 @@ int RunBench(const BenchArgs& a) {
     const double wall = Seconds(start);
     const double rate = static_cast<double>(a.envs) * a.steps / wall;
     // Raw physics of the same model on the same number of threads, in the same run.
-    const auto phys = BenchPhysics(*shared->robot, t, 1.0);
-    const double raw = phys.back().steps_per_second / c.robot.decimation;
+    const auto phys = BenchPhysics(task->robot(), t, 1.0);
+    const double raw = phys.back().steps_per_second / rc.decimation;
     if (t == 1) one = rate;
     std::printf("| %d | %.0f | %.0f | %.2f | %.2fx |\n", t, rate, raw, rate / raw, rate / one);
     if (t == max_threads) {
       StepTimes sum;
       long resets = 0;
       for (int i = 0; i < a.envs; ++i) {
-        const auto& env = static_cast<TrackingEnv&>(pool->env(i));
+        const TaskEnv& env = *tp.envs[i];
         sum.physics += env.times().physics - t0s[i].physics;
         sum.observations += env.times().observations - t0s[i].observations;
         sum.rewards += env.times().rewards - t0s[i].rewards;
@@ -98,19 +104,23 @@ int RunBench(const BenchArgs& a) {
         resets += env.physics_resets();
       }
       const double total = sum.physics + sum.observations + sum.rewards + sum.resets;
-      std::printf("\nwhere the time goes (%d threads, share of env time): physics %.1f%%, observations %.1f%%, "
-                  "rewards+terminations %.1f%%, resets %.1f%%; %.1f us per env-step in total\n",
-                  t, 100 * sum.physics / total, 100 * sum.observations / total, 100 * sum.rewards / total,
-                  100 * sum.resets / total, 1e6 * total / (static_cast<double>(a.envs) * a.steps));
-      std::printf("MuJoCo's mj_step itself: %.1f%% of env time, so the task (PD control, observations, rewards, DR, "
-                  "resets) adds %.1f%% on top of MuJoCo (in-task efficiency %.2f)\n",
-                  100 * sum.mj_step / total, 100 * (total - sum.mj_step) / sum.mj_step, sum.mj_step / total);
-      std::printf("(the raw rate above is a robot standing still with its pelvis held; a tracking robot in motion costs "
-                  "MuJoCo more per step: more solver work and contacts)\n");
-      const size_t model_bytes = c.dr.ModifiesModel() ? static_cast<size_t>(mj_sizeModel(shared->robot->model())) : 0;
-      std::printf("memory per env: mjData %.0f KB + own mjModel copy %.0f KB = %.2f MB; physics resets (blow-ups): %ld\n",
-                  DataBytes(shared->robot->model()) / 1024.0, model_bytes / 1024.0,
-                  (DataBytes(shared->robot->model()) + model_bytes) / 1048576.0, resets);
+      std::printf(
+          "\nwhere the time goes (%d threads, share of env time): physics %.1f%%, observations %.1f%%, "
+          "rewards+terminations %.1f%%, resets %.1f%%; %.1f us per env-step in total\n",
+          t, 100 * sum.physics / total, 100 * sum.observations / total, 100 * sum.rewards / total,
+          100 * sum.resets / total, 1e6 * total / (static_cast<double>(a.envs) * a.steps));
+      std::printf(
+          "MuJoCo's mj_step itself: %.1f%% of env time, so the task (PD control, observations, rewards, DR, "
+          "resets) adds %.1f%% on top of MuJoCo (in-task efficiency %.2f)\n",
+          100 * sum.mj_step / total, 100 * (total - sum.mj_step) / sum.mj_step, sum.mj_step / total);
+      std::printf(
+          "(the raw rate above is a robot standing still with its pelvis held; a tracking robot in motion costs "
+          "MuJoCo more per step: more solver work and contacts)\n");
+      const mjModel* model = task->robot().model();
+      const size_t model_bytes = task->copies_model() ? static_cast<size_t>(mj_sizeModel(model)) : 0;
+      std::printf(
+          "memory per env: mjData %.0f KB + own mjModel copy %.0f KB = %.2f MB; physics resets (blow-ups): %ld\n",
+          DataBytes(model) / 1024.0, model_bytes / 1024.0, (DataBytes(model) + model_bytes) / 1048576.0, resets);
     }
   }
   return 0;
@@ -119,7 +129,7 @@ int RunBench(const BenchArgs& a) {
 }  // namespace
 
 void AddEnvCommands(CLI::App& app, CLI::App& bench, Commands& commands) {
-  CLI::App* env = app.add_subcommand("env", "the tracking environment");
+  CLI::App* env = app.add_subcommand("env", "the task's environment (the task named by the config's [task] name)");
   env->require_subcommand(1);
   auto layout = std::make_shared<TaskArgs>();
   CLI::App* c = env->add_subcommand("layout", "print every observation group's terms with offsets and sizes");

@@ -1,7 +1,7 @@
 // `mimicpool env layout` and `mimicpool bench env`.
 #pragma once
 
-#include "envs/common/commands.h"
+#include "trainer/cli/commands.h"
 
 namespace mimicpool {
 

@@ -1,7 +1,7 @@
 // `mimicpool motion retarget` (BVH mocap to a robot dataset) and `mimicpool bench retarget`.
 #pragma once
 
-#include "envs/common/commands.h"
+#include "trainer/cli/commands.h"
 
 namespace mimicpool {
 

@@ -11,15 +11,15 @@ namespace mimicpool {
 // Sums over one evaluation episode (positions in m). Frame 0 (the reset, on the reference by construction)
 // is not counted; frame t >= 1 is the state after the t-th control step.
 struct EvalSums {
-  double frames = 0;        // frames with a position error (1 .. end)
-  double global = 0;        // sum over frames of the mean body-position error, world frame
-  double local = 0;         // the same after subtracting the root position from both
+  double frames = 0;               // frames with a position error (1 .. end)
+  double global = 0;               // sum over frames of the mean body-position error, world frame
+  double local = 0;                // the same after subtracting the root position from both
   double vel_frames = 0, vel = 0;  // mean |(p_t - p_t-1) - (p*_t - p*_t-1)| per frame
   double acc_frames = 0, acc = 0;  // mean |(p_t-2 - 2 p_t-1 + p_t) - same*|, frames 2 .. end
-  double failed = 0;        // 1 when the H2O criterion (or a blow-up) ended the clip
-  double fail_frame = -1;   // frame of the failure
-  double fail_error = 0;    // mean body error at the failure (m)
-  double action_rate = 0;   // sum over frames 2.. (acc_frames of them) of mean_j |q*_t - q*_t-1| (rad)
+  double failed = 0;               // 1 when the H2O criterion (or a blow-up) ended the clip
+  double fail_frame = -1;          // frame of the failure
+  double fail_error = 0;           // mean body error at the failure (m)
+  double action_rate = 0;          // sum over frames 2.. (acc_frames of them) of mean_j |q*_t - q*_t-1| (rad)
   static constexpr int kCount = 11;
   static const char* const kNames[kCount];  // the info-slot names, in Write/Read order
   void Write(float* out) const;
@@ -52,7 +52,8 @@ class H2oMetrics {
 
 // The per-frame means of a clip or a set of clips (a set's are frame-weighted over all its frames).
 struct ErrorMeans {
-  double e_g_mpjpe_mm = 0, e_mpjpe_mm = 0, e_vel_mm_per_frame = 0, e_acc_mm_per_frame2 = 0, action_rate_rad_per_step = 0;
+  double e_g_mpjpe_mm = 0, e_mpjpe_mm = 0, e_vel_mm_per_frame = 0, e_acc_mm_per_frame2 = 0,
+         action_rate_rad_per_step = 0;
 };
 ErrorMeans MeansOf(const EvalSums& s);  // zeros where there are no frames
 

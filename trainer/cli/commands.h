@@ -3,10 +3,9 @@
 // then runs the one that was chosen. No static registration: trainer/main.cc lists the modules.
 #pragma once
 
+#include <CLI/CLI.hpp>
 #include <functional>
 #include <vector>
-
-#include <CLI/CLI.hpp>
 
 namespace mimicpool {
 

@@ -1,4 +1,4 @@
-#include "envs/tasks/tracking/h2o_metrics.h"
+#include "envs/tasks/h2o_metrics.h"
 
 #include <algorithm>
 #include <cmath>
@@ -13,11 +13,13 @@ double MeanMm(double sum, double count) { return count > 0 ? 1000.0 * sum / coun
 
 }  // namespace
 
-const char* const EvalSums::kNames[kCount] = {"frames", "global", "local", "vel_frames", "vel", "acc_frames",
-                                              "acc",    "failed", "fail_frame", "fail_error", "action_rate"};
+const char* const EvalSums::kNames[kCount] = {"frames",     "global",     "local",      "vel_frames",
+                                              "vel",        "acc_frames", "acc",        "failed",
+                                              "fail_frame", "fail_error", "action_rate"};
 
 void EvalSums::Write(float* out) const {
-  const double v[kCount] = {frames, global, local, vel_frames, vel, acc_frames, acc, failed, fail_frame, fail_error, action_rate};
+  const double v[kCount] = {frames, global, local,      vel_frames, vel,        acc_frames,
+                            acc,    failed, fail_frame, fail_error, action_rate};
   for (int k = 0; k < kCount; ++k) out[k] = static_cast<float>(v[k]);
 }
 
@@ -57,7 +59,8 @@ void H2oMetrics::AddFrame(const std::vector<double>& p, const std::vector<double
                p[k + 2] - s1[k + 2] - (q[k + 2] - r1[k + 2]));
     if (frame_ >= 2) {
       double d[3];
-      for (int i = 0; i < 3; ++i) d[i] = (s2[k + i] - 2 * s1[k + i] + p[k + i]) - (r2[k + i] - 2 * r1[k + i] + q[k + i]);
+      for (int i = 0; i < 3; ++i)
+        d[i] = (s2[k + i] - 2 * s1[k + i] + p[k + i]) - (r2[k + i] - 2 * r1[k + i] + q[k + i]);
       a += Norm3(d[0], d[1], d[2]);
     }
   }

@@ -1,4 +1,4 @@
-#include "motion_data/motion_cli.h"
+#include "trainer/cli/motion_cli.h"
 
 #include <chrono>
 #include <cmath>
@@ -9,19 +9,19 @@
 
 #include "envs/common/error.h"
 #include "envs/common/progress.h"
+#include "envs/common/random.h"
 #include "envs/robot/robot.h"
-#include "envs/robot/robot_cli.h"
 #include "motion_data/clean_report.h"
 #include "motion_data/g1_csv.h"
 #include "motion_data/motion_check.h"
 #include "motion_data/motion_dataset.h"
 #include "motion_data/motion_library.h"
 #include "motion_data/motion_synth.h"
-#include "motion_data/retarget/retarget_cli.h"
+#include "trainer/cli/retarget_cli.h"
+#include "trainer/cli/robot_cli.h"
 
 namespace mimicpool {
 namespace {
-
 
 double Seconds(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -163,8 +163,8 @@ int RunBench(const BenchArgs& a) {
   auto t0 = std::chrono::steady_clock::now();
   MotionLibrary lib(robot, {ds}, MotionLibraryOptions{}, {a.dataset});
   const double derive_s = Seconds(t0);
-  std::printf("motion bench on %s (%d clips, %ld source frames, %d frames at %.0f Hz), one thread\n\n", a.dataset.c_str(),
-              lib.num_clips(), raw_frames, lib.total_frames(), lib.fps());
+  std::printf("motion bench on %s (%d clips, %ld source frames, %d frames at %.0f Hz), one thread\n\n",
+              a.dataset.c_str(), lib.num_clips(), raw_frames, lib.total_frames(), lib.fps());
   std::printf("| what | rate |\n|---|---|\n");
   std::printf("| load + resample + derive (FK, velocities) | %.0f source frames/s (%.0f derived frames/s) |\n",
               raw_frames / derive_s, lib.total_frames() / derive_s);
@@ -203,8 +203,9 @@ struct MergeArgs {
 int RunMerge(const MergeArgs& a) {
   if (a.inputs.empty()) throw Error("motion merge: give the datasets to join");
   if (a.reports.empty() != a.report_out.empty())
-    throw Error("motion merge: --reports and --report-out go together (the shards' report folders and where the joined "
-                "report goes)");
+    throw Error(
+        "motion merge: --reports and --report-out go together (the shards' report folders and where the joined "
+        "report goes)");
   MotionDataset out;
   std::map<std::string, std::string> owner;  // clip -> dataset it came from
   for (const std::string& path : a.inputs) {
@@ -231,8 +232,8 @@ int RunMerge(const MergeArgs& a) {
       if (k == 0) {
         meta = m;
       } else if (m.input != meta.input || m.policy != meta.policy || m.threshold_m != meta.threshold_m) {
-        throw Error(dir + ": cleaned " + m.input + " with " + m.policy + " at " + std::to_string(m.threshold_m) + " m, but " +
-                    a.reports[0] + " cleaned " + meta.input + " with " + meta.policy + " at " +
+        throw Error(dir + ": cleaned " + m.input + " with " + m.policy + " at " + std::to_string(m.threshold_m) +
+                    " m, but " + a.reports[0] + " cleaned " + meta.input + " with " + meta.policy + " at " +
                     std::to_string(meta.threshold_m) + " m; only shards of one job can be merged");
       }
       for (const CleanRow& r : ReadCleanRows(dir + "/report.csv")) {

@@ -5,8 +5,8 @@
 #include <string>
 #include <vector>
 
-#include "envs/common/commands.h"
 #include "envs/robot/robot.h"
+#include "trainer/cli/commands.h"
 
 namespace mimicpool {
 

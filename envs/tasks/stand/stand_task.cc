@@ -1,0 +1,302 @@
+#include "envs/tasks/stand/stand_task.h"
+
+#include <cmath>
+#include <nlohmann/json.hpp>
+#include <random>
+
+#include "envs/common/error.h"
+#include "envs/common/random.h"
+#include "envs/common/seed.h"
+#include "envs/common/state_archive.h"
+#include "envs/randomization/randomizer.h"
+#include "envs/robot/robot_sim.h"
+
+namespace mimicpool {
+namespace {
+
+struct StandConfig {
+  RobotConfig robot;
+  double max_episode_s = 10.0, action_clip = 10.0;
+  double reset_joint_noise = 0.05;  // rad, uniform +-
+  // Rewards: weight x exp(-scale x error) per term, and an action-rate penalty.
+  double pose = 1.0, pose_scale = 2.0;         // sum of squared joint errors (rad^2)
+  double upright = 0.5, upright_scale = 10.0;  // roll^2 + pitch^2 (rad^2)
+  double height = 0.5, height_scale = 100.0;   // (root z - robot.root_height)^2 (m^2)
+  double action_rate = -0.01;
+  double min_height = 0.5;  // m: the episode ends (fell) below it
+  DrConfig dr;
+};
+
+StandConfig ParseStandConfig(const Config& config) {
+  StandConfig c;
+  c.robot = ParseRobotConfig(config);
+  const ConfigSection t = config.Section("task");
+  c.max_episode_s = t.GetDouble("max_episode_s", c.max_episode_s);
+  c.action_clip = t.GetDouble("action_clip", c.action_clip);
+  c.reset_joint_noise = t.GetDouble("reset_joint_noise", c.reset_joint_noise);
+  if (!(c.max_episode_s > 0)) throw Error(t.Where("max_episode_s") + ": expected seconds > 0");
+  const ConfigSection r = config.Section("rewards");
+  c.pose = r.GetDouble("pose", c.pose);
+  c.pose_scale = r.GetDouble("pose_scale", c.pose_scale);
+  c.upright = r.GetDouble("upright", c.upright);
+  c.upright_scale = r.GetDouble("upright_scale", c.upright_scale);
+  c.height = r.GetDouble("height", c.height);
+  c.height_scale = r.GetDouble("height_scale", c.height_scale);
+  c.action_rate = r.GetDouble("action_rate", c.action_rate);
+  c.min_height = config.Section("termination").GetDouble("min_height", c.min_height);
+  c.dr = ParseDrConfig(config.Section("domain_randomization"));
+  return c;
+}
+
+// What the observation writers read of one env.
+struct StandSource {
+  const RobotConfig* robot = nullptr;
+  const RobotState* state = nullptr;
+  const std::vector<double>* action = nullptr;  // as applied
+};
+void BaseAngVel(const StandSource& s, ObsOut& out) {
+  for (double v : s.state->ang_vel_b) out.Put(v);
+}
+void BaseRollPitch(const StandSource& s, ObsOut& out) {
+  out.Put(s.state->rpy[0]);
+  out.Put(s.state->rpy[1]);
+}
+void JointPos(const StandSource& s, ObsOut& out) {
+  for (size_t j = 0; j < s.state->q.size(); ++j) out.Put(s.state->q[j] - s.robot->default_pose[j]);
+}
+void JointVel(const StandSource& s, ObsOut& out) {
+  for (double v : s.state->qd) out.Put(v);
+}
+void LastAction(const StandSource& s, ObsOut& out) {
+  for (double v : *s.action) out.Put(v);
+}
+
+struct StandShared {
+  StandConfig config;
+  ObsWriters<StandSource> obs;
+  std::shared_ptr<const Robot> robot;
+  std::unique_ptr<Randomizer> randomizer;
+  EnvSpec spec;
+  bool time_parts = false;
+};
+
+// Info slots (StandShared::spec.info_names, in this order).
+enum Info {
+  kDone,
+  kTimeOut,
+  kLength,
+  kReturn,
+  kPhysics,
+  kPoseError,
+  kRewPose,
+  kRewUpright,
+  kRewHeight,
+  kRewActionRate,
+  kTermFell,
+  kTermPhysics,
+  kNumInfo
+};
+const char* const kInfoNames[kNumInfo] = {
+    "done",     "time_out",    "episode_length", "episode_return",  "physics_reset", "step/pose_error_rad",
+    "rew/pose", "rew/upright", "rew/height",     "rew/action_rate", "term/fell",     "term/physics"};
+
+class StandEnv : public TaskEnv {
+ public:
+  StandEnv(std::shared_ptr<const StandShared> shared, uint64_t seed, int env_index)
+      : shared_(std::move(shared)),
+        cfg_(shared_->config),
+        env_index_(env_index),
+        rng_(MixSeed(seed, static_cast<uint64_t>(env_index))),
+        sim_(*shared_->robot, Options(cfg_)) {
+    sim_.SizeState(&state_);
+    prev_action_.assign(shared_->robot->num_joints(), 0.0);
+    src_ = {&cfg_.robot, &state_, &action_};
+    shared_->randomizer->InitPushes(rng_, cfg_.robot.control_dt(), &pushes_);
+  }
+  void Reset(const StepSlot& slot) override {
+    StartEpisode();
+    *slot.reward = 0;
+    *slot.terminated = *slot.truncated = 0;
+    std::fill(slot.info, slot.info + kNumInfo, 0.f);
+    WriteObservation(slot.obs[0]);
+  }
+  void Step(const float* raw, const StepSlot& slot) override {
+    const double dt = cfg_.robot.control_dt();
+    prev_action_ = action_;
+    sim_.ProcessAction(raw, &action_);
+    shared_->randomizer->StepPushes(rng_, dt, sim_.root_dof(), sim_.data(), &pushes_);
+    const bool ok = sim_.Step(action_, nullptr, nullptr);
+    Randomizer::EndPushStep(&pushes_);
+    ++steps_;
+    float* info = slot.info;
+    std::fill(info, info + kNumInfo, 0.f);
+    double reward = 0;
+    bool fell = false;
+    if (ok) {
+      sim_.ReadState(&state_);
+      const RobotConfig& rc = cfg_.robot;
+      double pose = 0, rate = 0;
+      for (size_t j = 0; j < state_.q.size(); ++j) {
+        pose += std::pow(state_.q[j] - rc.default_pose[j], 2);
+        rate += std::pow(action_[j] - prev_action_[j], 2);
+      }
+      const double tilt = state_.rpy[0] * state_.rpy[0] + state_.rpy[1] * state_.rpy[1];
+      const double terms[4] = {
+          cfg_.pose * std::exp(-cfg_.pose_scale * pose), cfg_.upright * std::exp(-cfg_.upright_scale * tilt),
+          cfg_.height * std::exp(-cfg_.height_scale * std::pow(state_.root_pos[2] - rc.root_height, 2)),
+          cfg_.action_rate * rate};
+      for (int k = 0; k < 4; ++k) {
+        reward += terms[k] * dt;
+        episode_terms_[k] += terms[k] * dt;
+      }
+      info[kPoseError] = static_cast<float>(std::sqrt(pose / state_.q.size()));
+      fell = state_.root_pos[2] < cfg_.min_height || state_.torso_contact;
+    }
+    const bool blew_up = !ok || !std::isfinite(reward);
+    if (blew_up) {
+      reward = 0;
+      ++physics_resets_;
+      info[kPhysics] = 1;
+    }
+    episode_return_ += reward;
+    const bool time_out = !blew_up && !fell && steps_ * dt >= cfg_.max_episode_s - 1e-9;
+    *slot.reward = static_cast<float>(reward);
+    *slot.terminated = blew_up || fell;
+    *slot.truncated = time_out;
+    if (blew_up || fell || time_out) {
+      info[kDone] = 1;
+      info[kTimeOut] = time_out;
+      info[kLength] = static_cast<float>(steps_);
+      info[kReturn] = static_cast<float>(episode_return_);
+      for (int k = 0; k < 4; ++k) info[kRewPose + k] = static_cast<float>(episode_terms_[k]);
+      info[blew_up ? kTermPhysics : kTermFell] = blew_up || fell;
+      StartEpisode();
+    }
+    WriteObservation(slot.obs[0]);
+  }
+  std::string SaveState() const override {
+    return SaveEnvState(rng_, [this](StateArchive& ar) { const_cast<StandEnv*>(this)->Serialize(ar); });
+  }
+  void LoadState(const std::string& state) override {
+    LoadEnvState(state, env_index_, &rng_, [this](StateArchive& ar) { Serialize(ar); });
+    const size_t nj = shared_->robot->num_joints();
+    if (action_.size() != nj || prev_action_.size() != nj || dr_.kp_scale.size() != nj)
+      throw Error("env " + std::to_string(env_index_) +
+                  " state: sizes differ from this task config (saved with another config?)");
+    shared_->randomizer->Apply(dr_, sim_.own_model(), &sim_.gains());
+    sim_.set_delay_substeps(dr_.delay_substeps);
+    sim_.RestoreDerived();
+    sim_.ReadState(&state_);
+  }
+
+ private:
+  void Serialize(StateArchive& ar) {
+    sim_.SerializePhysics(ar);
+    sim_.SerializeActions(ar);
+    ar.Value(steps_);
+    ar.Value(episode_return_);
+    ar.Value(episode_terms_);
+    ar.Vector(action_);
+    ar.Vector(prev_action_);
+    SerializePushState(ar, pushes_);
+    SerializeDrSample(ar, dr_);
+    ar.Value(physics_resets_);
+  }
+  static RobotSimOptions Options(const StandConfig& c) {
+    RobotSimOptions o;
+    o.own_model = c.dr.ModifiesModel();
+    o.max_delay_s = c.dr.control_delay.high;
+    o.action_clip = c.action_clip;
+    return o;
+  }
+  void StartEpisode() {
+    const Robot& robot = *shared_->robot;
+    dr_ = shared_->randomizer->Sample(rng_);
+    shared_->randomizer->Apply(dr_, sim_.own_model(), &sim_.gains());
+    sim_.set_delay_substeps(dr_.delay_substeps);
+    mjData* d = sim_.data();
+    robot.SetDefaultState(d);
+    for (int j = 0; j < robot.num_joints(); ++j)
+      d->qpos[robot.qpos_adr()[j]] += UniformNoise(rng_, cfg_.reset_joint_noise);
+    sim_.FinishReset();
+    shared_->randomizer->ApplyHandForces(pushes_, d);
+    sim_.ReadState(&state_);
+    action_.assign(robot.num_joints(), 0.0);
+    prev_action_ = action_;
+    steps_ = 0;
+    episode_return_ = 0;
+    std::fill(std::begin(episode_terms_), std::end(episode_terms_), 0.0);
+  }
+  void WriteObservation(float* out) {
+    shared_->obs.WriteGroup(
+        0, src_, false, [](double) { return 0.0; }, [](int) {}, &scratch_, out);
+  }
+
+  std::shared_ptr<const StandShared> shared_;
+  const StandConfig& cfg_;
+  int env_index_;
+  std::mt19937_64 rng_;
+  RobotSim sim_;
+  RobotState state_;
+  PushState pushes_;
+  DrSample dr_;
+  std::vector<double> action_, prev_action_;
+  StandSource src_;
+  std::vector<double> scratch_;
+  int steps_ = 0;
+  double episode_return_ = 0, episode_terms_[4] = {};
+};
+
+class StandTask : public Task {
+ public:
+  explicit StandTask(std::shared_ptr<StandShared> shared) : shared_(std::move(shared)) {
+    robot_ = shared_->robot;
+    layout_ = shared_->obs.layout;
+    spec_ = shared_->spec;
+  }
+  std::string name() const override { return "stand"; }
+  std::unique_ptr<TaskEnv> MakeEnv(uint64_t seed, int env_index) const override {
+    return std::make_unique<StandEnv>(shared_, seed, env_index);
+  }
+  bool copies_model() const override { return shared_->config.dr.ModifiesModel(); }
+  std::string DeploymentJson(const std::string& group) const override {
+    nlohmann::json j;
+    j["action"] =
+        "joint targets q* = default_pose + action_scale * action, robot joint order, clipped to +-action_clip";
+    j["action_clip"] = shared_->config.action_clip;
+    j["observation"] = nlohmann::json::parse(layout_.GroupJson(group));
+    return j.dump();
+  }
+  std::string ActionText() const override {
+    return "actions: " + std::to_string(robot_->num_joints()) + " floats, joint targets q* = default_pose + " +
+           std::to_string(shared_->config.robot.action_scale) + " x action";
+  }
+  void set_time_parts(bool on) override { shared_->time_parts = on; }
+
+ private:
+  std::shared_ptr<StandShared> shared_;
+};
+
+}  // namespace
+
+std::shared_ptr<Task> MakeStandTask(const Config& config, const TaskOptions& options) {
+  auto s = std::make_shared<StandShared>();
+  s->config = ParseStandConfig(config);
+  if (!options.randomize) s->config.dr.DisableAll();
+  s->robot = Robot::Load(s->config.robot);
+  s->randomizer = std::make_unique<Randomizer>(s->config.dr, *s->robot);
+  s->spec.action_dim = s->robot->num_joints();
+  s->spec.info_names.assign(kInfoNames, kInfoNames + kNumInfo);
+  const int nj = s->robot->num_joints();
+  s->obs.AddGroup("policy",
+                  {{{"base_ang_vel", 3, 0.25, 0.0, "root angular velocity, root frame (rad/s)"}, BaseAngVel},
+                   {{"base_roll_pitch", 2, 1.0, 0.0, "root roll, pitch (rad)"}, BaseRollPitch},
+                   {{"joint_pos", nj, 1.0, 0.0, "q - q_default (rad), robot joint order"}, JointPos},
+                   {{"joint_vel", nj, 0.05, 0.0, "qdot (rad/s)"}, JointVel},
+                   {{"last_action", nj, 1.0, 0.0, "previous action"}, LastAction}},
+                  false, "actor and critic");
+  for (const ObsGroup& g : s->obs.layout.groups) s->spec.obs_groups.push_back({g.name, g.dim});
+  return std::make_shared<StandTask>(s);
+}
+
+}  // namespace mimicpool

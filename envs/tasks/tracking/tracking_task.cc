@@ -1,0 +1,64 @@
+#include "envs/tasks/tracking/tracking_task.h"
+
+#include <nlohmann/json.hpp>
+
+namespace mimicpool {
+
+TrackingTask::TrackingTask(std::shared_ptr<TrackingShared> shared) : shared_(std::move(shared)) {
+  robot_ = shared_->robot;
+  spec_ = shared_->spec;
+  layout_ = shared_->obs.layout;
+}
+
+std::unique_ptr<TaskEnv> TrackingTask::MakeEnv(uint64_t seed, int env_index) const {
+  return std::make_unique<TrackingEnv>(shared_, seed, env_index);
+}
+
+std::string TrackingTask::DeploymentJson(const std::string& group) const {
+  const TrackingConfig& c = shared_->config;
+  nlohmann::json j;
+  j["action"] =
+      "joint targets q* = default_pose + action_scale * action, robot joint order; the trainer clips each "
+      "action to +-action_clip and zeroes fixed_joints before use, and last_action in the observation is "
+      "that processed action (zeros on the first frame of an episode)";
+  j["action_clip"] = c.action_clip;
+  j["fixed_joints"] = c.fixed_joints;
+  j["observation"] = nlohmann::json::parse(layout_.GroupJson(group));
+  j["observation"]["history"] =
+      group == "student"
+          ? "proprio_history holds the last " + std::to_string(c.obs.history) +
+                " proprioception frames (oldest first), kept by the caller: after each step append the "
+                "current frame's 5 proprio terms (base_ang_vel .. last_action, as fed) and drop the oldest; "
+                "at the start of an episode every history slot holds the first frame"
+          : "none";
+  j["future_steps"] = c.obs.future_steps;
+  j["key_points"] = c.robot.key_points;
+  return j.dump();
+}
+
+std::string TrackingTask::ActionText() const {
+  char line[200];
+  std::snprintf(line, sizeof line,
+                "actions: %d floats, joint targets q* = default_pose + %.3g x action (robot joint order)",
+                robot_->num_joints(), shared_->config.robot.action_scale);
+  return line;
+}
+
+TrackingConfig TrackingConfigFor(const Config& config, const TaskOptions& options) {
+  TrackingConfig c = ParseTrackingConfig(config);
+  if (options.evaluation) c.mode = "eval";
+  if (!options.randomize) {
+    c.dr.DisableAll();
+    c.obs.noise = false;
+  }
+  if (options.datasets) c.datasets = *options.datasets;
+  if (options.splits) c.splits = *options.splits;
+  return c;
+}
+
+std::shared_ptr<Task> MakeTrackingTask(const Config& config, const TaskOptions& options) {
+  return std::make_shared<TrackingTask>(
+      MakeTrackingShared(TrackingConfigFor(config, options), options.motions, options.load_motions));
+}
+
+}  // namespace mimicpool

@@ -1,0 +1,73 @@
+// Distillation (TWIST's student): the frozen teacher, its labels of every rollout state, and the loss that
+// pulls the student towards it (RL + KL, or DAgger's regression).
+#include <cmath>
+
+#include "envs/common/error.h"
+#include "trainer/torch/runner.h"
+
+namespace mimicpool {
+
+double KlLambda(const DistillConfig& d, int iteration) {
+  if (d.method == "rl") return 0.0;
+  const double s = std::clamp(static_cast<double>(iteration) / std::max(1, d.lambda_iterations), 0.0, 1.0);
+  const double w = d.lambda_schedule == "linear" ? 1.0 - s : 0.5 * (1.0 + std::cos(M_PI * s));
+  return d.lambda_end + (d.lambda_start - d.lambda_end) * w;
+}
+
+std::unique_ptr<Distillation> LoadDistillation(const DistillConfig& dc, const Task& student) {
+  auto d = std::make_unique<Distillation>();
+  d->config = dc;
+  LoadedPolicy teacher = LoadRunPolicy(dc.teacher);
+  d->teacher = teacher.model;
+  const std::string& group = teacher.setup.train.run.actor_group;
+  d->teacher_group = teacher.task->spec().GroupIndex(group);
+  // The teacher reads its group from the student's envs: the two task configs must agree on it.
+  const int student_group = student.spec().GroupIndex(group);
+  if (teacher.task->name() != student.name())
+    throw Error("distill: the teacher in " + dc.teacher + " was trained on the " + teacher.task->name() +
+                " task, the student's config is for " + student.name());
+  const int student_dim = student_group >= 0 ? student.spec().obs_groups[student_group].dim : 0;
+  const int teacher_dim = teacher.task->spec().obs_groups[d->teacher_group].dim;
+  if (student_dim != teacher_dim)
+    throw Error("distill: the teacher in " + dc.teacher + " reads " + std::to_string(teacher_dim) + " '" + group +
+                "' observations, the student's task gives " + std::to_string(student_dim) +
+                " (use the teacher's [observations] settings in the student config)");
+  if (teacher.task->spec().action_dim != student.spec().action_dim)
+    throw Error("distill: the teacher in " + dc.teacher + " acts on " +
+                std::to_string(teacher.task->spec().action_dim) + " joints, the student's robot has " +
+                std::to_string(student.spec().action_dim));
+  d->teacher_group = student_group;
+  return d;
+}
+
+void Runner::LabelWithTeacher(int t, const BatchView& v) {
+  const int g = distill_->teacher_group, n = v.num_envs;
+  const torch::Tensor t_obs = torch::from_blob(const_cast<float*>(v.obs[g]), {n, v.obs_dim[g]});
+  teacher_mu_[t].copy_(distill_->teacher->ActionMean(distill_->teacher->actor_norm->forward(t_obs)));
+  teacher_sigma_[t].copy_(distill_->teacher->Std().expand({n, task_->spec().action_dim}));
+}
+
+ExtraLoss Runner::DistillationLoss(int iteration, double* lambda, double* rl_scale) const {
+  const DistillConfig& dc = distill_->config;
+  if (dc.method != "dagger") *lambda = KlLambda(dc, iteration);
+  const int64_t local = static_cast<int64_t>(storage_->steps) * storage_->envs;  // this rank's samples
+  const torch::Tensor tmu = teacher_mu_.reshape({local, -1}), tsig = teacher_sigma_.reshape({local, -1});
+  const bool dagger = dc.method == "dagger";
+  if (dagger) *rl_scale = 0.0;
+  const double l = *lambda;
+  // Both measures are logged for every method; the loss is the method's.
+  return [tmu, tsig, l, dagger](const torch::Tensor& idx, const torch::Tensor& mean, const torch::Tensor& std) {
+    const torch::Tensor t_mu = tmu.index_select(0, idx), t_sig = tsig.index_select(0, idx);
+    const torch::Tensor kl = GaussianKl(mean, std, t_mu, t_sig).mean();
+    const torch::Tensor mse = (mean - t_mu).pow(2).mean();
+    ExtraTerms e;
+    e.teacher_kl = kl.item<double>();
+    e.imitation_mse = mse.item<double>();
+    // DAgger regresses the teacher's mean action; the std follows the teacher's too (nothing else would
+    // move it without the PPO loss, and the student collects with it).
+    e.loss = dagger ? mse + (std.log() - t_sig.log()).pow(2).mean() : l * kl;
+    return e;
+  };
+}
+
+}  // namespace mimicpool
