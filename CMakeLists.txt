@@ -10,6 +10,7 @@ endif()
 set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 
 option(MIMICPOOL_BUILD_TESTS "Build the GoogleTest suite" ON)
+option(MIMICPOOL_LIBFUZZER "Build the fuzz targets for libFuzzer (clang; scripts/fuzz.sh) instead of their corpus replays" OFF)
 
 # Debian's mujocoConfig.cmake names a missing qhull include directory, so the library is found by hand.
 find_path(MUJOCO_INCLUDE_DIR mujoco/mujoco.h REQUIRED)

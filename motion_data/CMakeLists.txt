@@ -1,5 +1,5 @@
 # motion_data: reference motions (MotionClip, MotionDataset) and their HDF5 files (docs/motion_format.md).
-add_library(mimicpool_motion_io motion_clip.cc motion_dataset.cc)
+add_library(mimicpool_motion_io motion_clip.cc motion_dataset.cc dataset_checksum.cc)
 target_include_directories(mimicpool_motion_io SYSTEM PUBLIC ${HDF5_C_INCLUDE_DIRS})
 target_link_libraries(mimicpool_motion_io
   PUBLIC mimicpool_common ${HDF5_C_LIBRARIES}

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cerrno>
+#include <cmath>
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
@@ -40,6 +41,10 @@ MotionClip ReadG1Csv(const std::string& path, double fps, int num_joints) {
         throw Error(path + ":" + std::to_string(line_no) + ": column " + std::to_string(col + 1) + ": expected a number, got '" +
                     token + "'");
       }
+      // nan, inf and values beyond a double (1e400 reads as inf) are refused here, with their place.
+      if (!std::isfinite(v))
+        throw Error(path + ":" + std::to_string(line_no) + ": column " + std::to_string(col + 1) +
+                    ": not a finite number ('" + std::string(p, std::min<size_t>(std::strcspn(p, ","), 24)) + "')");
       if (col < columns) row[col] = v;
       ++col;
       p = end;

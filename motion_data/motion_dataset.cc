@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cstdint>
+#include <cstdio>
 #include <cstring>
 #include <filesystem>
 #include <set>
@@ -14,6 +15,7 @@
 
 #include "envs/common/error.h"
 #include "envs/common/files.h"
+#include "motion_data/dataset_checksum.h"
 
 namespace mimicpool {
 namespace {
@@ -25,6 +27,7 @@ constexpr int kDeflateLevel = 4;
 constexpr hsize_t kChunkRows = 1024;
 // Refuse arrays above this many values instead of attempting a huge allocation for a corrupt header.
 constexpr hsize_t kMaxValues = hsize_t{1} << 31;
+constexpr hsize_t kUserBlock = kDatasetUserBlock;  // holds the checksum line (dataset_checksum.h)
 
 // Owns one HDF5 identifier and closes it with the matching H5*close on every path, exceptions included.
 class Handle {
@@ -535,17 +538,21 @@ void WriteDataset(const std::string& path, const MotionDataset& dataset) {
   }
   WriteAtomically(path, [&](const std::string& tmp) {
     SilenceHdf5Errors silence;
-    Handle file(CheckId(H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT),
-                        path + ": cannot create " + tmp),
-                H5Fclose);
+    Handle fcpl(CheckId(H5Pcreate(H5P_FILE_CREATE), path + ": cannot create a property list"), H5Pclose);
+    CheckOk(H5Pset_userblock(fcpl.get(), kUserBlock), path + ": cannot reserve the user block");
+    Handle file(
+        CheckId(H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, fcpl.get(), H5P_DEFAULT), path + ": cannot create " + tmp),
+        H5Fclose);
     WriteContents(file.get(), dataset, path);  // closes every object it opened before returning
     CheckOk(file.Close(), path + ": cannot finish writing the file (disk full?)");
+    WriteDatasetChecksum(tmp, path);
   });
 }
 
 MotionDataset ReadDataset(const std::string& path) {
   std::error_code ec;
   if (!std::filesystem::exists(path, ec) && !ec) throw Error(path + ": file not found");
+  VerifyDatasetChecksum(path);
   SilenceHdf5Errors silence;
   // H5Fis_hdf5 looks for the signature; H5Fopen then also rejects a file shorter than its recorded end.
   if (H5Fis_hdf5(path.c_str()) <= 0) {

@@ -15,4 +15,10 @@ void WriteDataset(const std::string& path, const MotionDataset& dataset);
 // file, missing or mis-shaped datasets, unsupported format version.
 MotionDataset ReadDataset(const std::string& path);
 
+// Files mimicpool writes carry a checksum of their bytes (in the HDF5 user block), checked before libhdf5
+// parses them. A file edited in place by another HDF5 program (h5py) fails that check; this accepts the
+// edit: it writes the checksum of the file as it is now (`motion restamp` then reads it to show it loads).
+// A file without mimicpool's user block is left as it is (returns false).
+bool RestampDataset(const std::string& path);
+
 }  // namespace mimicpool

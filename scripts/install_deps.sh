@@ -20,6 +20,7 @@ PACKAGES=(
   python3-h5py           # a second reader of our datasets, used by a test
   python3-torch          # loads exported TorchScript in a test
   python3-matplotlib     # learning-curve plots (scripts/plot_metrics.py)
+  clang libclang-rt-14-dev  # libFuzzer and the sanitizer runtimes (scripts/fuzz.sh, run_tests.sh --sanitize)
 )
 
 SUDO=""

@@ -42,8 +42,40 @@ mimicpool_test(distributed_tests trainer/distributed_test.cc)
 target_include_directories(distributed_tests SYSTEM PRIVATE ${TORCH_INCLUDE_DIRS})
 target_link_libraries(distributed_tests PRIVATE mimicpool_trainer mimicpool_motion ${TORCH_LIBRARIES})
 
-mimicpool_test(cli_tests trainer/cli_test.cc)
-target_link_libraries(cli_tests PRIVATE mimicpool_motion_io)
+mimicpool_test(cli_tests trainer/cli_test.cc trainer/policy_spec_test.cc)
+target_link_libraries(cli_tests PRIVATE mimicpool_motion_io mimicpool_deploy nlohmann_json::nlohmann_json)
 
 # Includes point one way (docs/architecture.md's layers).
 add_test(NAME Layers.IncludesPointOneWay COMMAND bash ${CMAKE_SOURCE_DIR}/scripts/check_layers.sh ${CMAKE_SOURCE_DIR})
+
+# Fuzz targets (tests/fuzz, docs/reliability.md): the normal build replays each over its seed corpus and the
+# inputs fuzzing found (tests/fuzz/regressions); scripts/fuzz.sh builds them for libFuzzer
+# (-DMIMICPOOL_LIBFUZZER=ON, clang, ASan + UBSan).
+set(fuzz_libs_g1_csv mimicpool_motion)
+set(fuzz_libs_config mimicpool_common)
+set(fuzz_srcs_config ${CMAKE_SOURCE_DIR}/trainer/train_config.cc)
+set(fuzz_libs_dataset mimicpool_motion_io)
+set(fuzz_libs_policy_json mimicpool_deploy)
+set(fuzz_libs_bvh mimicpool_motion)
+foreach(t g1_csv config dataset policy_json bvh)
+  if(MIMICPOOL_LIBFUZZER)
+    add_executable(${t}_fuzz fuzz/${t}_fuzz.cc ${fuzz_srcs_${t}})
+    target_link_options(${t}_fuzz PRIVATE -fsanitize=fuzzer)
+  else()
+    add_executable(${t}_fuzz fuzz/${t}_fuzz.cc fuzz/replay_main.cc ${fuzz_srcs_${t}})
+    add_test(NAME Fuzz.${t}_corpus COMMAND ${t}_fuzz ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/corpus/${t}
+             ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/regressions/${t})
+  endif()
+  target_link_libraries(${t}_fuzz PRIVATE ${fuzz_libs_${t}} mimicpool_test_util)
+endforeach()
+
+# Fault injection: a full disk (LD_PRELOAD shim), damaged and mismatched checkpoints.
+add_library(mimicpool_enospc_shim SHARED fault/enospc_shim.c)
+target_link_libraries(mimicpool_enospc_shim PRIVATE ${CMAKE_DL_LIBS})
+mimicpool_test(fault_tests trainer/fault_test.cc)
+target_link_libraries(fault_tests PRIVATE mimicpool_common)
+target_compile_definitions(fault_tests PRIVATE MIMICPOOL_ENOSPC_SHIM="$<TARGET_FILE:mimicpool_enospc_shim>")
+add_dependencies(fault_tests mimicpool_enospc_shim)
+
+# Crash consistency: kill -9 of synth, import, train and clean at random moments (50 kills).
+add_test(NAME CrashConsistency.Kill9 COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/crash/kill9.sh $<TARGET_FILE:mimicpool> 50)

@@ -5,6 +5,10 @@ find_package(Torch REQUIRED)
 find_library(GLOO_LIBRARY gloo REQUIRED)
 find_path(GLOO_INCLUDE_DIR gloo/algorithm.h REQUIRED)
 
+# trainer/deploy: torch-free reading of what an exported policy expects (policy.json).
+add_library(mimicpool_deploy deploy/policy_spec.cc)
+target_link_libraries(mimicpool_deploy PUBLIC mimicpool_common PRIVATE nlohmann_json::nlohmann_json mimicpool_warnings)
+
 add_library(mimicpool_trainer
   train_config.cc
   torch/policy.cc
@@ -25,7 +29,7 @@ add_library(mimicpool_trainer
 # c10d's Gloo headers are compiled in only where this is defined.
 set_source_files_properties(torch/distributed.cc PROPERTIES COMPILE_DEFINITIONS USE_C10D_GLOO)
 target_link_libraries(mimicpool_trainer
-  PUBLIC mimicpool_tasks
+  PUBLIC mimicpool_tasks mimicpool_deploy
   PRIVATE ${TORCH_LIBRARIES} ${GLOO_LIBRARY} nlohmann_json::nlohmann_json mimicpool_warnings)
 # Torch's own headers warn under -Wextra; they are third-party.
 target_include_directories(mimicpool_trainer SYSTEM PRIVATE ${TORCH_INCLUDE_DIRS})

@@ -1,8 +1,12 @@
 #include "envs/common/config.h"
 
+#include <toml++/toml.h>
+
+#include <algorithm>
+#include <cstdint>
 #include <filesystem>
 #include <sstream>
-#include <toml++/toml.h>
+#include <vector>
 
 #include "envs/common/error.h"
 #include "envs/common/files.h"
@@ -52,9 +56,24 @@ void MergeInto(toml::table& base, const toml::table& over) {
   }
 }
 
-toml::table ParseWithBase(const std::string& path, int depth) {
-  if (depth > 8) throw Error(path + ": 'base' chain deeper than 8 files (a cycle?)");
-  if (!std::filesystem::exists(path)) throw Error(path + ": config file not found");
+// `chain`: the files that named this one as their base, first the file loaded.
+toml::table ParseWithBase(const std::string& path, std::vector<std::string> chain) {
+  const std::string canonical = std::filesystem::weakly_canonical(path).string();
+  auto describe = [&] {
+    std::string text;
+    for (const std::string& c : chain) text += c + " -> ";
+    return text + path;
+  };
+  for (const std::string& c : chain)
+    if (std::filesystem::weakly_canonical(c).string() == canonical)
+      throw Error(chain.front() + ": 'base' chain is a cycle: " + describe());
+  if (chain.size() >= 16) throw Error(chain.front() + ": 'base' chain longer than 16 files: " + describe());
+  if (!std::filesystem::exists(path))
+    throw Error(chain.empty() ? path + ": config file not found"
+                              : chain.back() + ": base: " + path + ": config file not found");
+  if (!std::filesystem::is_regular_file(path))
+    throw Error(chain.empty() ? path + ": not a config file (a folder?)"
+                              : chain.back() + ": base: " + path + ": not a config file (a folder?)");
   toml::table t;
   try {
     t = toml::parse_file(path);
@@ -66,7 +85,8 @@ toml::table ParseWithBase(const std::string& path, int depth) {
   if (!base->is_string()) throw Error(path + ": base: expected the path of a config file (a string)");
   const std::string base_path = ResolveRelative(std::filesystem::path(path).parent_path().string(),
                                                 *base->value<std::string>());
-  toml::table merged = ParseWithBase(base_path, depth + 1);
+  chain.push_back(path);
+  toml::table merged = ParseWithBase(base_path, std::move(chain));
   t.erase("base");
   MergeInto(merged, t);
   return merged;
@@ -78,7 +98,7 @@ Config Config::Load(const std::string& path) {
   Config c;
   c.state_ = std::make_shared<State>();
   c.state_->source = path;
-  c.state_->table = std::make_shared<toml::table>(ParseWithBase(path, 0));
+  c.state_->table = std::make_shared<toml::table>(ParseWithBase(path, {}));
   return c;
 }
 
@@ -94,12 +114,38 @@ Config Config::FromString(const std::string& text, const std::string& name) {
   }
 }
 
+namespace {
+
+// True for well-formed UTF-8 (TOML text must be): no stray continuation bytes, overlong forms or surrogates.
+bool IsUtf8(const std::string& s) {
+  size_t i = 0;
+  while (i < s.size()) {
+    const unsigned char c = static_cast<unsigned char>(s[i]);
+    int n = c < 0x80 ? 0 : (c >> 5) == 0x6 ? 1 : (c >> 4) == 0xE ? 2 : (c >> 3) == 0x1E ? 3 : -1;
+    if (n < 0 || (n > 0 && i + n >= s.size())) return false;
+    uint32_t cp = n == 0 ? c : n == 1 ? (c & 0x1F) : n == 2 ? (c & 0x0F) : (c & 0x07);
+    for (int k = 1; k <= n; ++k) {
+      const unsigned char d = static_cast<unsigned char>(s[i + k]);
+      if ((d >> 6) != 0x2) return false;
+      cp = (cp << 6) | (d & 0x3F);
+    }
+    if ((n == 1 && cp < 0x80) || (n == 2 && cp < 0x800) || (n == 3 && (cp < 0x10000 || cp > 0x10FFFF)) ||
+        (cp >= 0xD800 && cp <= 0xDFFF))
+      return false;
+    i += n + 1;
+  }
+  return true;
+}
+
+}  // namespace
+
 void Config::ApplyOverride(const std::string& assignment) {
   const auto eq = assignment.find('=');
   if (eq == std::string::npos || eq == 0)
     throw Error("override '" + assignment + "': expected KEY=VALUE, for example robot.action_scale=0.25");
   const std::string key = assignment.substr(0, eq);
   const std::string value = assignment.substr(eq + 1);
+  if (!IsUtf8(value)) throw Error("override '" + key + "=...': the value is not valid UTF-8 text");
   toml::table parsed;
   try {
     parsed = toml::parse("v = " + value);
@@ -112,6 +158,13 @@ void Config::ApplyOverride(const std::string& assignment) {
   std::string part;
   std::vector<std::string> parts;
   while (std::getline(ss, part, '.')) parts.push_back(part);
+  if (key.back() == '.') parts.push_back("");
+  for (const std::string& p : parts)
+    if (p.empty() ||
+        p.find_first_not_of("ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789_-") != std::string::npos)
+      throw Error("override '" + assignment.substr(0, std::min<size_t>(eq, 80)) +
+                  "=...': key parts must be letters, digits, '_' or '-' separated by '.', for example "
+                  "ppo.num_envs=64");
   for (size_t i = 0; i + 1 < parts.size(); ++i) {
     toml::node* n = t->get(parts[i]);
     if (!n) {

@@ -1,10 +1,13 @@
 #include "envs/common/files.h"
 
+#include <signal.h>
+#include <unistd.h>
+
+#include <cerrno>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
-#include <unistd.h>
 
 #include "envs/common/error.h"
 
@@ -16,6 +19,30 @@ std::string TempPathFor(const std::string& final_path) {
   return final_path + ".tmp." + std::to_string(::getpid());
 }
 
+namespace {
+
+// Removes "<final_path>.tmp.<pid>" files left by processes that no longer run (killed mid-write), so that
+// interrupted runs do not accumulate them. A live process's temporary file is left alone.
+void RemoveStaleTemporaries(const std::string& final_path) {
+  const fs::path p(final_path);
+  const fs::path dir = p.parent_path().empty() ? fs::path(".") : p.parent_path();
+  const std::string prefix = p.filename().string() + ".tmp.";
+  std::error_code ec;
+  for (fs::directory_iterator it(dir, ec), end; !ec && it != end; it.increment(ec)) {
+    const std::string name = it->path().filename().string();
+    if (name.compare(0, prefix.size(), prefix) != 0) continue;
+    const std::string digits = name.substr(prefix.size());
+    if (digits.empty() || digits.find_first_not_of("0123456789") != std::string::npos || digits.size() > 9) continue;
+    const pid_t pid = static_cast<pid_t>(std::stol(digits));
+    if (pid == ::getpid() || (::kill(pid, 0) != 0 && errno == ESRCH)) {
+      std::error_code rm;
+      fs::remove(it->path(), rm);
+    }
+  }
+}
+
+}  // namespace
+
 void WriteAtomically(const std::string& final_path, const std::function<void(const std::string&)>& write) {
   const fs::path parent = fs::path(final_path).parent_path();
   if (!parent.empty() && !fs::exists(parent)) {
@@ -23,6 +50,7 @@ void WriteAtomically(const std::string& final_path, const std::function<void(con
     fs::create_directories(parent, ec);
     if (ec) throw Error(final_path + ": cannot create directory " + parent.string() + ": " + ec.message());
   }
+  RemoveStaleTemporaries(final_path);
   const std::string tmp = TempPathFor(final_path);
   try {
     write(tmp);

@@ -9,6 +9,18 @@
 #include "envs/common/error.h"
 #include "envs/common/threads.h"
 
+// Debian's TBB is not built for ThreadSanitizer, so TSan cannot see that parallel_for's start and join order
+// the caller's and the workers' memory accesses. Under TSan the pool says so itself (a release before the
+// work and after each block, an acquire at each block's start and after the join); elsewhere these are no-ops.
+#if defined(__SANITIZE_THREAD__)
+#include <sanitizer/tsan_interface.h>
+#define MIMICPOOL_TSAN_RELEASE(addr) __tsan_release(addr)
+#define MIMICPOOL_TSAN_ACQUIRE(addr) __tsan_acquire(addr)
+#else
+#define MIMICPOOL_TSAN_RELEASE(addr) ((void)(addr))
+#define MIMICPOOL_TSAN_ACQUIRE(addr) ((void)(addr))
+#endif
+
 namespace mimicpool {
 
 EnvPool::EnvPool(const EnvSpec& spec, int num_envs, int num_threads, const EnvFactory& factory)
@@ -56,14 +68,18 @@ BatchView EnvPool::view() const {
 void EnvPool::ParallelFor(const std::function<void(int)>& fn) {
   // Static partitioning in contiguous blocks: each env is independent and seeded by its index, so the
   // results do not depend on which thread runs it.
+  MIMICPOOL_TSAN_RELEASE(this);
   arena_->execute([&] {
     tbb::parallel_for(
         tbb::blocked_range<int>(0, num_envs_, 1),
         [&](const tbb::blocked_range<int>& r) {
+          MIMICPOOL_TSAN_ACQUIRE(this);
           for (int i = r.begin(); i < r.end(); ++i) fn(i);
+          MIMICPOOL_TSAN_RELEASE(this);
         },
         tbb::simple_partitioner());
   });
+  MIMICPOOL_TSAN_ACQUIRE(this);
 }
 
 namespace {

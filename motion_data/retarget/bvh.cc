@@ -168,12 +168,14 @@ BvhClip ParseBvh(const std::string& text, const std::string& source) {
   if (key != "MOTION") t.Fail("expected MOTION after the hierarchy, got '" + key + "'");
   t.ExpectToken("Frames:");
   const double frames = t.Number("the frame count");
-  if (frames < 1 || frames != std::floor(frames))
-    t.Fail("expected a whole frame count >= 1, got " + std::to_string(frames));
+  // The cap keeps the count an int and the frame buffer's size sane (10 M frames: 46 h at 60 fps).
+  if (!(frames >= 1 && frames <= 1e7) || frames != std::floor(frames))
+    t.Fail("expected a whole frame count in [1, 10000000], got " + std::to_string(frames));
   t.ExpectToken("Frame");
   t.ExpectToken("Time:");
   clip.frame_time = t.Number("the frame time (s)");
-  if (!(clip.frame_time > 0)) t.Fail("expected a frame time > 0 s, got " + std::to_string(clip.frame_time));
+  if (!(clip.frame_time > 0 && clip.frame_time <= 10))
+    t.Fail("expected a frame time in (0, 10] s, got " + std::to_string(clip.frame_time));
   clip.num_frames = static_cast<int>(frames);
 
   // One frame per line, exactly num_channels numbers each.
@@ -182,7 +184,8 @@ BvhClip ParseBvh(const std::string& text, const std::string& source) {
   std::istringstream rows(text.substr(start));
   std::string line;
   std::getline(rows, line);  // the rest of the Frame Time line
-  clip.values.reserve(static_cast<size_t>(clip.num_frames) * clip.num_channels);
+  // Reserved for what the text can hold (each value takes two bytes at least), not what the header claims.
+  clip.values.reserve(std::min(static_cast<size_t>(clip.num_frames) * clip.num_channels, text.size() / 2 + 1));
   int frame = 0;
   while (frame < clip.num_frames && std::getline(rows, line)) {
     ++line_no;

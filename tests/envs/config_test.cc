@@ -73,5 +73,38 @@ TEST(Config, BaseFileIsMergedUnderTheVariant) {
   c.CheckAllUsed();
 }
 
+// Found by fuzzing (tests/fuzz/regressions/config): an override created a section whose name was not UTF-8,
+// which the config could not write back as it had read it.
+TEST(Config, OverrideKeysMustBeBareKeysAndValuesUtf8) {
+  Config c = Config::FromString("[ppo]\nnum_envs = 8\n", "t.toml");
+  EXPECT_NE(ErrorOf([&] { c.ApplyOverride("netwo\xedrk.init_std=0.5"); }).find("key parts must be letters, digits"),
+            std::string::npos);
+  EXPECT_NE(ErrorOf([&] { c.ApplyOverride("ppo..num_envs=3"); }).find("key parts must be"), std::string::npos);
+  EXPECT_NE(ErrorOf([&] { c.ApplyOverride("run.name=ab\xff"); }).find("not valid UTF-8"), std::string::npos);
+  c.ApplyOverride("run.name=caf\xc3\xa9");  // valid UTF-8 is fine
+  EXPECT_EQ(c.Section("run").GetString("name"), "caf\xc3\xa9");
+  EXPECT_EQ(Config::FromString(c.Dump(), "again").Dump(), c.Dump());
+}
+
+TEST(Config, BaseCycleNamesTheChain) {
+  TempDir dir;
+  WriteFile(dir.Path("a.toml"), "base = \"b.toml\"\n");
+  WriteFile(dir.Path("b.toml"), "base = \"a.toml\"\n");
+  EXPECT_NE(ErrorOf([&] {
+              Config::Load(dir.Path("a.toml"));
+            }).find("'base' chain is a cycle: " + dir.Path("a.toml") + " -> " + dir.Path("b.toml") + " -> "),
+            std::string::npos);
+  // Found by fuzzing (tests/fuzz/regressions/config): base = "" named the folder, and toml++'s error named
+  // neither file.
+  WriteFile(dir.Path("d.toml"), "base = \"\"\n");
+  EXPECT_NE(ErrorOf([&] { Config::Load(dir.Path("d.toml")); }).find(dir.Path("d.toml") + ": base: "),
+            std::string::npos);
+  EXPECT_NE(ErrorOf([&] { Config::Load(dir.Path("d.toml")); }).find("not a config file (a folder?)"),
+            std::string::npos);
+  WriteFile(dir.Path("c.toml"), "base = \"missing.toml\"\n");
+  EXPECT_NE(ErrorOf([&] { Config::Load(dir.Path("c.toml")); }).find(dir.Path("c.toml") + ": base: "),
+            std::string::npos);
+}
+
 }  // namespace
 }  // namespace mimicpool

@@ -3,6 +3,7 @@
 
 #include <cmath>
 #include <cstring>
+#include <fstream>
 
 #include "envs/common/random.h"
 #include "envs/core/env_pool.h"
@@ -131,6 +132,32 @@ TEST(EnvPool, RandomActionsNeverPutNaNInAnyBuffer) {
     for (int k = 0; k < envs * v.info_dim; ++k) ASSERT_TRUE(std::isfinite(v.info[k]));
   }
   EXPECT_GT(resets, envs) << "random actions should end many episodes";
+}
+
+// Resident memory of this process (MB), from /proc/self/status.
+double ResidentMb() {
+  std::ifstream in("/proc/self/status");
+  for (std::string line; std::getline(in, line);)
+    if (line.rfind("VmRSS:", 0) == 0) return std::stod(line.substr(6)) / 1024.0;
+  return 0;
+}
+
+// The memory budget of a pool: 1,024 envs with every DR term on (each env its own mjModel copy) stay within
+// 2.5 MB of resident memory per env after stepping. Measured 1.74 MB per env (mjData 751 KB + mjModel copy
+// 244 KB + the env's own buffers and allocator overhead; docs/reliability.md). The clips and the shared model
+// are loaded before the first reading, so only the pool is counted.
+TEST(EnvPool, AThousandEnvPoolStaysWithinItsMemoryBudget) {
+  auto shared = TestShared();
+  const int envs = 1024;
+  const double before = ResidentMb();
+  ASSERT_GT(before, 0) << "no /proc/self/status";
+  auto pool = MakeTrackingPool(shared, envs, 2, 5);
+  pool->Reset();
+  std::vector<float> actions(static_cast<size_t>(envs) * 29, 0.1f);
+  for (int s = 0; s < 20; ++s) pool->Step(actions.data());
+  const double per_env = (ResidentMb() - before) / envs;
+  EXPECT_LT(per_env, 2.5) << "MB per env";
+  EXPECT_GT(per_env, 0.05) << "MB per env: the reading does not see the pool";
 }
 
 TEST(TrackingEnv, ObservationAfterAResetMatchesAFreshEnv) {

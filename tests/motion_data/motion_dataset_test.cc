@@ -114,6 +114,7 @@ void EditFile(const std::string& path, const std::function<void(hid_t file)>& ed
   ASSERT_GE(file, 0) << path;
   edit(file);
   ASSERT_GE(H5Fclose(file), 0);
+  RestampDataset(path);  // accept the edit (the checksum would refuse it), as a user would after editing
 }
 
 void ReplaceMatrix(hid_t file, const std::string& dataset_path, hsize_t rows, hsize_t cols) {
@@ -246,7 +247,47 @@ TEST(MotionDataset, TruncatedFile) {
   const std::string half = dir.Path("half.h5");
   WriteFile(half, bytes.substr(0, bytes.size() / 2));
   const std::string msg = ErrorOf([&] { ReadDataset(half); });
-  EXPECT_EQ(msg.rfind(half + ": not an HDF5 file (or truncated)", 0), 0u) << msg;
+  EXPECT_EQ(msg.rfind(half + ": truncated or damaged: ", 0), 0u) << msg;
+}
+
+// The checksum in the user block catches one changed byte anywhere after it, before libhdf5 parses the file
+// (a damaged global heap makes libhdf5 1.10 loop forever: tests/fuzz/known_third_party).
+TEST(MotionDataset, AFlippedByteAnywhereIsRefusedAsDamaged) {
+  TempDir dir;
+  const std::string full = dir.Path("full.h5");
+  WriteDataset(full, MakeDataset());
+  const std::string bytes = ReadBytes(full);
+  EXPECT_EQ(bytes.rfind("mimicpool-motion fnv1a64 ", 0), 0u);
+  for (size_t at : {size_t{512}, bytes.size() / 3, bytes.size() / 2, bytes.size() - 1}) {
+    std::string bad = bytes;
+    bad[at] = static_cast<char>(bad[at] ^ 0x10);
+    const std::string path = dir.Path("flipped.h5");
+    WriteFile(path, bad);
+    const std::string msg = ErrorOf([&] { ReadDataset(path); });
+    EXPECT_EQ(msg.rfind(path + ": damaged (checksum ", 0), 0u) << "byte " << at << ": " << msg;
+  }
+  std::string bad_header = bytes;
+  bad_header[30] = 'z';  // inside the hexadecimal checksum
+  WriteFile(dir.Path("header.h5"), bad_header);
+  EXPECT_NE(ErrorOf([&] { ReadDataset(dir.Path("header.h5")); }), "");
+  // A damaged tag does not make the file an unchecked one (found by fuzzing: libhdf5 then overran memory).
+  std::string bad_tag = bytes;
+  bad_tag[14] = '\x97';
+  WriteFile(dir.Path("tag.h5"), bad_tag);
+  EXPECT_EQ(ErrorOf([&] { ReadDataset(dir.Path("tag.h5")); }),
+            dir.Path("tag.h5") + ": damaged: its checksum header is unreadable");
+}
+
+// Files without the checksum (h5py's, or mimicpool's before it) are still read: the user block is optional.
+TEST(MotionDataset, AFileWithoutTheChecksumBlockIsStillRead) {
+  TempDir dir;
+  const std::string full = dir.Path("full.h5");
+  WriteDataset(full, MakeDataset());
+  std::string bytes = ReadBytes(full);
+  std::fill(bytes.begin(), bytes.begin() + 512, '\0');  // HDF5 ignores its user block; no tag now
+  const std::string path = dir.Path("plain.h5");
+  WriteFile(path, bytes);
+  EXPECT_EQ(ReadDataset(path).clips.size(), MakeDataset().clips.size());
 }
 
 TEST(MotionDataset, FileWithoutFormatAttribute) {

@@ -87,6 +87,15 @@ TEST(G1Csv, BadFilesGiveErrorsNamingFileAndLine) {
   WriteFile(dir.Path("text.csv"), CsvRow(good) + text_row);
   EXPECT_NE(ErrorOf([&] { ReadG1Csv(dir.Path("text.csv"), 30, 29); }).find("text.csv:2: column 1: expected a number, got 'abc'"),
             std::string::npos);
+  // Found by fuzzing (tests/fuzz/regressions/g1_csv): a value beyond a double read as inf and was kept.
+  for (const char* bad : {"1e400", "nan", "-inf"}) {
+    std::string row = CsvRow(good);
+    row.replace(row.find("0.5"), 3, bad);
+    WriteFile(dir.Path("inf.csv"), CsvRow(good) + row);
+    EXPECT_NE(ErrorOf([&] { ReadG1Csv(dir.Path("inf.csv"), 30, 29); }).find("inf.csv:2: column 1: not a finite number"),
+              std::string::npos)
+        << bad;
+  }
   WriteFile(dir.Path("empty.csv"), "");
   EXPECT_NE(ErrorOf([&] { ReadG1Csv(dir.Path("empty.csv"), 30, 29); }).find("empty.csv: empty file"), std::string::npos);
   EXPECT_NE(ErrorOf([&] { ReadG1Csv(dir.Path("missing.csv"), 30, 29); }).find("missing.csv: cannot open"), std::string::npos);

@@ -9,6 +9,7 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 
+#include "envs/common/checksum.h"
 #include "envs/common/config.h"
 #include "envs/common/files.h"
 #include "envs/mujoco/mj_util.h"
@@ -19,6 +20,7 @@
 #include "motion_data/motion_dataset.h"
 #include "test_util.h"
 #include "trainer/torch/clip_player.h"
+#include "trainer/torch/export.h"
 
 namespace fs = std::filesystem;
 
@@ -59,10 +61,14 @@ class Clean : public ::testing::Test {
     zero.define("def forward(self, obs):\n    return torch.zeros([obs.size(0), 29], dtype=obs.dtype)\n");
     policy_ = root_ + "/zero.pt";
     zero.save(policy_);
-    nlohmann::json j;
-    j["config_toml"] = Config::Load(ResolveDataPath("configs/tasks/teacher_quickstart.toml")).Dump();
-    j["observation_group"] = "teacher";
-    WriteTextAtomically(root_ + "/zero.json", j.dump());
+    // Its policy.json as export writes it (the quick-start teacher's task and layout, the module's checksum).
+    const Config cfg = Config::Load(ResolveDataPath("configs/tasks/teacher_quickstart.toml"));
+    TaskOptions no_data;
+    no_data.load_motions = false;
+    const std::shared_ptr<Task> task = MakeTask(cfg, no_data);
+    const std::string bytes = ReadText(policy_);
+    WriteTextAtomically(root_ + "/zero.json",
+                        DeploymentJson(*task, "teacher", 0, cfg.Dump(), ChecksumHex(bytes.data(), bytes.size())));
   }
   static void TearDownTestSuite() { fs::remove_all(root_); }
   // `frames` frames of what the zero-action policy does from the default pose on the floor, at 50 Hz.

@@ -2,6 +2,7 @@
 // what they print. (train, distill, eval, export, clean, motion synth/import/retarget/merge have their own
 // tests.)
 #include <gtest/gtest.h>
+#include <hdf5.h>
 
 #include <filesystem>
 #include <sstream>
@@ -9,6 +10,7 @@
 #include "envs/common/files.h"
 #include "motion_data/motion_dataset.h"
 #include "test_util.h"
+#include "trainer/deploy/policy_spec.h"
 
 namespace fs = std::filesystem;
 
@@ -85,6 +87,22 @@ TEST_F(Cli, StandTaskTrainsResumesAndExportsThroughTheSameCommands) {
   const std::string json = ReadText(root_ + "/stand_full/policy.json");
   EXPECT_NE(json.find("\"task\": \"stand\""), std::string::npos) << json.substr(0, 400);
   EXPECT_NE(json.find("\"observation_group\": \"policy\""), std::string::npos);
+  // The torch-free reader of policy.json (trainer/deploy) accepts what export writes, checksum included.
+  const PolicySpec spec = ReadPolicySpec(root_ + "/stand_full/policy.json");
+  EXPECT_EQ(spec.task, "stand");
+  EXPECT_EQ(spec.joint_names.size(), 29u);
+  EXPECT_EQ(spec.module_checksum.size(), 16u);
+  int covered = 0;
+  for (const PolicyObsTerm& t : spec.obs_terms) covered += t.size;
+  EXPECT_EQ(covered, spec.obs_dim);
+  // A policy.pt that is not the one its policy.json describes is refused by name.
+  const std::string pt = root_ + "/stand_full/policy.pt";
+  std::string bytes = ReadText(pt);
+  bytes[bytes.size() / 2] = static_cast<char>(bytes[bytes.size() / 2] ^ 1);
+  WriteTextAtomically(root_ + "/stand_bad/policy.pt", bytes);
+  fs::copy_file(root_ + "/stand_full/policy.json", root_ + "/stand_bad/policy.json");
+  EXPECT_EQ(RunCommand(Bin() + " eval --policy " + root_ + "/stand_bad/policy.pt --motions " + data_, &out), 1);
+  EXPECT_NE(out.find(root_ + "/stand_bad/policy.pt: damaged, or not the module"), std::string::npos) << out;
   EXPECT_EQ(RunCommand(Bin() + " eval --policy " + root_ + "/stand_full/policy.pt --motions " + data_, &out), 1) << out;
   EXPECT_NE(out.find("the stand task plays no reference clips"), std::string::npos) << out;
 }
@@ -105,6 +123,37 @@ TEST_F(Cli, EnvLayoutPrintsEveryGroupWithOffsets) {
       << out;
   for (const char* s : {"teacher", "future_reference", "joint_pos", "proprio"})
     EXPECT_NE(out.find(s), std::string::npos) << s << "\n" << out;
+}
+
+// A few seconds of the soak (scripts/soak.sh runs it for hours): its summary, exit 0 when nothing went wrong.
+TEST_F(Cli, EnvSoakCountsStepsResetsAndMemory) {
+  std::string out;
+  ASSERT_EQ(RunCommand(Bin() + " env soak --minutes 0.03 --envs 4 --motions " + data_, &out), 0) << out;
+  EXPECT_NE(out.find("0 non-finite values in the buffers"), std::string::npos) << out;
+  EXPECT_NE(out.find("soak: resident memory"), std::string::npos) << out;
+}
+
+// restamp accepts an in-place edit: a dataset whose bytes changed after writing reads again afterwards.
+TEST_F(Cli, MotionRestampAcceptsAnEditedDataset) {
+  const std::string path = root_ + "/edited.h5";
+  fs::copy_file(data_, path, fs::copy_options::overwrite_existing);
+  {  // what `h5py.File(path, "r+").attrs["note"] = 1` does
+    const hid_t file = H5Fopen(path.c_str(), H5F_ACC_RDWR, H5P_DEFAULT);
+    ASSERT_GE(file, 0);
+    const hid_t space = H5Screate(H5S_SCALAR);
+    const hid_t attr = H5Acreate2(file, "note", H5T_STD_I32LE, space, H5P_DEFAULT, H5P_DEFAULT);
+    const int one = 1;
+    ASSERT_GE(H5Awrite(attr, H5T_NATIVE_INT, &one), 0);
+    H5Aclose(attr);
+    H5Sclose(space);
+    ASSERT_GE(H5Fclose(file), 0);
+  }
+  std::string out;
+  EXPECT_EQ(RunCommand(Bin() + " motion info " + path, &out), 1) << out;
+  EXPECT_NE(out.find(path + ": damaged"), std::string::npos) << out;
+  EXPECT_NE(out.find("mimicpool motion restamp"), std::string::npos) << out;
+  ASSERT_EQ(RunCommand(Bin() + " motion restamp " + path, &out), 0) << out;
+  EXPECT_NE(out.find(path + ": checksum rewritten; it reads: 2 clips"), std::string::npos) << out;
 }
 
 TEST_F(Cli, MotionCheckExitsOneOnABrokenClipAndNamesIt) {

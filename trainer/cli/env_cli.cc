@@ -1,11 +1,15 @@
 #include "trainer/cli/env_cli.h"
 
 #include <chrono>
+#include <cmath>
 #include <cstdio>
+#include <fstream>
 #include <memory>
+#include <string>
 
 #include "envs/common/error.h"
 #include "envs/common/files.h"
+#include "envs/common/progress.h"
 #include "envs/common/random.h"
 #include "envs/common/threads.h"
 #include "envs/robot/physics_bench.h"
@@ -126,6 +130,98 @@ int RunBench(const BenchArgs& a) {
   return 0;
 }
 
+struct SoakArgs {
+  TaskArgs task;
+  int envs = 64;
+  double minutes = 1;
+  uint64_t seed = 1;
+  double max_growth_mb = 32;
+};
+
+// Resident memory of this process (MB), from /proc/self/status; 0 where there is none.
+double ResidentMb() {
+  std::ifstream in("/proc/self/status");
+  for (std::string line; std::getline(in, line);)
+    if (line.rfind("VmRSS:", 0) == 0) return std::stod(line.substr(6)) / 1024.0;
+  return 0;
+}
+
+// Hours of hostile actions over every DR term: each env switches every 1-3 s between uniform random
+// actions, saturating ones (+-50 x the action scale: PD targets far past the joint limits, so the torque
+// limits bind) and bang-bang chatter (sign flips every step). Checks every buffer for NaN/inf after every
+// step, counts the physics resets (blow-ups the envs caught and reset), and samples resident memory: after
+// a warm-up minute it must not grow by more than --max-growth-mb. Exit status 1 on any NaN or growth.
+int RunSoak(const SoakArgs& a) {
+  const std::shared_ptr<Task> task = a.task.Load(true);
+  TaskPool tp = MakeTaskPool(task, a.envs, ConfiguredThreads(), a.seed);
+  EnvPool* pool = tp.pool.get();
+  pool->Reset();
+  const int nj = task->robot().num_joints();
+  const int steps_per_s = static_cast<int>(std::lround(1.0 / task->robot().config().control_dt()));
+  std::mt19937_64 rng(a.seed);
+  std::vector<int> mode(a.envs, 0), until(a.envs, 0);
+  std::vector<float> actions(static_cast<size_t>(a.envs) * nj, 0.f);
+  const BatchView v = pool->view();
+  const double seconds = a.minutes * 60;
+  std::printf("env soak: %d envs on %d threads for %.1f min, seed %llu, the DR terms of %s with %zu overrides\n",
+              a.envs, pool->num_threads(), a.minutes, static_cast<unsigned long long>(a.seed), a.task.config.c_str(),
+              a.task.overrides.size());
+  Progress progress("soak", static_cast<int64_t>(seconds), "s");
+  const auto start = std::chrono::steady_clock::now();
+  long steps = 0, episodes = 0, non_finite = 0;
+  double rss_base = 0, rss_max = 0, rss = ResidentMb(), warm_s = std::min(60.0, seconds / 4);
+  for (double t = 0; t < seconds; t = Seconds(start)) {
+    for (int e = 0; e < a.envs; ++e) {
+      if (steps >= until[e]) {
+        mode[e] = static_cast<int>(rng() % 3);
+        until[e] = static_cast<int>(steps + steps_per_s * UniformRange(rng, 1.0, 3.0));
+      }
+      float* row = actions.data() + static_cast<size_t>(e) * nj;
+      for (int j = 0; j < nj; ++j)
+        row[j] = mode[e] == 0   ? static_cast<float>(UniformRange(rng, -1, 1))
+                 : mode[e] == 1 ? (rng() & 1 ? 50.f : -50.f)
+                                : ((steps + j) & 1 ? 1.f : -1.f);
+    }
+    pool->Step(actions.data());
+    ++steps;
+    auto scan = [&](const float* p, size_t n) {
+      for (size_t i = 0; i < n; ++i) non_finite += !std::isfinite(p[i]);
+    };
+    for (size_t g = 0; g < v.obs.size(); ++g) scan(v.obs[g], static_cast<size_t>(a.envs) * v.obs_dim[g]);
+    scan(v.reward, a.envs);
+    scan(v.info, static_cast<size_t>(a.envs) * v.info_dim);
+    for (int e = 0; e < a.envs; ++e) episodes += v.terminated[e] || v.truncated[e];
+    if (non_finite) break;
+    if (steps % 50 == 0) {
+      rss = ResidentMb();
+      if (t >= warm_s && rss_base == 0) rss_base = rss;
+      rss_max = std::max(rss_max, rss);
+      progress.Update(static_cast<int64_t>(t));
+    }
+  }
+  progress.Finish();
+  long resets = 0;
+  for (int e = 0; e < a.envs; ++e) resets += tp.envs[e]->physics_resets();
+  const double wall = Seconds(start);
+  const double growth = rss_base > 0 ? rss - rss_base : 0;
+  char per_reset[64] = "";
+  if (resets) std::snprintf(per_reset, sizeof per_reset, " (1 per %.3g env-steps)", double(steps) * a.envs / resets);
+  std::printf(
+      "soak: %ld steps x %d envs = %.3g env-steps in %.0f s (%.0f env-steps/s), %ld episodes, %ld physics resets%s, "
+      "%ld non-finite values in the buffers\n",
+      steps, a.envs, static_cast<double>(steps) * a.envs, wall, steps * a.envs / wall, episodes, resets, per_reset,
+      non_finite);
+  std::printf(
+      "soak: resident memory %.1f MB after the warm-up, %.1f MB at the end (growth %+.1f MB, limit %.0f), peak %.1f "
+      "MB\n",
+      rss_base, rss, growth, a.max_growth_mb, rss_max);
+  if (non_finite) std::fprintf(stderr, "soak: FAILED: a buffer held NaN or inf after step %ld\n", steps);
+  if (growth > a.max_growth_mb)
+    std::fprintf(stderr, "soak: FAILED: resident memory grew by %.1f MB after the warm-up (limit %.0f MB)\n", growth,
+                 a.max_growth_mb);
+  return non_finite || growth > a.max_growth_mb ? 1 : 0;
+}
+
 }  // namespace
 
 void AddEnvCommands(CLI::App& app, CLI::App& bench, Commands& commands) {
@@ -144,6 +240,16 @@ void AddEnvCommands(CLI::App& app, CLI::App& bench, Commands& commands) {
   c->add_option("--steps", b->steps, "steps per measurement")->capture_default_str();
   c->add_flag("--random-actions", b->random_actions, "uniform random actions in [-1, 1] instead of zeros");
   commands.push_back({c, [b] { return RunBench(*b); }});
+
+  auto s = std::make_shared<SoakArgs>();
+  c = env->add_subcommand("soak", "hostile actions over every DR term for a long time: NaN, blow-ups, memory growth");
+  s->task.Add(c);
+  c->add_option("--envs", s->envs, "number of envs")->capture_default_str();
+  c->add_option("--minutes", s->minutes, "how long to run")->capture_default_str();
+  c->add_option("--seed", s->seed, "random seed (envs and actions)")->capture_default_str();
+  c->add_option("--max-growth-mb", s->max_growth_mb, "MB: resident memory may grow this much after the warm-up")
+      ->capture_default_str();
+  commands.push_back({c, [s] { return RunSoak(*s); }});
 }
 
 }  // namespace mimicpool

@@ -281,6 +281,20 @@ void AddMotionCommands(CLI::App& app, CLI::App& bench, Commands& commands) {
   c->add_option("dataset", *info_path, "dataset (.h5)")->required();
   commands.push_back({c, [info_path] { return RunInfo(*info_path); }});
 
+  auto restamp = std::make_shared<std::vector<std::string>>();
+  c = motion->add_subcommand("restamp", "accept edits another HDF5 program made to datasets (rewrites their checksum)");
+  c->add_option("datasets", *restamp, "datasets (.h5)")->required();
+  commands.push_back({c, [restamp] {
+                        for (const std::string& path : *restamp) {
+                          const bool stamped = RestampDataset(path);
+                          const MotionDataset d = ReadDataset(path);
+                          std::printf("%s: %s; it reads: %zu clips\n", path.c_str(),
+                                      stamped ? "checksum rewritten" : "no mimicpool checksum block (left as it is)",
+                                      d.clips.size());
+                        }
+                        return 0;
+                      }});
+
   auto check_robot = std::make_shared<RobotOptions>();
   auto check_path = std::make_shared<std::string>();
   c = motion->add_subcommand("check", "validate every clip against the robot (exit 1 if a clip is broken)");

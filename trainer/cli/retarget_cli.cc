@@ -13,6 +13,7 @@
 #include <set>
 
 #include "envs/common/error.h"
+#include "envs/common/files.h"
 #include "envs/common/progress.h"
 #include "envs/common/threads.h"
 #include "motion_data/g1_csv.h"
@@ -41,8 +42,7 @@ struct RetargetArgs {
 void WriteTrace(const std::string& dir, const std::string& clip, const RetargetReport& r) {
   std::filesystem::create_directories(dir);
   const std::string path = dir + "/" + clip + ".csv";
-  const std::string tmp = path + ".tmp";
-  {
+  WriteAtomically(path, [&](const std::string& tmp) {
     std::ofstream out(tmp);
     if (!out) throw Error(tmp + ": cannot write");
     for (size_t c = 0; c < r.trace_columns.size(); ++c) out << (c ? "," : "") << r.trace_columns[c];
@@ -53,9 +53,9 @@ void WriteTrace(const std::string& dir, const std::string& clip, const RetargetR
       std::snprintf(buf, sizeof buf, "%.5f", r.trace[i]);
       out << buf << ((i + 1) % w ? "," : "\n");
     }
-    if (!out) throw Error(tmp + ": write failed");
-  }
-  std::filesystem::rename(tmp, path);
+    out.close();
+    if (!out) throw Error(path + ": write failed (disk full?)");
+  });
 }
 
 struct ClipResult {

@@ -200,6 +200,7 @@ int Clean(const CleanOptions& o) {
     row.e_acc_mm_per_frame2 = c.e_acc_mm_per_frame2;
     log << FormatCleanRow(row) << "\n";
     log.flush();
+    if (!log) throw Error(journal + ": write failed (disk full?)");
     rows.push_back(row);
     frames += row.frames;
     progress.Update(++played);

@@ -2,11 +2,13 @@
 
 #include <algorithm>
 #include <filesystem>
-#include <nlohmann/json.hpp>
+#include <sstream>
 
+#include "envs/common/checksum.h"
 #include "envs/common/error.h"
 #include "envs/common/files.h"
 #include "motion_data/motion_library.h"
+#include "trainer/deploy/policy_spec.h"
 #include "trainer/torch/export.h"
 
 namespace fs = std::filesystem;
@@ -27,15 +29,16 @@ PlayablePolicy LoadPlayablePolicy(const std::string& path) {
   if (!fs::exists(path)) throw Error(path + ": policy not found (a run directory or an exported policy.pt)");
   const std::string json_path = fs::path(path).replace_extension(".json").string();
   if (!fs::exists(json_path)) throw Error(json_path + ": the JSON written beside an exported policy is missing");
+  const PolicySpec spec = ReadPolicySpec(json_path);
+  p.config_text = spec.config_toml;
+  p.group = spec.observation_group;
+  const std::string bytes = ReadText(path);
+  if (!spec.module_checksum.empty() && ChecksumHex(bytes.data(), bytes.size()) != spec.module_checksum)
+    throw Error(path + ": damaged, or not the module " + json_path +
+                " describes (its checksum differs; export the run again to write both)");
   try {
-    const nlohmann::json j = nlohmann::json::parse(ReadText(json_path));
-    p.config_text = j.at("config_toml").get<std::string>();
-    p.group = j.at("observation_group").get<std::string>();
-  } catch (const nlohmann::json::exception& e) {
-    throw Error(json_path + ": not a mimicpool policy description (" + e.what() + ")");
-  }
-  try {
-    p.module = torch::jit::load(path);
+    std::istringstream in(bytes);
+    p.module = torch::jit::load(in);
   } catch (const c10::Error& e) {
     throw Error(path + ": cannot load TorchScript (" + std::string(e.what_without_backtrace()).substr(0, 200) + ")");
   }

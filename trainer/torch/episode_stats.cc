@@ -156,6 +156,7 @@ void MetricsLog::Write(const std::vector<std::string>& row) {
   for (size_t i = 0; i < row.size(); ++i) out_ << (i ? "," : "") << row[i];
   out_ << "\n";
   out_.flush();
+  if (!out_) throw Error(path_ + ": write failed (disk full?)");
 }
 
 }  // namespace mimicpool

@@ -4,6 +4,7 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 
+#include "envs/common/checksum.h"
 #include "envs/common/error.h"
 #include "envs/common/files.h"
 #include "trainer/trainer.h"
@@ -48,7 +49,8 @@ torch::jit::Module BuildPolicyModule(ActorCritic model) {
   return m;
 }
 
-std::string DeploymentJson(const Task& task, const std::string& group, int iteration, const std::string& config_toml) {
+std::string DeploymentJson(const Task& task, const std::string& group, int iteration, const std::string& config_toml,
+                           const std::string& module_checksum) {
   const RobotConfig& rc = task.robot().config();
   nlohmann::json j;
   j["format"] = "mimicpool-policy";
@@ -70,6 +72,7 @@ std::string DeploymentJson(const Task& task, const std::string& group, int itera
   const nlohmann::json task_part = nlohmann::json::parse(task.DeploymentJson(group));
   for (auto it = task_part.begin(); it != task_part.end(); ++it) j[it.key()] = it.value();
   j["config_toml"] = config_toml;
+  j["policy_pt_fnv1a64"] = module_checksum;
   return j.dump(2);
 }
 
@@ -81,9 +84,13 @@ int Export(const ExportOptions& o) {
                 "' group (a teacher run exports 'teacher', a distilled student 'student')");
   const std::string out = o.out.empty() ? o.run_dir + "/policy.pt" : o.out;
   torch::jit::Module m = BuildPolicyModule(p.model);
-  WriteAtomically(out, [&](const std::string& tmp) { m.save(tmp); });
+  std::ostringstream module_bytes;
+  m.save(module_bytes);
+  const std::string bytes = module_bytes.str();
+  WriteTextAtomically(out, bytes);
   const std::string json_path = fs::path(out).replace_extension(".json").string();
-  WriteTextAtomically(json_path, DeploymentJson(*p.task, group, p.iteration, p.setup.config.Dump()));
+  WriteTextAtomically(json_path, DeploymentJson(*p.task, group, p.iteration, p.setup.config.Dump(),
+                                                ChecksumHex(bytes.data(), bytes.size())));
   std::printf("exported %s (iteration %d, group %s, %ld inputs -> %d actions) and %s\n", out.c_str(), p.iteration,
               group.c_str(), static_cast<long>(p.task->spec().obs_groups[p.task->spec().GroupIndex(group)].dim),
               p.task->spec().action_dim, json_path.c_str());

@@ -15,7 +15,9 @@ torch::jit::Module BuildPolicyModule(ActorCritic model);
 
 // Everything a deployment needs beside the module: joints, default pose, action scale, gains, control
 // period, the observation layout of `group`.
-// The resolved run config is embedded so that `mimicpool eval --policy policy.pt` rebuilds the same task.
-std::string DeploymentJson(const Task& task, const std::string& group, int iteration, const std::string& config_toml);
+// The resolved run config is embedded so that `mimicpool eval --policy policy.pt` rebuilds the same task;
+// `module_checksum` (FNV-1a 64 of policy.pt's bytes, hex) ties the description to its module.
+std::string DeploymentJson(const Task& task, const std::string& group, int iteration, const std::string& config_toml,
+                           const std::string& module_checksum);
 
 }  // namespace mimicpool

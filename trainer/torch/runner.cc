@@ -89,10 +89,16 @@ LoadedPolicy LoadRunPolicy(const std::string& run_dir) {
   p.task = MakeTask(p.setup.config, no_data);
   p.model = MakeActorCritic(*p.task, p.setup.train);
   torch::serialize::InputArchive ar;
+  const std::string bytes = ReadCheckpointFile(ckpt);
   try {
-    ar.load_from(ckpt);
+    ar.load_from(bytes.data(), bytes.size());
     torch::serialize::InputArchive m;
     ar.read("model", m);
+    if (const std::string mismatch = ModuleArchiveMismatch(m, *p.model); !mismatch.empty()) {
+      const std::string diff = SavedConfigDifferences(ar, p.setup.config.Dump());
+      throw Error(ckpt + ": its networks do not fit " + cfg + " (" + mismatch + ")" +
+                  (diff.empty() ? "" : "; it was written for another config: " + diff));
+    }
     p.model->load(m);
     torch::Tensor it;
     ar.read("iteration", it);
@@ -228,6 +234,7 @@ void Runner::Log(const std::string& line) {
   if (log_) {
     log_ << line << "\n";
     log_.flush();
+    if (!log_) throw Error(run_dir_ + "/train.log: write failed (disk full?)");
   }
 }
 
@@ -258,6 +265,10 @@ int Runner::Run(bool resume) {
   int start = 0;
   if (resume) {
     start = LoadCheckpoint();
+    // The resume's overrides (run.iterations=...) become the run's config only once its checkpoint has
+    // loaded: a refused resume leaves the run as it was.
+    if (is_root() && ReadText(run_dir_ + "/config.toml") != setup_.config.Dump())
+      WriteTextAtomically(run_dir_ + "/config.toml", setup_.config.Dump());
     Log("resumed " + run_dir_ + " at iteration " + std::to_string(start));
   }
   if (is_root()) {

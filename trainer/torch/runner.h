@@ -46,6 +46,22 @@ struct LoadedPolicy {
 // The run's datasets are not loaded (enough for export and inference).
 LoadedPolicy LoadRunPolicy(const std::string& run_dir);
 
+// checkpoint.pt is a LibTorch archive behind one header line "mimicpool-checkpoint fnv1a64 <hex> <size>\n",
+// so that a damaged or truncated file is refused by name instead of loading wrong weights (LibTorch's zip
+// reader does not check tensor bytes). Writing is atomic; reading accepts headerless files of older runs.
+void WriteCheckpointFile(const std::string& path, const std::string& archive_bytes);
+std::string ReadCheckpointFile(const std::string& path);
+// The settings that differ between two configs' dumps ("network.actor_hidden = [64] there, [512] here; ..."),
+// at most `max` of them; "" when they are the same.
+std::string ConfigDifferences(const std::string& there, const std::string& here, int max = 6);
+// The first parameter or buffer of `model` that `archive` (a saved module) lacks or holds with another shape
+// ("actor.0.weight: [64, 358] in the checkpoint, [32, 358] here"), "" if every one fits. Module::load
+// itself would silently take the archive's shapes.
+std::string ModuleArchiveMismatch(torch::serialize::InputArchive& archive, torch::nn::Module& model,
+                                  const std::string& prefix = "");
+// ConfigDifferences between the config a checkpoint archive was saved with and `here`; "" if it holds none.
+std::string SavedConfigDifferences(torch::serialize::InputArchive& checkpoint, const std::string& here);
+
 // Optional distillation: a frozen teacher labels each state with its action distribution.
 struct Distillation {
   ActorCritic teacher{nullptr};

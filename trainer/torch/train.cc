@@ -58,7 +58,6 @@ Resolved Resolve(const TrainOptions& o) {
     if (r.setup.train.distill.teacher != saved.train.distill.teacher || r.setup.train.distill.method != saved.train.distill.method)
       throw Error(r.run_dir + ": was started with teacher '" + saved.train.distill.teacher + "' and method '" +
                   saved.train.distill.method + "'; a resumed run cannot change them");
-    if (!o.overrides.empty()) WriteTextAtomically(r.run_dir + "/config.toml", r.setup.config.Dump());
     r.resume = true;
   } else {
     if (o.config.empty()) throw Error("--config is required (e.g. configs/tasks/teacher_quickstart.toml)");
