@@ -22,6 +22,7 @@ add_library(mimicpool_robot
   robot/pd_controller.cc
   robot/robot_sim.cc
   robot/robot_checks.cc
+  robot/robot_compare.cc
   robot/physics_bench.cc)
 target_link_libraries(mimicpool_robot
   PUBLIC mimicpool_mujoco Eigen3::Eigen
@@ -51,3 +52,17 @@ add_library(mimicpool_tasks
 target_link_libraries(mimicpool_tasks
   PUBLIC mimicpool_pool mimicpool_randomization mimicpool_motion
   PRIVATE mimicpool_warnings nlohmann_json::nlohmann_json)
+
+# envs/render: offscreen rendering (MuJoCo's renderer on OSMesa, no display or GPU), PNG files and contact
+# sheets (libpng), MP4 through the ffmpeg program. Torch-free; only `mimicpool play` and its tests use it.
+find_library(OSMESA_LIBRARY OSMesa REQUIRED)
+find_path(OSMESA_INCLUDE_DIR GL/osmesa.h REQUIRED)
+find_package(PNG REQUIRED)
+add_library(mimicpool_render
+  render/offscreen_renderer.cc
+  render/image_io.cc
+  render/video_writer.cc)
+target_include_directories(mimicpool_render SYSTEM PRIVATE ${OSMESA_INCLUDE_DIR})
+target_link_libraries(mimicpool_render
+  PUBLIC mimicpool_mujoco
+  PRIVATE ${OSMESA_LIBRARY} PNG::PNG mimicpool_warnings)

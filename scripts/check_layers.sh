@@ -13,7 +13,8 @@ declare -A ALLOWED=(
   [envs/core]="envs/common"
   [envs/randomization]="envs/common envs/mujoco envs/robot"
   [envs/tasks]="envs/common envs/mujoco envs/robot motion_data envs/core envs/randomization"
-  [trainer]="envs/common envs/mujoco envs/robot motion_data envs/core envs/randomization envs/tasks"
+  [envs/render]="envs/common envs/mujoco envs/robot"
+  [trainer]="envs/common envs/mujoco envs/robot motion_data envs/core envs/randomization envs/tasks envs/render"
 )
 bad=0
 for layer in "${!ALLOWED[@]}"; do

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Coverage-guided fuzzing of mimicpool's readers of outside input (docs/reliability.md).
-#   scripts/fuzz.sh TARGET SECONDS [libFuzzer flags...]     TARGET: g1_csv config dataset policy_json bvh, or all
+#   scripts/fuzz.sh TARGET SECONDS [libFuzzer flags...]     TARGET: g1_csv config dataset policy_json bvh twist_mimic, or all
 # Builds the target with clang for libFuzzer + ASan + UBSan into build-fuzz/, fuzzes it on one core for SECONDS
 # starting from tests/fuzz/corpus/TARGET (inputs it learns go to build-fuzz/corpus/TARGET, so the committed
 # seed corpus stays small) and prints executions, coverage and findings. A finding's input is saved under
@@ -8,10 +8,10 @@
 # test run replays (ctest -R Fuzz). Exits 1 if any target had a finding.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-TARGET="${1:?usage: scripts/fuzz.sh TARGET SECONDS (TARGET: g1_csv config dataset policy_json bvh all)}"
+TARGET="${1:?usage: scripts/fuzz.sh TARGET SECONDS (TARGET: g1_csv config dataset policy_json bvh twist_mimic all)}"
 SECONDS_EACH="${2:?usage: scripts/fuzz.sh TARGET SECONDS}"
 shift 2
-ALL="g1_csv config dataset policy_json bvh"
+ALL="g1_csv config dataset policy_json bvh twist_mimic"
 [ "$TARGET" = all ] && TARGETS="$ALL" || TARGETS="$TARGET"
 for t in $TARGETS; do
   [[ " $ALL " == *" $t "* ]] || { echo "fuzz.sh: unknown target '$t' (expected one of: $ALL, all)" >&2; exit 2; }

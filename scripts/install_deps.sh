@@ -16,10 +16,16 @@ PACKAGES=(
   libgtest-dev           # unit tests
   libtomlplusplus-dev    # TOML config files
   nlohmann-json3-dev     # JSON outputs (eval summary, policy layout)
+  libosmesa6-dev         # software OpenGL context for offscreen rendering (mimicpool play)
+  libpng-dev             # PNG contact sheets (mimicpool play)
+  ffmpeg                 # H.264 encoding of rendered rollouts (play pipes raw frames to the program)
   hdf5-tools             # h5dump, used by a schema test
   python3-h5py           # a second reader of our datasets, used by a test
   python3-torch          # loads exported TorchScript in a test
+  python3-onnx           # ONNX export and its check (scripts/export_onnx.py, tests/trainer/onnx_test.py)
   python3-matplotlib     # learning-curve plots (scripts/plot_metrics.py)
+  libhiredis-dev         # Redis client of `serve` and `stream` (TWIST's deployment architecture)
+  redis-server           # the Redis server the serve tests start on loopback
   clang libclang-rt-14-dev  # libFuzzer and the sanitizer runtimes (scripts/fuzz.sh, run_tests.sh --sanitize)
 )
 

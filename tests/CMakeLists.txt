@@ -19,6 +19,10 @@ mimicpool_test(envs_tests
   envs/robot_checks_test.cc)
 target_link_libraries(envs_tests PRIVATE mimicpool_robot)
 
+# The offscreen renderer (OSMesa), PNG, contact sheets, the ffmpeg video writer: torch-free.
+mimicpool_test(render_tests envs/render_test.cc)
+target_link_libraries(render_tests PRIVATE mimicpool_render mimicpool_robot)
+
 mimicpool_test(motion_io_tests motion_data/motion_dataset_test.cc)
 target_link_libraries(motion_io_tests PRIVATE mimicpool_motion_io)
 mimicpool_test(motion_tests motion_data/motion_kinematics_test.cc)
@@ -42,7 +46,15 @@ mimicpool_test(distributed_tests trainer/distributed_test.cc)
 target_include_directories(distributed_tests SYSTEM PRIVATE ${TORCH_INCLUDE_DIRS})
 target_link_libraries(distributed_tests PRIVATE mimicpool_trainer mimicpool_motion ${TORCH_LIBRARIES})
 
-mimicpool_test(cli_tests trainer/cli_test.cc trainer/policy_spec_test.cc)
+mimicpool_test(deploy_tests trainer/deploy_test.cc)
+target_include_directories(deploy_tests SYSTEM PRIVATE ${TORCH_INCLUDE_DIRS})
+target_link_libraries(deploy_tests PRIVATE mimicpool_trainer mimicpool_runtime mimicpool_motion nlohmann_json::nlohmann_json
+  ${TORCH_LIBRARIES})
+
+mimicpool_test(serve_tests trainer/serve_test.cc)
+target_link_libraries(serve_tests PRIVATE mimicpool_common nlohmann_json::nlohmann_json)
+
+mimicpool_test(cli_tests trainer/cli_test.cc trainer/policy_spec_test.cc trainer/play_cli_test.cc)
 target_link_libraries(cli_tests PRIVATE mimicpool_motion_io mimicpool_deploy nlohmann_json::nlohmann_json)
 
 # Includes point one way (docs/architecture.md's layers).
@@ -57,7 +69,8 @@ set(fuzz_srcs_config ${CMAKE_SOURCE_DIR}/trainer/train_config.cc)
 set(fuzz_libs_dataset mimicpool_motion_io)
 set(fuzz_libs_policy_json mimicpool_deploy)
 set(fuzz_libs_bvh mimicpool_motion)
-foreach(t g1_csv config dataset policy_json bvh)
+set(fuzz_libs_twist_mimic mimicpool_deploy)
+foreach(t g1_csv config dataset policy_json bvh twist_mimic)
   if(MIMICPOOL_LIBFUZZER)
     add_executable(${t}_fuzz fuzz/${t}_fuzz.cc ${fuzz_srcs_${t}})
     target_link_options(${t}_fuzz PRIVATE -fsanitize=fuzzer)
@@ -68,6 +81,11 @@ foreach(t g1_csv config dataset policy_json bvh)
   endif()
   target_link_libraries(${t}_fuzz PRIVATE ${fuzz_libs_${t}} mimicpool_test_util)
 endforeach()
+
+# ONNX export (scripts/export_onnx.py): tiny policies trained and exported by the binary, the ONNX graph checked
+# and evaluated with numpy against TorchScript; mismatched or damaged inputs refused. Debian python3-onnx, -torch.
+add_test(NAME Onnx.ExportMatchesTorchScript
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/trainer/onnx_test.py $<TARGET_FILE:mimicpool> ${CMAKE_SOURCE_DIR})
 
 # Fault injection: a full disk (LD_PRELOAD shim), damaged and mismatched checkpoints.
 add_library(mimicpool_enospc_shim SHARED fault/enospc_shim.c)

@@ -6,8 +6,24 @@ find_library(GLOO_LIBRARY gloo REQUIRED)
 find_path(GLOO_INCLUDE_DIR gloo/algorithm.h REQUIRED)
 
 # trainer/deploy: torch-free reading of what an exported policy expects (policy.json).
-add_library(mimicpool_deploy deploy/policy_spec.cc)
-target_link_libraries(mimicpool_deploy PUBLIC mimicpool_common PRIVATE nlohmann_json::nlohmann_json mimicpool_warnings)
+# and TWIST's reference format.
+add_library(mimicpool_deploy deploy/policy_spec.cc deploy/twist_mimic.cc)
+target_link_libraries(mimicpool_deploy PUBLIC mimicpool_common mujoco_lib PRIVATE nlohmann_json::nlohmann_json mimicpool_warnings)
+
+# trainer/deploy: the deployment runtime (an exported student as a controller: TorchScript + MuJoCo's math,
+# no env pool, PPO or training code).
+add_library(mimicpool_runtime deploy/policy_runtime.cc)
+target_link_libraries(mimicpool_runtime PUBLIC mimicpool_deploy PRIVATE ${TORCH_LIBRARIES} mimicpool_warnings)
+target_include_directories(mimicpool_runtime SYSTEM PRIVATE ${TORCH_INCLUDE_DIRS})
+
+# `serve` and `stream`: the runtime on MuJoCo behind Redis (hiredis, Debian libhiredis-dev).
+find_library(HIREDIS_LIBRARY hiredis REQUIRED)
+find_path(HIREDIS_INCLUDE_DIR hiredis/hiredis.h REQUIRED)
+add_library(mimicpool_serve deploy/serve.cc deploy/redis_link.cc deploy/bench_deploy.cc)
+target_include_directories(mimicpool_serve PRIVATE ${HIREDIS_INCLUDE_DIR})
+target_link_libraries(mimicpool_serve
+  PUBLIC mimicpool_runtime mimicpool_tasks mimicpool_motion
+  PRIVATE ${HIREDIS_LIBRARY} nlohmann_json::nlohmann_json mimicpool_warnings)
 
 add_library(mimicpool_trainer
   train_config.cc
@@ -22,6 +38,7 @@ add_library(mimicpool_trainer
   torch/export.cc
   torch/clip_player.cc
   torch/eval.cc
+  torch/play.cc
   torch/clean.cc
   torch/bench.cc
   torch/bench_dist.cc
@@ -30,7 +47,7 @@ add_library(mimicpool_trainer
 set_source_files_properties(torch/distributed.cc PROPERTIES COMPILE_DEFINITIONS USE_C10D_GLOO)
 target_link_libraries(mimicpool_trainer
   PUBLIC mimicpool_tasks mimicpool_deploy
-  PRIVATE ${TORCH_LIBRARIES} ${GLOO_LIBRARY} nlohmann_json::nlohmann_json mimicpool_warnings)
+  PRIVATE mimicpool_render ${TORCH_LIBRARIES} ${GLOO_LIBRARY} nlohmann_json::nlohmann_json mimicpool_warnings)
 # Torch's own headers warn under -Wextra; they are third-party.
 target_include_directories(mimicpool_trainer SYSTEM PRIVATE ${TORCH_INCLUDE_DIRS})
 
@@ -40,9 +57,10 @@ add_library(mimicpool_cli
   cli/motion_cli.cc
   cli/retarget_cli.cc
   cli/env_cli.cc
-  cli/trainer_cli.cc)
+  cli/trainer_cli.cc
+  cli/deploy_cli.cc)
 target_link_libraries(mimicpool_cli
-  PUBLIC mimicpool_trainer mimicpool_tasks mimicpool_motion mimicpool_robot CLI11::CLI11
+  PUBLIC mimicpool_trainer mimicpool_serve mimicpool_tasks mimicpool_motion mimicpool_robot CLI11::CLI11
   PRIVATE nlohmann_json::nlohmann_json mimicpool_warnings)
 
 add_executable(mimicpool main.cc)

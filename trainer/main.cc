@@ -9,6 +9,7 @@
 #include "envs/common/threads.h"
 #include "envs/mujoco/mj_util.h"
 #include "trainer/cli/commands.h"
+#include "trainer/cli/deploy_cli.h"
 #include "trainer/cli/env_cli.h"
 #include "trainer/cli/motion_cli.h"
 #include "trainer/cli/robot_cli.h"
@@ -36,6 +37,7 @@ int main(int argc, char** argv) {
   AddMotionCommands(app, *bench, commands);
   AddEnvCommands(app, *bench, commands);
   AddTrainerCommands(app, *bench, commands);
+  AddDeployCommands(app, *bench, commands);
 
   try {
     app.parse(argc, argv);

@@ -40,8 +40,25 @@ struct EvalOptions {
   std::string out_dir;                  // default: beside the policy
   int num_envs = 0;                     // 0: one per clip up to 64
   std::string label;                    // row name in the printed table
+  std::string robot_config;             // run on this robot instead of the trained one (sim2sim)
 };
 int Evaluate(const EvalOptions& options);
+
+// `mimicpool play`: one clip played as eval plays it, drawn offscreen (robot, reference ghost, overlay).
+struct PlayOptions {
+  std::string policy;                // RUN_DIR or policy.pt
+  std::vector<std::string> motions;  // datasets
+  std::string clip;                  // the clip's name (any split)
+  bool dr = false;
+  std::string video;                                      // out.mp4 (H.264 through the ffmpeg program); "" = none
+  int width = 960, height = 540;                          // pixels (even, for the video)
+  double fps = 50;                                        // video rate: every round(control rate / fps)-th control step
+  std::string sheet;                                      // out.png: frames evenly over the rollout, tiled; "" = none
+  int frames = 0;                                         // frames of the sheet (0: 6)
+  double distance = 3.0, azimuth = 135, elevation = -15;  // the following camera (m, deg, deg)
+  std::string robot_config;                               // run on this robot instead of the trained one (sim2sim)
+};
+int Play(const PlayOptions& options);
 
 // H2O's sim-to-data filter.
 struct CleanOptions {

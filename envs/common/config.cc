@@ -188,6 +188,12 @@ ConfigSection Config::Section(const std::string& name) const { return Root().Sub
 
 bool Config::HasSection(const std::string& name) const { return Root().HasSub(name); }
 
+void Config::ReplaceSection(const std::string& name, const Config& from) {
+  const toml::table* t = (*from.state_->table)[name].as_table();
+  if (!t) throw Error(from.source() + ": has no [" + name + "] table");
+  state_->table->insert_or_assign(name, *t);
+}
+
 void Config::CheckAllUsed(const std::vector<std::string>& other_sections) const {
   std::vector<std::string> all, unused;
   CollectUnused(*state_->table, "", state_->used, &all);

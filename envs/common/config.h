@@ -34,6 +34,9 @@ class Config {
   void ApplyOverride(const std::string& assignment);
   void ApplyOverrides(const std::vector<std::string>& assignments);
 
+  // Replaces the top-level table `name` with `from`'s (copied; absent in `from`: an Error naming its source).
+  void ReplaceSection(const std::string& name, const Config& from);
+
   ConfigSection Root() const;
   ConfigSection Section(const std::string& name) const;
   bool HasSection(const std::string& name) const;

@@ -1,5 +1,7 @@
 #include "envs/robot/robot_config.h"
 
+#include <filesystem>
+
 #include "envs/common/error.h"
 #include "envs/common/files.h"
 
@@ -61,6 +63,18 @@ RobotConfig LoadRobotConfig(const std::string& path, const std::vector<std::stri
   RobotConfig c = ParseRobotConfig(config);
   config.CheckAllUsed();
   return c;
+}
+
+void ReplaceRobotSection(Config* config, const std::string& path) {
+  const Config robot = Config::Load(ResolveDataPath(path));
+  const RobotConfig parsed = ParseRobotConfig(robot);  // checks it, and resolves the MJCF against its file
+  config->ReplaceSection("robot", robot);
+  std::string quoted = "\"";
+  for (char c : std::filesystem::absolute(parsed.mjcf_path).string()) {
+    if (c == '"' || c == '\\') quoted += '\\';
+    quoted += c;
+  }
+  config->ApplyOverride("robot.mjcf=" + quoted + "\"");
 }
 
 }  // namespace mimicpool

@@ -49,6 +49,10 @@ RobotConfig ParseRobotConfig(const Config& config);
 // Loads configs/robots/g1.toml (or `path`), applies `overrides`, parses, and rejects unknown keys.
 RobotConfig LoadRobotConfig(const std::string& path, const std::vector<std::string>& overrides = {});
 
+// Puts the [robot] table of the robot config file at `path` (its base chain resolved, its MJCF path made
+// absolute) in place of `config`'s: a policy trained on one model, run on another (sim2sim).
+void ReplaceRobotSection(Config* config, const std::string& path);
+
 // The shipped default robot config.
 constexpr const char* kDefaultRobotConfig = "configs/robots/g1.toml";
 

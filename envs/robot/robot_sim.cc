@@ -71,6 +71,27 @@ bool RobotSim::Step(const std::vector<double>& action, const double* torque_nois
   return true;
 }
 
+void RobotSim::StartAt(const double root_pos[3], const double root_quat[4], const double root_lin_vel_w[3],
+                       const double root_ang_vel_w[3], const std::vector<double>& q, const std::vector<double>& qd,
+                       const std::function<double()>* joint_noise) {
+  mjData* d = data_.get();
+  mj_resetData(model_, d);
+  for (int k = 0; k < 3; ++k) d->qpos[root_qpos_ + k] = root_pos[k];
+  for (int k = 0; k < 4; ++k) d->qpos[root_qpos_ + 3 + k] = root_quat[k];
+  // Free joint: linear velocity in the world frame, angular velocity in the body frame.
+  for (int k = 0; k < 3; ++k) d->qvel[root_dof_ + k] = root_lin_vel_w[k];
+  quat::RotateInverse(root_quat, root_ang_vel_w, d->qvel + root_dof_ + 3);
+  const RobotConfig& rc = robot_.config();
+  for (int j = 0; j < robot_.num_joints(); ++j) {
+    const bool fixed = fixed_[j] != 0;
+    const double noise = fixed || !joint_noise ? 0.0 : (*joint_noise)();
+    const double angle = fixed ? rc.default_pose[j] : q[j] + noise;
+    d->qpos[robot_.qpos_adr()[j]] = std::clamp(angle, robot_.range_low()[j], robot_.range_high()[j]);
+    d->qvel[robot_.dof_adr()[j]] = fixed ? 0.0 : qd[j];
+  }
+  FinishReset();
+}
+
 void RobotSim::FinishReset() {
   mjData* d = data_.get();
   // No foot starts inside the floor.

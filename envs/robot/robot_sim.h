@@ -4,6 +4,7 @@
 #pragma once
 
 #include <cstdint>
+#include <functional>
 #include <vector>
 
 #include "envs/mujoco/mj_util.h"
@@ -64,6 +65,13 @@ class RobotSim {
   // The action history, newest first (saved and restored for exact resume).
   std::vector<std::vector<double>>& past_actions() { return past_actions_; }
 
+  // A new episode at a reference state: root position and orientation (w first), root linear and angular
+  // velocity (world frame), joint angles clamped to their ranges and velocities, fixed joints at the default
+  // pose and at rest; `joint_noise` (nullable) is drawn once per other joint, in order, and added to its
+  // angle. Then FinishReset.
+  void StartAt(const double root_pos[3], const double root_quat[4], const double root_lin_vel_w[3],
+               const double root_ang_vel_w[3], const std::vector<double>& q, const std::vector<double>& qd,
+               const std::function<double()>* joint_noise);
   // After the caller has set qpos/qvel of a new episode: no foot inside the floor, mj_forward, warnings
   // cleared, action history zeroed. Throws when MuJoCo rejects the state.
   void FinishReset();

@@ -40,6 +40,13 @@ class TaskEnv : public Env {
   long physics_resets() const { return physics_resets_; }
   // Tasks that play reference clips: the next episode plays `clip` from `start_time` (s). Others throw.
   virtual void QueueClip(int clip, double start_time);
+  // What `mimicpool play` draws after a step: the robot's simulation now (the env's own model copy when
+  // randomisation writes model fields; null for an env without one) and, for tasks that play reference
+  // clips, the reference pose at the episode's current time as a full qpos of that model (nq values;
+  // false for other tasks). Read between steps only.
+  virtual const mjModel* model() const { return nullptr; }
+  virtual const mjData* data() const { return nullptr; }
+  virtual bool ReferenceQpos(std::vector<double>* qpos) const { return false; }
 
  protected:
   StepTimes times_;

@@ -67,11 +67,40 @@ void AddTrainerCommands(CLI::App& app, CLI::App& bench, Commands& commands) {
   c->add_option("--out", eval->out_dir, "where eval.csv and eval.json go (default: beside the policy)");
   c->add_option("--envs", eval->num_envs, "parallel envs (default: one per clip, at most 64)");
   c->add_option("--label", eval->label, "row name in the printed table");
+  c->add_option("--robot", eval->robot_config,
+                "robot config to run the policy on instead of the one it was trained on (sim2sim), e.g. "
+                "configs/robots/g1_reference.toml; what differs is printed, mismatched joints are refused");
   commands.push_back({c, [eval, dr] {
                         if (*dr != "on" && *dr != "off")
                           throw Error("eval --dr: expected on or off, got '" + *dr + "'");
                         eval->dr = *dr == "on";
                         return Evaluate(*eval);
+                      }});
+
+  auto play = std::make_shared<PlayOptions>();
+  auto play_dr = std::make_shared<std::string>("off");
+  c = app.add_subcommand("play", "play one clip as eval does and render it offscreen: MP4 video and/or contact sheet");
+  c->add_option("--policy", play->policy, "a run directory or an exported policy.pt")->required();
+  c->add_option("--motions", play->motions, "motion datasets (.h5)")->required();
+  c->add_option("--clip", play->clip, "the clip's name (`motion info` lists them)")->required();
+  c->add_option("--dr", *play_dr, "domain randomisation during the rollout: off or on")->capture_default_str();
+  c->add_option("--video", play->video, "write an H.264 MP4 here (needs the ffmpeg program)");
+  c->add_option("--width", play->width, "image width in pixels (even)")->capture_default_str();
+  c->add_option("--height", play->height, "image height in pixels (even)")->capture_default_str();
+  c->add_option("--fps", play->fps, "video frame rate: the control rate (50 Hz) or a whole fraction of it")
+      ->capture_default_str();
+  c->add_option("--sheet", play->sheet, "write a PNG contact sheet here: --frames frames tiled");
+  c->add_option("--frames", play->frames, "frames of the contact sheet, evenly over the rollout (default 6)");
+  c->add_option("--distance", play->distance, "camera distance (m)")->capture_default_str();
+  c->add_option("--azimuth", play->azimuth, "camera azimuth (deg)")->capture_default_str();
+  c->add_option("--elevation", play->elevation, "camera elevation (deg, negative looks down)")->capture_default_str();
+  c->add_option("--robot", play->robot_config,
+                "robot config to run the policy on instead of the trained one (sim2sim)");
+  commands.push_back({c, [play, play_dr] {
+                        if (*play_dr != "on" && *play_dr != "off")
+                          throw Error("play --dr: expected on or off, got '" + *play_dr + "'");
+                        play->dr = *play_dr == "on";
+                        return Play(*play);
                       }});
 
   auto exp = std::make_shared<ExportOptions>();

@@ -1,5 +1,6 @@
 #include "trainer/deploy/policy_spec.h"
 
+#include <algorithm>
 #include <cmath>
 #include <nlohmann/json.hpp>
 
@@ -89,6 +90,17 @@ PolicySpec ParsePolicySpec(const std::string& text, const std::string& source) {
   const size_t n = s.joint_names.size();
   s.default_pose = Numbers(j, "default_pose", n, source);
   s.action_scale = Number(j, "action_scale", source, true);
+  if (j.contains("action_clip")) s.action_clip = Number(j, "action_clip", source, true);
+  if (j.contains("fixed_joints")) {
+    const json& fixed = Field(j, "fixed_joints", json::value_t::array, "an array of joint names", source);
+    for (size_t i = 0; i < fixed.size(); ++i) {
+      const std::string name = fixed[i].is_string() ? fixed[i].get<std::string>() : "";
+      if (std::find(s.joint_names.begin(), s.joint_names.end(), name) == s.joint_names.end())
+        throw Error(source + ": fixed_joints[" + std::to_string(i) + "] must name a joint of joint_names, got " +
+                    fixed[i].dump());
+      s.fixed_joints.push_back(name);
+    }
+  }
   s.kp = Numbers(j, "kp", n, source);
   s.kd = Numbers(j, "kd", n, source);
   s.torque_limit = Numbers(j, "torque_limit", n, source);
@@ -130,6 +142,12 @@ PolicySpec ParsePolicySpec(const std::string& text, const std::string& source) {
                   s.module_checksum.substr(0, 40) + "'");
   }
   return s;
+}
+
+int PolicySpec::Offset(const std::string& term) const {
+  for (const PolicyObsTerm& t : obs_terms)
+    if (t.name == term) return t.offset;
+  return -1;
 }
 
 PolicySpec ReadPolicySpec(const std::string& path) { return ParsePolicySpec(ReadText(path), path); }

@@ -20,11 +20,14 @@ struct PolicySpec {
   std::vector<std::string> joint_names;
   std::vector<double> default_pose;  // rad, robot joint order
   double action_scale = 0;
+  double action_clip = 0;                    // actions are clipped to +-action_clip (policy units); 0 = no clip
+  std::vector<std::string> fixed_joints;     // held at the default pose: their actions are zeroed
   std::vector<double> kp, kd, torque_limit;  // N m/rad, N m s/rad, N m; one per joint
   double control_period_s = 0, physics_timestep_s = 0;
   std::string quaternion_convention;  // "wxyz" (MuJoCo's, w first)
   int obs_dim = 0;                    // floats the module reads per row
   std::vector<PolicyObsTerm> obs_terms;
+  int Offset(const std::string& term) const;  // -1 if absent
   std::string config_toml;      // the resolved training config (rebuilds the task)
   std::string module_checksum;  // FNV-1a 64 of the module's bytes (hex); "" in files of older exports
 };

@@ -7,6 +7,7 @@
 #include "envs/common/checksum.h"
 #include "envs/common/error.h"
 #include "envs/common/files.h"
+#include "envs/robot/robot_compare.h"
 #include "motion_data/motion_library.h"
 #include "trainer/deploy/policy_spec.h"
 #include "trainer/torch/export.h"
@@ -48,9 +49,10 @@ PlayablePolicy LoadPlayablePolicy(const std::string& path) {
 std::shared_ptr<Task> EvalTask(const std::string& config_text, const std::string& source,
                                const std::optional<std::vector<std::string>>& datasets,
                                const std::optional<std::vector<std::string>>& splits, bool dr,
-                               const std::vector<std::string>& overrides) {
+                               const std::vector<std::string>& overrides, const std::string& robot_config) {
   Config cfg = Config::FromString(config_text, source + " (training config)");
   cfg.ApplyOverrides(overrides);
+  if (!robot_config.empty()) SwitchRobot(&cfg, robot_config, source);
   TaskOptions o;
   o.evaluation = true;
   o.randomize = dr;

@@ -35,11 +35,13 @@ PlayablePolicy LoadPlayablePolicy(const std::string& path);
 // The policy's training task in evaluation mode on `datasets` (all clips of `splits`; empty = every split;
 // nullopt = the config's). Without `dr`, domain randomisation and observation noise are off, so every clip's
 // result depends on the clip and the policy only. `overrides` (KEY=VALUE) are applied to the config first.
+// With `robot_config` (a robot config file), the policy runs on that robot instead of the one it was
+// trained on (sim2sim): what differs is printed, and joints that do not match are an Error.
 // The task must play reference clips (Task::motions()).
 std::shared_ptr<Task> EvalTask(const std::string& config_text, const std::string& source,
                                const std::optional<std::vector<std::string>>& datasets,
                                const std::optional<std::vector<std::string>>& splits, bool dr,
-                               const std::vector<std::string>& overrides = {});
+                               const std::vector<std::string>& overrides = {}, const std::string& robot_config = "");
 
 // Plays `clips` on up to `num_envs` envs; `on_result` sees each clip as it finishes (completion order).
 // Returns the results sorted by clip. Checks that the module fits the task's group and action sizes.

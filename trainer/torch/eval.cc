@@ -43,9 +43,9 @@ int Evaluate(const EvalOptions& o) {
   std::string out_dir = o.out_dir;
   if (out_dir.empty()) out_dir = policy.run_dir.empty() ? fs::path(o.policy).parent_path().string() : policy.run_dir;
   if (out_dir.empty()) out_dir = ".";
-  const std::shared_ptr<Task> task =
-      EvalTask(policy.config_text, policy.source, o.motions,
-               o.split.empty() ? std::vector<std::string>{} : std::vector<std::string>{o.split}, o.dr);
+  const std::shared_ptr<Task> task = EvalTask(
+      policy.config_text, policy.source, o.motions,
+      o.split.empty() ? std::vector<std::string>{} : std::vector<std::string>{o.split}, o.dr, {}, o.robot_config);
   const MotionLibrary& lib = *task->motions();
   const int clips = lib.num_clips();
   std::vector<int> all_clips(clips);
@@ -94,6 +94,7 @@ int Evaluate(const EvalOptions& o) {
   summary["motions"] = o.motions;
   summary["split"] = o.split.empty() ? "all" : o.split;
   summary["domain_randomization"] = o.dr;
+  summary["robot"] = o.robot_config.empty() ? "as trained" : o.robot_config;
   const SetMetrics a = all.Summary(), s = ok.Summary();
   summary["all"] = SetJson(a);
   summary["successful"] = SetJson(s);

@@ -92,14 +92,7 @@ LoadedPolicy LoadRunPolicy(const std::string& run_dir) {
   const std::string bytes = ReadCheckpointFile(ckpt);
   try {
     ar.load_from(bytes.data(), bytes.size());
-    torch::serialize::InputArchive m;
-    ar.read("model", m);
-    if (const std::string mismatch = ModuleArchiveMismatch(m, *p.model); !mismatch.empty()) {
-      const std::string diff = SavedConfigDifferences(ar, p.setup.config.Dump());
-      throw Error(ckpt + ": its networks do not fit " + cfg + " (" + mismatch + ")" +
-                  (diff.empty() ? "" : "; it was written for another config: " + diff));
-    }
-    p.model->load(m);
+    LoadModuleChecked(ar, *p.model, p.setup.config.Dump(), ckpt + ": its networks do not fit " + cfg);
     torch::Tensor it;
     ar.read("iteration", it);
     p.iteration = static_cast<int>(it.item<int64_t>());

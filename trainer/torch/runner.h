@@ -51,16 +51,12 @@ LoadedPolicy LoadRunPolicy(const std::string& run_dir);
 // reader does not check tensor bytes). Writing is atomic; reading accepts headerless files of older runs.
 void WriteCheckpointFile(const std::string& path, const std::string& archive_bytes);
 std::string ReadCheckpointFile(const std::string& path);
-// The settings that differ between two configs' dumps ("network.actor_hidden = [64] there, [512] here; ..."),
-// at most `max` of them; "" when they are the same.
-std::string ConfigDifferences(const std::string& there, const std::string& here, int max = 6);
-// The first parameter or buffer of `model` that `archive` (a saved module) lacks or holds with another shape
-// ("actor.0.weight: [64, 358] in the checkpoint, [32, 358] here"), "" if every one fits. Module::load
-// itself would silently take the archive's shapes.
-std::string ModuleArchiveMismatch(torch::serialize::InputArchive& archive, torch::nn::Module& model,
-                                  const std::string& prefix = "");
-// ConfigDifferences between the config a checkpoint archive was saved with and `here`; "" if it holds none.
-std::string SavedConfigDifferences(torch::serialize::InputArchive& checkpoint, const std::string& here);
+// Reads the checkpoint archive's "model" into `model` after checking that every parameter and buffer fits
+// (Module::load itself would silently take the archive's shapes). A misfit is an Error: `what`, the first
+// tensor that differs ("actor.0.weight: [64, 358] in the checkpoint, [32, 358] here") and the settings in
+// which the checkpoint's saved config differs from `here_config`.
+void LoadModuleChecked(torch::serialize::InputArchive& checkpoint, torch::nn::Module& model,
+                       const std::string& here_config, const std::string& what);
 
 // Optional distillation: a frozen teacher labels each state with its action distribution.
 struct Distillation {

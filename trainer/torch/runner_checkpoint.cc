@@ -78,9 +78,9 @@ int Rank(const std::string& key) {
   return 1;
 }
 
-}  // namespace
-
-std::string ConfigDifferences(const std::string& there, const std::string& here, int max) {
+// The settings that differ between two configs' dumps ("network.actor_hidden = [64] there, [512] here; ..."),
+// at most `max` of them; "" when they are the same.
+std::string ConfigDifferences(const std::string& there, const std::string& here, int max = 6) {
   const auto a = DumpEntries(there), b = DumpEntries(here);
   std::vector<std::pair<int, std::string>> lines;
   for (const auto& [k, v] : a) {
@@ -97,8 +97,10 @@ std::string ConfigDifferences(const std::string& there, const std::string& here,
   return out;
 }
 
+// The first parameter or buffer of `model` that `archive` (a saved module) lacks or holds with another shape,
+// "" if every one fits.
 std::string ModuleArchiveMismatch(torch::serialize::InputArchive& archive, torch::nn::Module& model,
-                                  const std::string& prefix) {
+                                  const std::string& prefix = "") {
   auto shape = [](const torch::Tensor& t) {
     std::string s = "[";
     for (int64_t i = 0; i < t.dim(); ++i) s += (i ? ", " : "") + std::to_string(t.size(i));
@@ -123,9 +125,19 @@ std::string ModuleArchiveMismatch(torch::serialize::InputArchive& archive, torch
   return "";
 }
 
-std::string SavedConfigDifferences(torch::serialize::InputArchive& checkpoint, const std::string& here) {
-  torch::Tensor saved;
-  return checkpoint.try_read("config", saved) ? ConfigDifferences(TensorBytes(saved), here) : "";
+}  // namespace
+
+void LoadModuleChecked(torch::serialize::InputArchive& checkpoint, torch::nn::Module& model,
+                       const std::string& here_config, const std::string& what) {
+  torch::serialize::InputArchive m;
+  checkpoint.read("model", m);
+  if (const std::string mismatch = ModuleArchiveMismatch(m, model); !mismatch.empty()) {
+    torch::Tensor saved;
+    const std::string diff =
+        checkpoint.try_read("config", saved) ? ConfigDifferences(TensorBytes(saved), here_config) : "";
+    throw Error(what + " (" + mismatch + ")" + (diff.empty() ? "" : "; it was written for another config: " + diff));
+  }
+  model.load(m);
 }
 
 void WriteCheckpointFile(const std::string& path, const std::string& archive_bytes) {
@@ -224,14 +236,8 @@ int Runner::LoadCheckpoint() {
   try {
     torch::serialize::InputArchive ar;
     ar.load_from(bytes.data(), bytes.size());
-    torch::serialize::InputArchive m, opt;
-    ar.read("model", m);
-    if (const std::string mismatch = ModuleArchiveMismatch(m, *model_); !mismatch.empty()) {
-      const std::string diff = SavedConfigDifferences(ar, setup_.config.Dump());
-      throw Error("its networks do not fit this run's (" + mismatch + ")" +
-                  (diff.empty() ? "" : "; it was written for another config: " + diff));
-    }
-    model_->load(m);
+    torch::serialize::InputArchive opt;
+    LoadModuleChecked(ar, *model_, setup_.config.Dump(), "its networks do not fit this run's");
     ar.read("optimizer", opt);
     ppo_->optimizer().load(opt);
     // A fresh tensor per entry: read() into a defined tensor would try to resize its storage.

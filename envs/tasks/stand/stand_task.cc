@@ -113,6 +113,8 @@ class StandEnv : public TaskEnv {
     src_ = {&cfg_.robot, &state_, &action_};
     shared_->randomizer->InitPushes(rng_, cfg_.robot.control_dt(), &pushes_);
   }
+  const mjModel* model() const override { return sim_.model(); }
+  const mjData* data() const override { return sim_.data(); }
   void Reset(const StepSlot& slot) override {
     StartEpisode();
     *slot.reward = 0;

@@ -3,26 +3,20 @@
 #include <cmath>
 
 #include "envs/mujoco/quat.h"
+#include "envs/tasks/tracking/reference_frame.h"
 #include "motion_data/motion_library.h"
 
 namespace mimicpool {
 namespace {
 
-double WrapAngle(double a) { return std::atan2(std::sin(a), std::cos(a)); }
-
-// One reference frame as the policy sees it, relative to the robot's heading.
+// One reference frame as the policy sees it, relative to the robot's heading (reference_frame.h).
 void PutReferenceFrame(const ReferenceState& r, const TrackedState& s, bool key_points, ObsOut& out) {
   double rpy[3];
   quat::ToRollPitchYaw(r.root_quat, rpy);
-  out.Put(r.root_pos[2]);
-  out.Put(rpy[0]);
-  out.Put(rpy[1]);
-  out.Put(WrapAngle(rpy[2] - s.rpy[2]));  // heading relative to the robot's
-  for (int i = 0; i < 3; ++i) out.Put(r.lin_vel_b[i]);
   // Yaw rate: the world z component of the angular velocity.
   double ang_w[3];
   mju_rotVecQuat(ang_w, r.ang_vel_b, r.root_quat);
-  out.Put(ang_w[2]);
+  PutReferenceRoot(r.root_pos[2], rpy, s.rpy[2], r.lin_vel_b, ang_w[2], out);
   for (double q : r.q) out.Put(q);
   if (key_points)
     for (double p : r.point_rel) out.Put(p);
@@ -82,8 +76,8 @@ using Term = ObsTermWriter<ObsSource>;
 
 }  // namespace
 
-int FutureFrameDim(int num_joints, int num_points) { return 1 + 2 + 1 + 3 + 1 + num_joints + 3 * num_points; }
-int NextFrameDim(int num_joints) { return 1 + 2 + 1 + 3 + 1 + num_joints; }
+int FutureFrameDim(int num_joints, int num_points) { return kReferenceRootDim + num_joints + 3 * num_points; }
+int NextFrameDim(int num_joints) { return kReferenceRootDim + num_joints; }
 
 TrackingObs MakeTrackingObs(const TrackingConfig& config, int num_points, int dr_dim) {
   const int nj = config.robot.num_joints();

@@ -175,6 +175,15 @@ const ReferenceState& TrackingEnv::ReadReference(double t, ReferenceState* r, un
   return *r;
 }
 
+bool TrackingEnv::ReferenceQpos(std::vector<double>* qpos) const {
+  const mjModel* m = sim_.model();
+  qpos->assign(m->qpos0, m->qpos0 + m->nq);  // joints outside the robot's list keep their rest pose
+  for (int k = 0; k < 3; ++k) (*qpos)[sim_.root_qpos() + k] = ref_.root_pos[k];
+  for (int k = 0; k < 4; ++k) (*qpos)[sim_.root_qpos() + 3 + k] = ref_.root_quat[k];
+  for (int j = 0; j < robot_.num_joints(); ++j) (*qpos)[robot_.qpos_adr()[j]] = ref_.q[j];
+  return true;
+}
+
 void TrackingEnv::StartEpisode() {
   MotionLibrary& lib = *shared_->motions;
   const bool eval = cfg_.eval_mode();
@@ -197,25 +206,13 @@ void TrackingEnv::StartEpisode() {
   shared_->randomizer->Apply(dr_, sim_.own_model(), &sim_.gains());
   sim_.set_delay_substeps(dr_.delay_substeps);
 
-  mjData* d = sim_.data();
-  const int root_q = sim_.root_qpos(), root_v = sim_.root_dof();
-  mj_resetData(sim_.model(), d);
   ReadReference(time_, &ref_, kAllFields);
-  const int nj = robot_.num_joints();
-  for (int k = 0; k < 3; ++k) d->qpos[root_q + k] = frame_.root_pos[k];
-  d->qpos[root_q + 2] += eval ? 0.0 : cfg_.rsi_height_offset;
-  for (int k = 0; k < 4; ++k) d->qpos[root_q + 3 + k] = frame_.root_quat[k];
-  // Free joint: linear velocity in the world frame, angular velocity in the body frame.
-  for (int k = 0; k < 3; ++k) d->qvel[root_v + k] = frame_.root_lin_vel_w[k];
-  quat::RotateInverse(frame_.root_quat, frame_.root_ang_vel_w, d->qvel + root_v + 3);
-  for (int j = 0; j < nj; ++j) {
-    const bool fixed = sim_.fixed(j);
-    const double noise = eval || fixed ? 0.0 : Noise(cfg_.rsi_joint_noise);
-    const double q = fixed ? cfg_.robot.default_pose[j] : frame_.joint_pos[j] + noise;
-    d->qpos[robot_.qpos_adr()[j]] = std::clamp(q, robot_.range_low()[j], robot_.range_high()[j]);
-    d->qvel[robot_.dof_adr()[j]] = fixed ? 0.0 : frame_.joint_vel[j];
-  }
-  sim_.FinishReset();
+  double root_pos[3] = {frame_.root_pos[0], frame_.root_pos[1], frame_.root_pos[2]};
+  root_pos[2] += eval ? 0.0 : cfg_.rsi_height_offset;
+  const std::function<double()> joint_noise = [this] { return Noise(cfg_.rsi_joint_noise); };
+  sim_.StartAt(root_pos, frame_.root_quat, frame_.root_lin_vel_w, frame_.root_ang_vel_w, frame_.joint_pos,
+               frame_.joint_vel, eval ? nullptr : &joint_noise);
+  mjData* d = sim_.data();
 
   std::fill(state_.action.begin(), state_.action.end(), 0.0);
   std::fill(state_.action_prev.begin(), state_.action_prev.end(), 0.0);

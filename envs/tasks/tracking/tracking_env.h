@@ -59,8 +59,10 @@ class TrackingEnv : public TaskEnv {
   }
   int clip() const { return clip_; }
   double clip_time() const { return time_; }
-  const mjData* data() const { return sim_.data(); }
-  const mjModel* model() const { return sim_.model(); }
+  const mjData* data() const override { return sim_.data(); }
+  const mjModel* model() const override { return sim_.model(); }
+  // The reference root pose and joint angles at clip_time() (what the last step was rewarded against).
+  bool ReferenceQpos(std::vector<double>* qpos) const override;
   const DrSample& dr() const { return dr_; }
   const TrackedState& state() const { return state_; }
   const ReferenceState& reference() const { return ref_; }

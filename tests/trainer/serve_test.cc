@@ -1,0 +1,212 @@
+// `mimicpool serve` and `stream` through the binary, against a real redis-server on loopback started by the
+// fixture: the file mode scores a clip as eval does, a stream in TWIST's format is tracked, and bad values
+// or a stopped stream give warnings and the default pose, never a crash. Also sim2sim's robot check.
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <thread>
+
+#include "envs/common/files.h"
+#include "test_util.h"
+
+namespace fs = std::filesystem;
+
+namespace mimicpool {
+namespace {
+
+using ::mimicpool::testing::RunCommand;
+
+std::string Bin() { return MIMICPOOL_BINARY; }
+
+class Serve : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    root_ = ::mimicpool::testing::FreshSuiteDir("serve");
+    dataset_ = root_ + "/motions.h5";
+    std::string out;
+    const std::string data = "'motion.datasets=[\"" + dataset_ + "\"]' ppo.num_envs=8 ppo.steps_per_env=8";
+    ASSERT_EQ(RunCommand(Bin() + " motion synth --clips-per-kind 1 --out " + dataset_, &out), 0) << out;
+    ASSERT_EQ(RunCommand(Bin() + " train --config " + ResolveDataPath("tests/testdata/teacher_smoke.toml") +
+                             " --runs-root " + root_ + " --run teacher run.iterations=1 " + data,
+                         &out),
+              0)
+        << out;
+    ASSERT_EQ(RunCommand(Bin() + " distill --teacher " + root_ + "/teacher --config " +
+                             ResolveDataPath("tests/testdata/student_smoke.toml") + " --method rlkl --runs-root " +
+                             root_ + " --run student run.iterations=1 " + data,
+                         &out),
+              0)
+        << out;
+    ASSERT_EQ(RunCommand(Bin() + " export " + root_ + "/student", &out), 0) << out;
+    ASSERT_EQ(RunCommand(Bin() + " export " + root_ + "/teacher", &out), 0) << out;
+    // The first clip (eval.csv lists clips in library order) and its duration.
+    ASSERT_EQ(RunCommand(Bin() + " eval --policy " + Student() + " --motions " + dataset_ + " --out " + root_ + "/eval",
+                         &out),
+              0)
+        << out;
+    std::istringstream csv(ReadText(root_ + "/eval/eval.csv"));
+    std::string header, row;
+    std::getline(csv, header);
+    std::getline(csv, row);
+    eval_row_ = row;
+    clip_ = row.substr(0, row.find(','));
+    // The clip played by serve from the file (what the stream test compares with, too).
+    ASSERT_EQ(RunCommand(Bin() + " serve --policy " + Student() + " --motions " + dataset_ + " --clip " + clip_ +
+                             " --no-realtime --summary " + root_ + "/file.json --trace " + root_ + "/file.csv",
+                         &out),
+              0)
+        << out;
+    // A Redis server of our own on loopback.
+    port_ = 20000 + getpid() % 20000;
+    ASSERT_EQ(RunCommand("redis-server --port " + std::to_string(port_) +
+                             " --bind 127.0.0.1 --save '' --appendonly no --daemonize yes --dir " + root_ +
+                             " --pidfile " + root_ + "/redis.pid --logfile " + root_ + "/redis.log",
+                         &out),
+              0)
+        << "redis-server (scripts/install_deps.sh installs it): " << out;
+    for (int i = 0; i < 100 && RunCommand(Cli() + " ping", &out) != 0; ++i)
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    ASSERT_NE(out.find("PONG"), std::string::npos) << out;
+  }
+  static void TearDownTestSuite() {
+    std::string out;
+    RunCommand(Cli() + " shutdown nosave", &out);
+    fs::remove_all(root_);
+  }
+  static std::string Student() { return root_ + "/student/policy.pt"; }
+  static std::string Cli() { return "redis-cli -p " + std::to_string(port_); }
+  static std::string Redis() { return "127.0.0.1:" + std::to_string(port_); }
+  static nlohmann::json Summary(const std::string& path) { return nlohmann::json::parse(ReadText(path)); }
+  static std::string root_, dataset_, clip_, eval_row_;
+  static int port_;
+};
+std::string Serve::root_, Serve::dataset_, Serve::clip_, Serve::eval_row_;
+int Serve::port_ = 0;
+
+std::vector<std::string> Split(const std::string& row) {
+  std::vector<std::string> v;
+  std::stringstream ss(row);
+  std::string cell;
+  while (std::getline(ss, cell, ',')) v.push_back(cell);
+  return v;
+}
+
+TEST_F(Serve, FileModeScoresTheClipAsEvalDoes) {
+  const std::string summary = root_ + "/file.json";  // written by SetUpTestSuite's file-mode run
+  const nlohmann::json s = Summary(summary);
+  // eval.csv: clip,split,label,frames,success,fail_frame,fail_time_s,fail_error_m,e_g_mpjpe_mm,e_mpjpe_mm,...
+  const std::vector<std::string> e = Split(eval_row_);
+  ASSERT_GE(e.size(), 10u);
+  EXPECT_EQ(s["success"].get<bool>(), e[4] == "1") << eval_row_;
+  // The same physics and the same observations: the error agrees within 2% (float rounding may grow
+  // over the clip once the robot falls).
+  const double eval_mpjpe = std::stod(e[9]);
+  EXPECT_NEAR(s["e_mpjpe_mm"].get<double>(), eval_mpjpe, 0.02 * eval_mpjpe + 0.5) << eval_row_;
+  EXPECT_GT(s["steps"].get<int>(), 50);
+  EXPECT_NE(ReadText(root_ + "/file.csv").find("step,time_s,status"), std::string::npos);
+}
+
+TEST_F(Serve, TracksAStreamAsTheFileModeDoesAndPublishesTheState) {
+  std::string out;
+  const std::string summary = root_ + "/redis.json";
+  // The publisher (TWIST's high-level server's role) starts after serve, which waits in the default pose.
+  const std::string stream = Bin() + " stream --motions " + dataset_ + " --clip " + clip_ + " --redis " + Redis() +
+                             " --all-joints --delay 0.5 > " + root_ + "/stream.log 2>&1 & echo $! > " + root_ +
+                             "/stream.pid";
+  ASSERT_EQ(RunCommand(Cli() + " del action_mimic_g1 && " + stream, &out), 0) << out;
+  ASSERT_EQ(
+      RunCommand(Bin() + " serve --policy " + Student() + " --redis " + Redis() + " --duration 3 --summary " + summary,
+                 &out),
+      0)
+      << out;
+  const nlohmann::json s = Summary(summary);
+  EXPECT_GT(s["frames_received"].get<int>(), 80) << out;  // 2.5 s of a 50 Hz stream
+  EXPECT_EQ(s["bad_frames"].get<int>(), 0) << out;
+  EXPECT_GT(s["default_pose_steps"].get<int>(), 5) << out;  // before the stream started
+  // The stream carries the clip's frames (all 29 joints): while following it, the joint error is the file
+  // mode's (same policy, same clip) up to the stream's timing (frames skipped or seen twice) and the start
+  // (the default pose instead of the clip's first frame).
+  const double file_err = Summary(root_ + "/file.json")["tracking_joint_error_rad"].get<double>();
+  const double stream_err = s["tracking_joint_error_rad"].get<double>();
+  std::printf("joint error while tracking: file %.4f rad, stream %.4f rad\n", file_err, stream_err);
+  EXPECT_NEAR(stream_err, file_err, 0.3 * file_err + 0.02) << out;
+  ASSERT_EQ(RunCommand(Cli() + " get state_mimicpool_g1", &out), 0);
+  EXPECT_NE(out.find("\"root_quat_wxyz\""), std::string::npos) << out;
+  ASSERT_EQ(RunCommand(Cli() + " get targets_mimicpool_g1", &out), 0);
+  EXPECT_EQ(std::count(out.begin(), out.end(), ','), 28) << out;                    // 29 joint targets
+  RunCommand("kill $(cat " + root_ + "/stream.pid) 2>/dev/null; sleep 0.2", &out);  // the clip may go on
+}
+
+TEST_F(Serve, BadValuesAndAStoppedStreamGiveWarningsAndTheDefaultPoseNeverACrash) {
+  std::string out;
+  std::string good = "[0.75,0,0,0,0,0,0,0";
+  for (int i = 0; i < 25; ++i) good += ",0";
+  good += "]";
+  std::string nan = good;
+  nan.replace(1, 4, "NaN");
+  // Good frames (each differs, as a live stream does), then three bad ones, then silence.
+  // The writer starts once serve publishes (its status key), so that serve sees every value.
+  std::string script =
+      "until [ \"$(" + Cli() + " exists status_mimicpool_g1)\" = 1 ]; do sleep 0.05; done; for i in $(seq 1 20); do " +
+      Cli() + " set action_mimic_g1 \"" + good.substr(0, 5) + "$i" + good.substr(5) +
+      "\" >/dev/null; sleep 0.02; done; " + Cli() + " set action_mimic_g1 '[1,2' >/dev/null; sleep 0.05; " + Cli() +
+      " set action_mimic_g1 '[0.7,0,0]' >/dev/null; sleep 0.05; " + Cli() + " set action_mimic_g1 '" + nan +
+      "' >/dev/null";
+  ASSERT_EQ(RunCommand(Cli() + " del action_mimic_g1 status_mimicpool_g1", &out), 0) << out;
+  const std::string writer = root_ + "/writer.sh";
+  std::ofstream(writer) << script << "\n";
+  const std::string summary = root_ + "/bad.json";
+  ASSERT_EQ(RunCommand("(bash " + writer + " &) ; " + Bin() + " serve --policy " + Student() + " --redis " + Redis() +
+                           " --duration 2.5 --hold 0.3 --summary " + summary + " 2>&1",
+                       &out),
+            0)
+      << out;
+  const nlohmann::json s = Summary(summary);
+  EXPECT_EQ(s["bad_frames"].get<int>(), 3) << out;
+  EXPECT_GE(s["stream_stops"].get<int>(), 1) << out;
+  EXPECT_GT(s["default_pose_steps"].get<int>(), 20) << out;
+  EXPECT_GE(s["frames_received"].get<int>(), 10) << out;
+  EXPECT_NE(out.find("value 0 is NaN"), std::string::npos) << out;
+  EXPECT_NE(out.find("3 values, expected 33"), std::string::npos) << out;
+  EXPECT_NE(out.find("no new frame for"), std::string::npos) << out;
+  // An unreachable server is an error naming it.
+  EXPECT_NE(RunCommand(Bin() + " serve --policy " + Student() + " --redis 127.0.0.1:1 --duration 1", &out), 0);
+  EXPECT_NE(out.find("--redis 127.0.0.1:1: cannot connect"), std::string::npos) << out;
+}
+
+TEST_F(Serve, RefusesATeacherAndARobotWithOtherJoints) {
+  std::string out;
+  EXPECT_NE(
+      RunCommand(Bin() + " serve --policy " + root_ + "/teacher/policy.pt --motions " + dataset_ + " --clip " + clip_,
+                 &out),
+      0);
+  EXPECT_NE(out.find("is not one a deployment can feed"), std::string::npos) << out;
+  // A robot config naming the joints in another order.
+  const nlohmann::json spec = nlohmann::json::parse(ReadText(root_ + "/student/policy.json"));
+  std::vector<std::string> joints = spec["joint_names"];
+  std::swap(joints[0], joints[6]);  // left and right hip pitch: same gains
+  std::ofstream(root_ + "/swapped.toml") << "base = \"" << ResolveDataPath("configs/robots/g1.toml")
+                                         << "\"\n[robot]\njoints = " << nlohmann::json(joints).dump() << "\n";
+  EXPECT_NE(RunCommand(Bin() + " eval --policy " + Student() + " --motions " + dataset_ + " --robot " + root_ +
+                           "/swapped.toml --out " + root_ + "/e2",
+                       &out),
+            0);
+  EXPECT_NE(out.find("cannot run on " + root_ + "/swapped.toml: joint 0 is 'left_hip_pitch_joint'"), std::string::npos)
+      << out;
+  // The same robot by another path: nothing differs, and the result is eval's.
+  ASSERT_EQ(RunCommand(Bin() + " eval --policy " + Student() + " --motions " + dataset_ + " --robot " +
+                           ResolveDataPath("configs/robots/g1.toml") + " --out " + root_ + "/e3",
+                       &out),
+            0)
+      << out;
+  EXPECT_NE(out.find("armature (kg m^2): same"), std::string::npos) << out;
+  EXPECT_EQ(ReadText(root_ + "/e3/eval.csv"), ReadText(root_ + "/eval/eval.csv"));
+}
+
+}  // namespace
+}  // namespace mimicpool

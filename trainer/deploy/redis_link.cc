@@ -1,0 +1,111 @@
+#include "trainer/deploy/redis_link.h"
+
+#include <hiredis/hiredis.h>
+
+#include <chrono>
+#include <cmath>
+
+#include "envs/common/error.h"
+
+namespace mimicpool {
+namespace {
+
+double NowS() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
+
+timeval Timeval(double s) {
+  timeval tv;
+  tv.tv_sec = static_cast<long>(s);
+  tv.tv_usec = static_cast<long>((s - std::floor(s)) * 1e6);
+  return tv;
+}
+
+}  // namespace
+
+RedisLink::RedisLink(const std::string& address, double timeout_s) : address_(address), timeout_s_(timeout_s) {
+  const size_t colon = address.rfind(':');
+  host_ = address.substr(0, colon);
+  if (colon != std::string::npos) {
+    const std::string port = address.substr(colon + 1);
+    char* end = nullptr;
+    const long p = std::strtol(port.c_str(), &end, 10);
+    if (port.empty() || *end != '\0' || p < 1 || p > 65535)
+      throw Error("--redis " + address + ": expected HOST:PORT with a port in 1..65535");
+    port_ = static_cast<int>(p);
+  }
+  if (host_.empty()) throw Error("--redis " + address + ": expected HOST:PORT");
+  if (!Connected()) throw Error("--redis " + address + ": cannot connect (" + error_ + ")");
+}
+
+RedisLink::~RedisLink() {
+  if (ctx_) redisFree(ctx_);
+}
+
+bool RedisLink::Connected() {
+  if (ctx_ && ctx_->err == 0) return true;
+  if (ctx_) {
+    redisFree(ctx_);
+    ctx_ = nullptr;
+  }
+  const double now = NowS();
+  if (now - last_attempt_s_ < 1.0) return false;
+  last_attempt_s_ = now;
+  ctx_ = redisConnectWithTimeout(host_.c_str(), port_, Timeval(std::max(timeout_s_, 0.2)));
+  if (!ctx_ || ctx_->err) {
+    error_ = ctx_ ? ctx_->errstr : "out of memory";
+    if (ctx_) redisFree(ctx_);
+    ctx_ = nullptr;
+    return false;
+  }
+  redisSetTimeout(ctx_, Timeval(timeout_s_));
+  return true;
+}
+
+std::optional<std::string> RedisLink::Get(const std::string& key) {
+  if (!Connected()) {
+    if (error_.empty()) error_ = "not connected";
+    return std::nullopt;
+  }
+  const char* argv[2] = {"GET", key.c_str()};
+  const size_t lens[2] = {3, key.size()};
+  redisReply* r = static_cast<redisReply*>(redisCommandArgv(ctx_, 2, argv, lens));
+  if (!r) {
+    error_ = ctx_->errstr;
+    return std::nullopt;
+  }
+  std::optional<std::string> out;
+  if (r->type == REDIS_REPLY_STRING) {
+    out = std::string(r->str, r->len);
+  } else if (r->type == REDIS_REPLY_ERROR) {
+    error_ = std::string(r->str, r->len);
+  } else if (r->type != REDIS_REPLY_NIL) {
+    error_ = "GET " + key + ": the key does not hold a string";
+  } else {
+    error_.clear();
+  }
+  freeReplyObject(r);
+  return out;
+}
+
+bool RedisLink::Set(const std::vector<std::pair<std::string, std::string>>& pairs) {
+  if (!Connected()) return false;
+  std::vector<const char*> argv = {"MSET"};
+  std::vector<size_t> lens = {4};
+  for (const auto& [k, v] : pairs) {
+    argv.push_back(k.c_str());
+    lens.push_back(k.size());
+    argv.push_back(v.c_str());
+    lens.push_back(v.size());
+  }
+  redisReply* r =
+      static_cast<redisReply*>(redisCommandArgv(ctx_, static_cast<int>(argv.size()), argv.data(), lens.data()));
+  if (!r) {
+    error_ = ctx_->errstr;
+    return false;
+  }
+  const bool ok = r->type != REDIS_REPLY_ERROR;
+  if (!ok) error_ = std::string(r->str, r->len);
+  freeReplyObject(r);
+  return ok;
+}
+
+}  // namespace mimicpool

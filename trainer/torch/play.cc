@@ -1,0 +1,242 @@
+// `mimicpool play`: one clip played exactly as `mimicpool eval` plays it (the policy's training task in
+// evaluation mode, deterministic actions, H2O's failure criterion), then drawn offscreen: the robot, the
+// reference as a translucent ghost, a following camera and a text overlay, as an MP4 and/or a contact sheet.
+//
+// Two passes: the rollout records the robot's and the reference's poses per control step (a few hundred KB),
+// then the frames are rendered from the record. So the sheet's frames can be spread over what was actually
+// played (a clip that fails ends early) and the rollout's physics never waits on the renderer.
+#include <torch/torch.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <memory>
+#include <vector>
+
+#include "envs/common/error.h"
+#include "envs/common/progress.h"
+#include "envs/render/image_io.h"
+#include "envs/render/offscreen_renderer.h"
+#include "envs/render/video_writer.h"
+#include "envs/tasks/h2o_metrics.h"
+#include "motion_data/motion_library.h"
+#include "trainer/torch/clip_player.h"
+#include "trainer/trainer.h"
+
+namespace mimicpool {
+namespace {
+
+double Seconds() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
+
+// The clip's index by name; the error lists a few names when there is none.
+int FindClip(const MotionLibrary& lib, const std::string& name, const std::vector<std::string>& datasets) {
+  for (int c = 0; c < lib.num_clips(); ++c)
+    if (lib.info(c).name == name) return c;
+  std::string some;
+  for (int c = 0; c < std::min(lib.num_clips(), 6); ++c) some += (c ? ", " : "") + lib.info(c).name;
+  if (lib.num_clips() > 6) some += ", ...";
+  std::string files;
+  for (const std::string& d : datasets) files += (files.empty() ? "" : ", ") + d;
+  throw Error("play --clip '" + name + "': no such clip in " + files + " (" + std::to_string(lib.num_clips()) +
+              " clips: " + some + "; `mimicpool motion info` lists them)");
+}
+
+// What the rollout leaves for the renderer: per drawn control step, the robot's and the reference's qpos.
+struct Rollout {
+  int nq = 0;
+  std::vector<double> robot_qpos, ref_qpos;  // frames x nq
+  std::vector<double> body_error_m;          // per frame: mean body-position error (world frame)
+  ClipMetrics metrics;
+  int frames() const { return nq ? static_cast<int>(body_error_m.size()) : 0; }
+};
+
+// Plays `clip` on one env as PlayClips (clip_player.cc) does, recording every state between steps. The state
+// of the step that ends the clip is not recorded: the env has already started its next episode by then.
+Rollout PlayAndRecord(torch::jit::Module& module, const std::string& group, const std::shared_ptr<Task>& task,
+                      int clip) {
+  torch::NoGradGuard ng;
+  const EnvSpec& spec = task->spec();
+  const int g = spec.GroupIndex(group);
+  if (g < 0) throw Error("the policy reads observation group '" + group + "', which the task does not have");
+  const int info_done = spec.InfoIndex("done"), info_error = spec.InfoIndex("step/body_error_m"),
+            info_eval0 = spec.InfoIndex(std::string("eval/") + EvalSums::kNames[0]);
+  if (info_eval0 < 0) throw Error("the " + task->name() + " task does not report H2O metrics (info eval/...)");
+  TaskPool tp = MakeTaskPool(task, 1, 1, 12345);  // PlayClips' seed: with DR off the result is eval's
+  TaskEnv* env = tp.envs[0];
+  EnvPool* pool = tp.pool.get();
+  const BatchView v = pool->view();
+  const mjModel* m = env->model();
+  if (!m || !env->data()) throw Error("the " + task->name() + " task's envs expose no simulation to draw");
+  Rollout r;
+  r.nq = m->nq;
+  std::vector<double> ref;
+  const int total = task->motions()->info(clip).num_frames;
+  Progress progress("play: rollout", total, "steps");
+  env->QueueClip(clip, 0.0);
+  pool->Reset();
+  float error = 0;  // the first frame starts on the reference
+  for (int step = 0;; ++step) {
+    const mjData* d = env->data();
+    r.robot_qpos.insert(r.robot_qpos.end(), d->qpos, d->qpos + m->nq);
+    if (!env->ReferenceQpos(&ref)) throw Error("the " + task->name() + " task plays no reference to draw");
+    r.ref_qpos.insert(r.ref_qpos.end(), ref.begin(), ref.end());
+    r.body_error_m.push_back(error);
+    const torch::Tensor obs = torch::from_blob(const_cast<float*>(v.obs[g]), {1, v.obs_dim[g]});
+    const torch::Tensor actions = module.forward({obs}).toTensor().contiguous();
+    if (actions.dim() != 2 || actions.size(1) != spec.action_dim)
+      throw Error("the policy gives " + std::to_string(actions.size(-1)) + " actions, the task expects " +
+                  std::to_string(spec.action_dim));
+    pool->Step(actions.data_ptr<float>());
+    progress.Update(step + 1);
+    if (v.info[info_done] != 0) {
+      r.metrics = SummarizeClip(EvalSums::Read(v.info + info_eval0), task->robot().config().control_dt());
+      break;
+    }
+    error = info_error >= 0 ? v.info[info_error] : 0.f;
+  }
+  progress.Finish();
+  return r;
+}
+
+std::string Format(const char* fmt, double a, double b = 0) {
+  char buf[128];
+  std::snprintf(buf, sizeof buf, fmt, a, b);
+  return buf;
+}
+
+}  // namespace
+
+int Play(const PlayOptions& o) {
+  if (o.motions.empty()) throw Error("play: --motions is required");
+  if (o.video.empty() && o.sheet.empty())
+    throw Error("play: nothing to write; give --video OUT.mp4 and/or --sheet OUT.png");
+  if (o.frames < 0 || (o.frames > 0 && o.sheet.empty()))
+    throw Error("play: --frames N needs --sheet OUT.png (N > 0 frames of the clip tiled into one image)");
+  if (!(o.fps > 0)) throw Error("play --fps: must be positive, got " + std::to_string(o.fps));
+  torch::set_num_threads(1);  // one env, batch 1: more threads only add synchronisation
+  PlayablePolicy policy = LoadPlayablePolicy(o.policy);
+  const std::shared_ptr<Task> task =
+      EvalTask(policy.config_text, policy.source, o.motions, std::vector<std::string>{}, o.dr, {}, o.robot_config);
+  const MotionLibrary& lib = *task->motions();
+  const int clip = FindClip(lib, o.clip, o.motions);
+  const ClipInfo& info = lib.info(clip);
+  const double dt = task->robot().config().control_dt();
+
+  // The renderer first: a missing OSMesa or a bad size fails before the rollout.
+  RenderOptions ro;
+  ro.width = o.width;
+  ro.height = o.height;
+  ro.camera.distance = o.distance;
+  ro.camera.azimuth = o.azimuth;
+  ro.camera.elevation = o.elevation;
+  ro.camera.body = task->robot().root_body();
+  OffscreenRenderer renderer(task->robot().model(), ro);
+
+  const double t_rollout = Seconds();
+  Rollout r;
+  try {
+    r = PlayAndRecord(policy.module, policy.group, task, clip);
+  } catch (const Error& e) {
+    throw Error(o.policy + ": " + e.what());
+  }
+  const double rollout_s = Seconds() - t_rollout;
+  const ClipMetrics& cm = r.metrics;
+  const bool failed = !cm.success;
+  const std::string failed_text = failed ? Format("FAILED at t=%.2f s", cm.fail_time_s) : "";
+
+  // Video: every stride-th control step (the frame rate the control rate allows nearest to --fps), then, after
+  // a failure, the last state held for a second under the alert.
+  const int rate = static_cast<int>(std::lround(1.0 / dt));
+  const int stride = std::max(1, static_cast<int>(std::lround(rate / o.fps)));
+  const double fps = static_cast<double>(rate) / stride;
+  if (std::abs(fps - o.fps) > 1e-6)
+    std::fprintf(stderr, "play: --fps %g is not the control rate (%d Hz) over a whole number; using %g\n", o.fps, rate,
+                 fps);
+  struct Shot {
+    int frame;   // index into the rollout
+    bool alert;  // show the failure
+  };
+  std::vector<Shot> video_shots, sheet_shots;
+  if (!o.video.empty()) {
+    for (int f = 0; f < r.frames(); f += stride) video_shots.push_back({f, false});
+    if (failed)
+      for (int k = 0; k < static_cast<int>(std::ceil(fps)); ++k) video_shots.push_back({r.frames() - 1, true});
+  }
+  const int sheet_frames = o.sheet.empty() ? 0 : (o.frames > 0 ? o.frames : 6);
+  for (int i = 0; i < sheet_frames; ++i) {
+    const int f = sheet_frames == 1 ? 0 : static_cast<int>(std::lround(i * (r.frames() - 1.0) / (sheet_frames - 1)));
+    sheet_shots.push_back({f, failed && i == sheet_frames - 1});
+  }
+
+  DataPtr state = MakeData(task->robot().model());
+  const mjModel* m = task->robot().model();
+  const std::string dr_text = o.dr ? "on" : "off";
+  auto draw = [&](const Shot& s, Image* out) {
+    std::copy_n(r.robot_qpos.begin() + static_cast<size_t>(s.frame) * r.nq, r.nq, state->qpos);
+    mj_forward(m, state.get());
+    RenderFrame f(state.get(), r.ref_qpos.data() + static_cast<size_t>(s.frame) * r.nq, s.frame * dt);
+    // Corners only, so that small images keep the robot clear.
+    f.labels = "time\nerror";
+    f.values =
+        Format("%.2f / %.2f s", s.frame * dt, info.duration) + "\n" + Format("%.0f mm", 1000 * r.body_error_m[s.frame]);
+    f.caption = info.name + " (" + info.split + "), DR " + dr_text;
+    f.alert = s.alert ? failed_text : "";
+    renderer.Render(f, out);
+  };
+
+  double render_s = 0;
+  Image frame;
+  long video_frames = 0;
+  double encoder_wait_s = 0, encoder_cpu_s = 0;
+  const double t_draw = Seconds();
+  if (!video_shots.empty()) {
+    VideoOptions vo;
+    vo.width = o.width;
+    vo.height = o.height;
+    vo.fps = fps;
+    VideoWriter video(o.video, vo);
+    Progress progress("play: render + encode", static_cast<int64_t>(video_shots.size()), "frames");
+    for (size_t i = 0; i < video_shots.size(); ++i) {
+      const double t0 = Seconds();
+      draw(video_shots[i], &frame);
+      render_s += Seconds() - t0;
+      video.Write(frame);
+      progress.Update(static_cast<int64_t>(i + 1));
+    }
+    video.Close();
+    progress.Finish();
+    video_frames = video.frames();
+    encoder_wait_s = video.wait_seconds();
+    encoder_cpu_s = video.encoder_cpu_seconds();
+  }
+  if (!sheet_shots.empty()) {
+    std::vector<Image> cells(sheet_shots.size());
+    const double t0 = Seconds();
+    for (size_t i = 0; i < sheet_shots.size(); ++i) draw(sheet_shots[i], &cells[i]);
+    render_s += Seconds() - t0;
+    WritePng(o.sheet, ContactSheet(cells));
+  }
+  const double draw_s = Seconds() - t_draw;
+
+  const long rendered = video_frames + static_cast<long>(sheet_shots.size());
+  std::printf("play %s: %d steps (%.2f s of %.2f s) in %.1f s; ", info.name.c_str(), r.frames(), r.frames() * dt,
+              info.duration, rollout_s);
+  if (failed)
+    std::printf("FAILED at t=%.2f s (mean body error %.0f mm), ", cm.fail_time_s, 1000 * cm.fail_error_m);
+  else
+    std::printf("success, ");
+  std::printf("E_mpjpe %.1f mm, E_g-mpjpe %.1f mm\n", cm.e_mpjpe_mm, cm.e_g_mpjpe_mm);
+  std::printf("rendered %ld frames at %dx%d in %.1f s (%.1f frames/s)", rendered, o.width, o.height, draw_s,
+              render_s > 0 ? rendered / render_s : 0.0);
+  if (video_frames > 0)
+    std::printf("; encoded %ld frames at %g fps: ffmpeg %.1f CPU s (%.1f frames/s per CPU s), %.1f s waited on",
+                video_frames, fps, encoder_cpu_s, encoder_cpu_s > 0 ? video_frames / encoder_cpu_s : 0.0,
+                encoder_wait_s);
+  std::printf("\n");
+  if (!o.video.empty()) std::printf("video: %s\n", o.video.c_str());
+  if (!o.sheet.empty()) std::printf("contact sheet: %s (%d frames)\n", o.sheet.c_str(), sheet_frames);
+  return 0;
+}
+
+}  // namespace mimicpool
