@@ -19,6 +19,7 @@ add_library(mimicpool_motion
   synth/upper_body_kinds.cc
   synth/gait_kinds.cc
   clean_report.cc
+  clip_lookup.cc
   retarget/bvh.cc
   retarget/skeleton_map.cc
   retarget/body_ik.cc

@@ -17,6 +17,7 @@
 #include "envs/tasks/h2o_metrics.h"
 #include "envs/tasks/tracking/rewards.h"
 #include "envs/tasks/tracking/tracking_config.h"
+#include "motion_data/clip_lookup.h"
 #include "motion_data/motion_library.h"
 #include "trainer/deploy/policy_runtime.h"
 #include "trainer/deploy/redis_link.h"
@@ -67,17 +68,6 @@ class Warnings {
 };
 
 double Seconds(Clock::duration d) { return std::chrono::duration<double>(d).count(); }
-
-// The clip named `name` in `lib`, or an Error listing some that exist.
-int FindClip(const MotionLibrary& lib, const std::string& name, const std::string& source) {
-  std::string some;
-  for (int c = 0; c < lib.num_clips(); ++c) {
-    if (lib.info(c).name == name) return c;
-    if (c < 8) some += (some.empty() ? "" : ", ") + lib.info(c).name;
-  }
-  throw Error(source + ": no clip named '" + name + "' (" + std::to_string(lib.num_clips()) + " clips: " + some +
-              (lib.num_clips() > 8 ? ", ..." : "") + ")");
-}
 
 std::shared_ptr<MotionLibrary> LoadClips(std::shared_ptr<const Robot> robot, const std::string& path,
                                          int velocity_smoothing) {
@@ -145,7 +135,7 @@ int Serve(const ServeOptions& o) {
   long steps = 0;  // 0: unbounded
   if (file_mode) {
     lib = LoadClips(robot, o.motions, tc.velocity_smoothing);
-    clip = FindClip(*lib, o.clip, o.motions);
+    clip = FindClipByName(*lib, o.clip, "serve --clip '" + o.clip + "'", o.motions);
     steps = lib->info(clip).num_frames - 1;
   }
   if (o.duration_s > 0) {
@@ -353,7 +343,7 @@ int Stream(const StreamOptions& o) {
   const std::shared_ptr<const Robot> robot = Robot::Load(LoadRobotConfig(kDefaultRobotConfig));
   const RobotConfig& rc = robot->config();
   const std::shared_ptr<MotionLibrary> lib = LoadClips(robot, o.motions, o.velocity_smoothing);
-  const int clip = FindClip(*lib, o.clip, o.motions);
+  const int clip = FindClipByName(*lib, o.clip, "stream --clip '" + o.clip + "'", o.motions);
   const MimicCodec codec(rc.joint_names, rc.default_pose);
   RedisLink redis(o.redis);
   const double dt = rc.control_dt();

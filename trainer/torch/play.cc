@@ -20,6 +20,7 @@
 #include "envs/render/offscreen_renderer.h"
 #include "envs/render/video_writer.h"
 #include "envs/tasks/h2o_metrics.h"
+#include "motion_data/clip_lookup.h"
 #include "motion_data/motion_library.h"
 #include "trainer/torch/clip_player.h"
 #include "trainer/trainer.h"
@@ -28,19 +29,6 @@ namespace mimicpool {
 namespace {
 
 double Seconds() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
-
-// The clip's index by name; the error lists a few names when there is none.
-int FindClip(const MotionLibrary& lib, const std::string& name, const std::vector<std::string>& datasets) {
-  for (int c = 0; c < lib.num_clips(); ++c)
-    if (lib.info(c).name == name) return c;
-  std::string some;
-  for (int c = 0; c < std::min(lib.num_clips(), 6); ++c) some += (c ? ", " : "") + lib.info(c).name;
-  if (lib.num_clips() > 6) some += ", ...";
-  std::string files;
-  for (const std::string& d : datasets) files += (files.empty() ? "" : ", ") + d;
-  throw Error("play --clip '" + name + "': no such clip in " + files + " (" + std::to_string(lib.num_clips()) +
-              " clips: " + some + "; `mimicpool motion info` lists them)");
-}
 
 // What the rollout leaves for the renderer: per drawn control step, the robot's and the reference's qpos.
 struct Rollout {
@@ -119,7 +107,9 @@ int Play(const PlayOptions& o) {
   const std::shared_ptr<Task> task =
       EvalTask(policy.config_text, policy.source, o.motions, std::vector<std::string>{}, o.dr, {}, o.robot_config);
   const MotionLibrary& lib = *task->motions();
-  const int clip = FindClip(lib, o.clip, o.motions);
+  std::string files;
+  for (const std::string& f : o.motions) files += (files.empty() ? "" : ", ") + f;
+  const int clip = FindClipByName(lib, o.clip, "play --clip '" + o.clip + "'", files);
   const ClipInfo& info = lib.info(clip);
   const double dt = task->robot().config().control_dt();
 
