@@ -23,6 +23,8 @@ add_library(mimicpool_motion
   retarget/skeleton_map.cc
   retarget/body_ik.cc
   retarget/foot_contacts.cc
-  retarget/retargeter.cc)
+  retarget/retargeter.cc
+  amo/double_support.cc
+  amo/double_support_bench.cc)
 target_link_libraries(mimicpool_motion PUBLIC mimicpool_motion_io mimicpool_robot
   PRIVATE nlohmann_json::nlohmann_json mimicpool_warnings)

@@ -53,6 +53,16 @@ inline void ToRollPitchYaw(const double* q, double* rpy) {
   rpy[2] = std::atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z));
 }
 
+// The inverse of ToRollPitchYaw: q = yaw about z * pitch about y * roll about x.
+inline void FromRollPitchYaw(const double* rpy, double* q) {
+  const double cr = std::cos(rpy[0] / 2), sr = std::sin(rpy[0] / 2), cp = std::cos(rpy[1] / 2),
+               sp = std::sin(rpy[1] / 2), cy = std::cos(rpy[2] / 2), sy = std::sin(rpy[2] / 2);
+  q[0] = cr * cp * cy + sr * sp * sy;
+  q[1] = sr * cp * cy - cr * sp * sy;
+  q[2] = cr * sp * cy + sr * cp * sy;
+  q[3] = cr * cp * sy - sr * sp * cy;
+}
+
 // Heading (yaw-only) quaternion of q.
 inline void Heading(const double* q, double* heading) {
   double rpy[3];

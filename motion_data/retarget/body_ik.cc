@@ -47,7 +47,7 @@ int BodyIk::Clamp(mjtNum* qpos) const {
 }
 
 int BodyIk::Solve(mjData* d, const std::vector<IkPoint>& points, const std::vector<IkOrientation>& orientations,
-                  const IkOptions& options) {
+                  const IkOptions& options, const IkCom& com) {
   const mjModel* m = robot_.model();
   using RowJac = Eigen::Map<const Eigen::Matrix<mjtNum, 3, Eigen::Dynamic, Eigen::RowMajor>>;
   Clamp(d->qpos);
@@ -63,9 +63,27 @@ int BodyIk::Solve(mjData* d, const std::vector<IkPoint>& points, const std::vect
       mj_jac(m, d, jacp_.data(), nullptr, x, p.body);
       const RowJac J(jacp_.data(), 3, nv_);
       const Eigen::Vector3d e(p.target[0] - x[0], p.target[1] - x[1], p.target[2] - x[2]);
-      const double w2 = p.weight * p.weight;
-      H_.noalias() += w2 * J.transpose() * J;
-      g_.noalias() += w2 * J.transpose() * e;
+      if (p.axis_weight[0] == 1 && p.axis_weight[1] == 1 && p.axis_weight[2] == 1) {
+        const double w2 = p.weight * p.weight;
+        H_.noalias() += w2 * J.transpose() * J;
+        g_.noalias() += w2 * J.transpose() * e;
+        continue;
+      }
+      for (int a = 0; a < 3; ++a) {
+        const double w2 = (p.weight * p.axis_weight[a]) * (p.weight * p.axis_weight[a]);
+        H_.noalias() += w2 * J.row(a).transpose() * J.row(a);
+        g_.noalias() += w2 * J.row(a).transpose() * e[a];
+      }
+    }
+    if (com.weight > 0) {
+      const int root = robot_.root_body();
+      mj_jacSubtreeCom(m, d, jacp_.data(), root);
+      const RowJac J(jacp_.data(), 3, nv_);
+      const double w2 = com.weight * com.weight;
+      for (int a = 0; a < 2; ++a) {
+        H_.noalias() += w2 * J.row(a).transpose() * J.row(a);
+        g_.noalias() += w2 * J.row(a).transpose() * (com.target[a] - d->subtree_com[3 * root + a]);
+      }
     }
     for (const IkOrientation& o : orientations) {
       if (o.weight <= 0) continue;

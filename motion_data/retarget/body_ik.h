@@ -16,6 +16,13 @@ struct IkPoint {
   int body = -1, site = -1;
   double target[3] = {0, 0, 0};  // m
   double weight = 1;             // 1/m
+  double axis_weight[3] = {1, 1, 1};  // per world axis, times weight (0 leaves that coordinate free)
+};
+
+// The whole robot's centre of mass (the root body's subtree), horizontal position.
+struct IkCom {
+  double target[2] = {0, 0};  // m, world x, y
+  double weight = 0;          // 1/m; 0: no centre-of-mass task
 };
 
 // A world orientation for a body, w-first.
@@ -42,7 +49,7 @@ class BodyIk {
   // Moves d->qpos toward the targets, from where it is (warm start). Returns the iterations taken and
   // leaves d's kinematics (xpos, xquat, site_xpos) at the final qpos.
   int Solve(mjData* d, const std::vector<IkPoint>& points, const std::vector<IkOrientation>& orientations,
-            const IkOptions& options);
+            const IkOptions& options, const IkCom& com = IkCom());
   // Narrows joint `j` (robot config order) to [low, high] intersected with its model range.
   void Restrict(int j, double low, double high);
   // Clamps the joints of qpos into their ranges; returns how many were outside.

@@ -11,6 +11,7 @@
 #include "envs/common/progress.h"
 #include "envs/common/random.h"
 #include "envs/robot/robot.h"
+#include "motion_data/amo/double_support_bench.h"
 #include "motion_data/clean_report.h"
 #include "motion_data/g1_csv.h"
 #include "motion_data/motion_check.h"
@@ -333,6 +334,16 @@ void AddMotionCommands(CLI::App& app, CLI::App& bench, Commands& commands) {
   c->add_option("--envs", b->envs, "batch size of the queries")->capture_default_str();
   c->add_option("--rounds", b->rounds, "query rounds")->capture_default_str();
   commands.push_back({c, [b] { return RunBench(*b); }});
+
+  auto amo_motions = std::make_shared<std::string>("runs/data/g1_default.h5");
+  auto amo_samples = std::make_shared<int>(200);
+  auto amo_seed = std::make_shared<unsigned long>(1);
+  c = bench.add_subcommand("amo", "AMO's double-support solve: time per sample, share solved and held, reach");
+  c->add_option("--arm-motions", *amo_motions, "dataset whose frames give the arm poses")->capture_default_str();
+  c->add_option("--samples", *amo_samples, "commands drawn from AMO's ranges")->capture_default_str();
+  c->add_option("--seed", *amo_seed, "random seed")->capture_default_str();
+  commands.push_back(
+      {c, [amo_motions, amo_samples, amo_seed] { return BenchDoubleSupport(*amo_motions, *amo_samples, *amo_seed); }});
 }
 
 }  // namespace mimicpool
