@@ -3,6 +3,7 @@ add_library(mimicpool_common
   common/config.cc
   common/files.cc
   common/threads.cc
+  common/stop_signal.cc
   common/progress.cc)
 target_link_libraries(mimicpool_common
   PUBLIC tomlplusplus::tomlplusplus TBB::tbb
@@ -48,9 +49,12 @@ add_library(mimicpool_tasks
   tasks/tracking/tracking_env.cc
   tasks/tracking/tracking_env_state.cc
   tasks/tracking/tracking_task.cc
-  tasks/stand/stand_task.cc)
+  tasks/stand/stand_task.cc
+  tasks/amo/amo_config.cc
+  tasks/amo/amo_observations.cc
+  tasks/amo/amo_task.cc)
 target_link_libraries(mimicpool_tasks
-  PUBLIC mimicpool_pool mimicpool_randomization mimicpool_motion
+  PUBLIC mimicpool_pool mimicpool_randomization mimicpool_motion mimicpool_amo_module
   PRIVATE mimicpool_warnings nlohmann_json::nlohmann_json)
 
 # envs/render: offscreen rendering (MuJoCo's renderer on OSMesa, no display or GPU), PNG files and contact
@@ -66,3 +70,11 @@ target_include_directories(mimicpool_render SYSTEM PRIVATE ${OSMESA_INCLUDE_DIR}
 target_link_libraries(mimicpool_render
   PUBLIC mimicpool_mujoco
   PRIVATE ${OSMESA_LIBRARY} PNG::PNG mimicpool_warnings)
+
+# ---------------------------------------------------------------------------------------------------------
+# envs/tasks/amo: AMO's module without torch (module.h5 from `mimicpool amo fit`, evaluated with Eigen).
+# Kept apart from mimicpool_tasks so that the AMO task and the trainer can both link it.
+add_library(mimicpool_amo_module tasks/amo/amo_module.cc)
+target_link_libraries(mimicpool_amo_module
+  PUBLIC mimicpool_motion_io Eigen3::Eigen
+  PRIVATE mimicpool_motion mimicpool_warnings)

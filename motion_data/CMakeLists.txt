@@ -1,5 +1,5 @@
 # motion_data: reference motions (MotionClip, MotionDataset) and their HDF5 files (docs/motion_format.md).
-add_library(mimicpool_motion_io motion_clip.cc motion_dataset.cc dataset_checksum.cc)
+add_library(mimicpool_motion_io motion_clip.cc motion_dataset.cc dataset_checksum.cc h5_io.cc)
 target_include_directories(mimicpool_motion_io SYSTEM PUBLIC ${HDF5_C_INCLUDE_DIRS})
 target_link_libraries(mimicpool_motion_io
   PUBLIC mimicpool_common ${HDF5_C_LIBRARIES}
@@ -25,6 +25,9 @@ add_library(mimicpool_motion
   retarget/body_ik.cc
   retarget/foot_contacts.cc
   retarget/retargeter.cc
+  amo/amo_dataset.cc
+  amo/amo_dataset_build.cc
+  amo/amo_sampler.cc
   amo/double_support.cc
   amo/double_support_bench.cc)
 target_link_libraries(mimicpool_motion PUBLIC mimicpool_motion_io mimicpool_robot

@@ -2,7 +2,8 @@
 """Learning curves of a mimicpool run: metrics.csv -> PNG (Debian's python3-matplotlib).
 
 usage: scripts/plot_metrics.py RUN_DIR [OUT.png] [--label NAME]
-       scripts/plot_metrics.py --compare OUT.png RUN_DIR RUN_DIR...   (runs against wall-clock minutes)
+       scripts/plot_metrics.py --compare OUT.png [--metrics COL,COL,...] RUN_DIR RUN_DIR...
+           (runs against wall-clock minutes; default columns mean_episode_length,mean_reward)
 """
 import csv
 import math
@@ -25,19 +26,24 @@ def read_rows(run):
     return rows
 
 
-def compare(out, runs):
+def compare(out, runs, names=("mean_episode_length", "mean_reward")):
     """Learning at equal wall-clock time: each run's curves against its training minutes (collect + learn)."""
-    fig, axes = plt.subplots(1, 2, figsize=(12, 4))
+    titles = {"mean_episode_length": "mean episode length (steps, last 200 episodes)",
+              "mean_reward": "mean reward per step"}
+    fig, axes = plt.subplots(1, len(names), figsize=(6 * len(names), 4), squeeze=False)
+    axes = axes[0]
     for run in runs:
         rows = read_rows(run.rstrip("/"))
         minutes, t = [], 0.0
         for r in rows:
             t += float(r["collect_s"]) + float(r["learn_s"])
             minutes.append(t / 60)
-        for ax, name in zip(axes, ["mean_episode_length", "mean_reward"]):
+        for ax, name in zip(axes, names):
+            if name not in rows[0]:
+                sys.exit(f"{run}/metrics.csv: no column {name}")
             ax.plot(minutes, [float(r[name]) if r[name] != "nan" else math.nan for r in rows], label=run.rstrip("/").split("/")[-1])
-    for ax, title in zip(axes, ["mean episode length (steps, last 200 episodes)", "mean reward per step"]):
-        ax.set_title(title, fontsize=10)
+    for ax, name in zip(axes, names):
+        ax.set_title(titles.get(name, name), fontsize=10)
         ax.set_xlabel("training wall-clock minutes")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
@@ -48,6 +54,8 @@ def compare(out, runs):
 
 def main():
     if len(sys.argv) > 3 and sys.argv[1] == "--compare":
+        if sys.argv[3] == "--metrics" and len(sys.argv) > 5:
+            return compare(sys.argv[2], sys.argv[5:], sys.argv[4].split(","))
         return compare(sys.argv[2], sys.argv[3:])
     args = [a for a in sys.argv[1:] if not a.startswith("--")]
     if not args:

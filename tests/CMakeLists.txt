@@ -32,6 +32,8 @@ target_link_libraries(motion_check_tests PRIVATE mimicpool_motion)
 mimicpool_test(tracking_tests envs/tracking_rewards_test.cc envs/tracking_env_test.cc envs/h2o_metrics_test.cc
   envs/task_test.cc)
 target_link_libraries(tracking_tests PRIVATE mimicpool_tasks)
+mimicpool_test(amo_task_tests envs/amo_task_test.cc)
+target_link_libraries(amo_task_tests PRIVATE mimicpool_tasks)
 mimicpool_test(retarget_tests motion_data/retarget_test.cc)
 target_link_libraries(retarget_tests PRIVATE mimicpool_motion)
 mimicpool_test(motion_synth_tests motion_data/motion_synth_test.cc)
@@ -51,10 +53,16 @@ target_include_directories(deploy_tests SYSTEM PRIVATE ${TORCH_INCLUDE_DIRS})
 target_link_libraries(deploy_tests PRIVATE mimicpool_trainer mimicpool_runtime mimicpool_motion nlohmann_json::nlohmann_json
   ${TORCH_LIBRARIES})
 
+# AMO's module: `amo fit`, its TorchScript export and the torch-free evaluator of module.h5.
+mimicpool_test(amo_tests trainer/amo_fit_test.cc)
+target_include_directories(amo_tests SYSTEM PRIVATE ${TORCH_INCLUDE_DIRS})
+target_link_libraries(amo_tests PRIVATE mimicpool_trainer mimicpool_amo_module mimicpool_motion ${TORCH_LIBRARIES})
+
 mimicpool_test(serve_tests trainer/serve_test.cc)
 target_link_libraries(serve_tests PRIVATE mimicpool_common nlohmann_json::nlohmann_json)
 
-mimicpool_test(cli_tests trainer/cli_test.cc trainer/policy_spec_test.cc trainer/play_cli_test.cc)
+mimicpool_test(cli_tests trainer/cli_test.cc trainer/policy_spec_test.cc trainer/play_cli_test.cc
+  trainer/amo_cli_test.cc)
 target_link_libraries(cli_tests PRIVATE mimicpool_motion_io mimicpool_deploy nlohmann_json::nlohmann_json)
 
 # Includes point one way (docs/architecture.md's layers).

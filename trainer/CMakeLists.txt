@@ -38,11 +38,13 @@ add_library(mimicpool_trainer
   torch/export.cc
   torch/clip_player.cc
   torch/eval.cc
+  torch/eval_commands.cc
   torch/play.cc
   torch/clean.cc
   torch/bench.cc
   torch/bench_dist.cc
-  torch/distributed.cc)
+  torch/distributed.cc
+  torch/amo_fit.cc)
 # c10d's Gloo headers are compiled in only where this is defined.
 set_source_files_properties(torch/distributed.cc PROPERTIES COMPILE_DEFINITIONS USE_C10D_GLOO)
 target_link_libraries(mimicpool_trainer
@@ -50,6 +52,8 @@ target_link_libraries(mimicpool_trainer
   PRIVATE mimicpool_render ${TORCH_LIBRARIES} ${GLOO_LIBRARY} nlohmann_json::nlohmann_json mimicpool_warnings)
 # Torch's own headers warn under -Wextra; they are third-party.
 target_include_directories(mimicpool_trainer SYSTEM PRIVATE ${TORCH_INCLUDE_DIRS})
+# `amo fit` writes module.h5 through the torch-free AMO module (envs/tasks/amo).
+target_link_libraries(mimicpool_trainer PRIVATE mimicpool_amo_module)
 
 # trainer/cli: every command of the binary (one place; the domain libraries hold no CLI code).
 add_library(mimicpool_cli
@@ -58,7 +62,8 @@ add_library(mimicpool_cli
   cli/retarget_cli.cc
   cli/env_cli.cc
   cli/trainer_cli.cc
-  cli/deploy_cli.cc)
+  cli/deploy_cli.cc
+  cli/amo_cli.cc)
 target_link_libraries(mimicpool_cli
   PUBLIC mimicpool_trainer mimicpool_serve mimicpool_tasks mimicpool_motion mimicpool_robot CLI11::CLI11
   PRIVATE nlohmann_json::nlohmann_json mimicpool_warnings)

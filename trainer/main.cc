@@ -8,6 +8,7 @@
 #include "envs/common/error.h"
 #include "envs/common/threads.h"
 #include "envs/mujoco/mj_util.h"
+#include "trainer/cli/amo_cli.h"
 #include "trainer/cli/commands.h"
 #include "trainer/cli/deploy_cli.h"
 #include "trainer/cli/env_cli.h"
@@ -38,6 +39,7 @@ int main(int argc, char** argv) {
   AddEnvCommands(app, *bench, commands);
   AddTrainerCommands(app, *bench, commands);
   AddDeployCommands(app, *bench, commands);
+  AddAmoCommands(app, *bench, commands);
 
   try {
     app.parse(argc, argv);

@@ -41,14 +41,18 @@ struct EvalOptions {
   int num_envs = 0;                     // 0: one per clip up to 64
   std::string label;                    // row name in the printed table
   std::string robot_config;             // run on this robot instead of the trained one (sim2sim)
+  int steps = 0;                        // command-following tasks (amo): env steps per env (0: 1500)
 };
+// Tasks that play clips: H2O's metrics per clip. Command-following tasks (amo): the task's eval/ metrics
+// averaged over envs and steps, standing and walking apart.
 int Evaluate(const EvalOptions& options);
 
 // `mimicpool play`: one clip played as eval plays it, drawn offscreen (robot, reference ghost, overlay).
 struct PlayOptions {
   std::string policy;                // RUN_DIR or policy.pt
   std::vector<std::string> motions;  // datasets
-  std::string clip;                  // the clip's name (any split)
+  std::string clip;                  // the clip's name (any split); command tasks (amo) play no clip
+  double seconds = 10;               // command tasks: seconds of the rollout
   bool dr = false;
   std::string video;                                      // out.mp4 (H.264 through the ffmpeg program); "" = none
   int width = 960, height = 540;                          // pixels (even, for the video)
@@ -92,5 +96,20 @@ struct BenchDistOptions {
   int iterations = 5;
 };
 int BenchDist(const BenchDistOptions& options);
+
+// `mimicpool amo fit`: AMO's module (paper sec. III-B), an MLP 12 -> 512 -> 512 -> 256 -> 15 with batch
+// norm and leaky ReLU, regressed on the solved rows of an AMO dataset; writes OUT/module.pt (TorchScript,
+// z-scoring inside), OUT/module.h5 (the same network for torch-free evaluation: envs/tasks/amo/amo_module.h),
+// the learning curve, per-joint validation errors and the out-of-distribution sweep.
+struct AmoFitOptions {
+  std::string data;  // amo.h5 (mimicpool amo dataset)
+  std::string out;   // a directory
+  int epochs = 300;
+  int batch = 512;
+  double lr = 1e-3;
+  double val_share = 0.1;  // held-out share of the solved rows
+  unsigned long seed = 1;
+};
+int AmoFit(const AmoFitOptions& options);
 
 }  // namespace mimicpool

@@ -105,6 +105,8 @@ std::shared_ptr<Task> MakeTask(const Config& config, const TaskOptions& options 
 // Config::CheckAllUsed can run before datasets are loaded).
 void ParseTaskSections(const Config& config);
 std::string TaskName(const Config& config);
+// Whether the named task plays reference clips (eval's H2O metrics) or follows commands (eval's averages).
+bool TaskPlaysClips(const Config& config);
 // Registered task names.
 std::vector<std::string> TaskNames();
 

@@ -2,6 +2,7 @@
 #include <functional>
 
 #include "envs/common/error.h"
+#include "envs/tasks/amo/amo_task.h"
 #include "envs/tasks/stand/stand_task.h"
 #include "envs/tasks/task.h"
 #include "envs/tasks/tracking/tracking_task.h"
@@ -12,12 +13,15 @@ namespace {
 struct TaskEntry {
   const char* name;
   const char* what;
+  bool plays_clips;  // eval plays its reference clips (else it evaluates commands)
   std::shared_ptr<Task> (*make)(const Config& config, const TaskOptions& options);
 };
 
 const TaskEntry kTasks[] = {
-    {"tracking", "whole-body motion tracking of reference clips (TWIST's teacher and student)", MakeTrackingTask},
-    {"stand", "hold the default pose under pushes (the smallest task)", MakeStandTask},
+    {"tracking", "whole-body motion tracking of reference clips (TWIST's teacher and student)", true, MakeTrackingTask},
+    {"stand", "hold the default pose under pushes (the smallest task)", false, MakeStandTask},
+    {"amo", "AMO's lower policy: velocity, torso orientation and height commands, arms from motion data", false,
+     MakeAmoTask},
 };
 
 const TaskEntry& Find(const Config& config) {
@@ -42,6 +46,8 @@ void ParseTaskSections(const Config& config) {
   o.load_motions = false;
   Find(config).make(config, o);
 }
+
+bool TaskPlaysClips(const Config& config) { return Find(config).plays_clips; }
 
 std::vector<std::string> TaskNames() {
   std::vector<std::string> names;

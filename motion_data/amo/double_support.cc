@@ -179,17 +179,20 @@ DoubleSupportResult DoubleSupportSolver::Solve(const DoubleSupportCommand& c) co
   return res;
 }
 
+// What counts as held (see HoldResult).
+constexpr struct {
+  double root_drift_m = 0.02, height_drift_m = 0.01, torso_drift_rad = 0.05, torso_error_rad = 0.15, foot_lift_m = 0.01;
+} kHold;
+
 HoldResult HoldPose(const Robot& robot, const std::vector<double>& qpos, double seconds) {
   constexpr double kHoldStiffness = 10;
   const mjModel* m = robot.model();
   if (static_cast<int>(qpos.size()) != m->nq) throw Error("hold: qpos of another model");
   RobotSimOptions so;
   RobotSim sim(robot, so);
-  // Joint PD at the nominal gains cannot balance a humanoid even in its default pose (`robot hold` falls
-  // after 1.5 s: balance is the policy's job). The check stiffens the PD so that the robot stands like a
-  // rigid body on its feet, and keeps the torque limits: it tests that the pose is statically feasible
-  // (support and torques), not that fixed targets balance.
-  for (size_t j = 0; j < sim.gains().kp.size(); ++j) {
+  // Stiffened lower body (see the header); the arms keep their gains, since stiff PD on the light wrists
+  // chatters against the torque limits at this timestep.
+  for (int j = 0; j < kAmoLowerJoints; ++j) {
     sim.gains().kp[j] *= kHoldStiffness;
     sim.gains().kd[j] *= std::sqrt(kHoldStiffness);
   }
@@ -199,40 +202,50 @@ HoldResult HoldPose(const Robot& robot, const std::vector<double>& qpos, double 
   sim.FinishReset();
   const RobotConfig& rc = robot.config();
   const int nj = robot.num_joints();
-  // PD alone leaves a steady-state error under gravity (a crouch sags by tenths of a radian at the G1's
-  // gains); an integral term on the target finds the offsets a policy would learn, so that what is tested
-  // is whether the torque limits and the support suffice, not the gains.
-  std::vector<double> action(nj), offset(nj, 0.0);
-  constexpr double kIntegral = 0.05; // share of the joint error added to the target each control step
+  std::vector<double> action(nj);
   const int root_q = sim.root_qpos();
-  const double x0 = d->qpos[root_q], y0 = d->qpos[root_q + 1], z0 = d->qpos[root_q + 2];
-  double torso0[4];
-  std::copy(d->xquat + 4 * robot.torso_body(), d->xquat + 4 * robot.torso_body() + 4, torso0);
+  double torso_cmd[4];  // the solved torso orientation
+  std::copy(d->xquat + 4 * robot.torso_body(), d->xquat + 4 * robot.torso_body() + 4, torso_cmd);
+  // The first kSettleS are the pose settling into its contacts and the PD's deflection under load; the drift
+  // is measured from where it settled, so that a pose that stands still counts as held and one that keeps
+  // moving (tipping, sliding, sinking) does not.
+  constexpr double kSettleS = 0.3;
+  const int settle_steps = static_cast<int>(std::lround(kSettleS / rc.control_dt()));
+  double x0 = 0, y0 = 0, z0 = 0, torso0[4] = {1, 0, 0, 0};
   HoldResult h;
   long saturated = 0, joint_steps = 0;
-  const int steps = static_cast<int>(std::lround(seconds / rc.control_dt()));
+  const int steps = settle_steps + static_cast<int>(std::lround(seconds / rc.control_dt()));
   for (int s = 0; s < steps; ++s) {
     for (int j = 0; j < nj; ++j) {
       const double target = qpos[robot.qpos_adr()[j]];
-      offset[j] += kIntegral * (target - d->qpos[robot.qpos_adr()[j]]);
-      action[j] = (target + offset[j] - rc.default_pose[j]) / rc.action_scale;
+      action[j] = (target - rc.default_pose[j]) / rc.action_scale;
     }
     if (!sim.Step(action, nullptr, nullptr)) {
       h.root_drift_m = HUGE_VAL;
       return h;
     }
-    h.root_drift_m = std::max(h.root_drift_m, std::hypot(d->qpos[root_q] - x0, d->qpos[root_q + 1] - y0));
-    h.height_drift_m = std::max(h.height_drift_m, std::abs(d->qpos[root_q + 2] - z0));
-    h.torso_drift_rad = std::max(h.torso_drift_rad, quat::AngleBetween(d->xquat + 4 * robot.torso_body(), torso0));
+    const double* torso = d->xquat + 4 * robot.torso_body();
+    h.torso_error_rad = std::max(h.torso_error_rad, quat::AngleBetween(torso, torso_cmd));
     for (size_t f = 0; f < robot.feet().size(); ++f)
       h.foot_lift_m = std::max(h.foot_lift_m, robot.FootLowestZ(d, static_cast<int>(f)));
     for (int j = 0; j < nj; ++j) {
       saturated += std::abs(d->ctrl[robot.actuator()[j]]) >= 0.999 * rc.torque_limit[j];
       ++joint_steps;
     }
+    if (s + 1 == settle_steps) {
+      x0 = d->qpos[root_q], y0 = d->qpos[root_q + 1], z0 = d->qpos[root_q + 2];
+      std::copy(torso, torso + 4, torso0);
+      h.settle_root_m = std::hypot(x0 - qpos[root_q], y0 - qpos[root_q + 1]);
+    }
+    if (s + 1 <= settle_steps) continue;
+    h.root_drift_m = std::max(h.root_drift_m, std::hypot(d->qpos[root_q] - x0, d->qpos[root_q + 1] - y0));
+    h.height_drift_m = std::max(h.height_drift_m, std::abs(d->qpos[root_q + 2] - z0));
+    h.torso_drift_rad = std::max(h.torso_drift_rad, quat::AngleBetween(torso, torso0));
   }
   h.saturated_share = joint_steps ? static_cast<double>(saturated) / joint_steps : 0.0;
-  h.held = h.root_drift_m < 0.03 && h.height_drift_m < 0.03 && h.torso_drift_rad < 0.1 && h.foot_lift_m < 0.01;
+  h.held = h.root_drift_m < kHold.root_drift_m && h.height_drift_m < kHold.height_drift_m &&
+           h.torso_drift_rad < kHold.torso_drift_rad && h.torso_error_rad < kHold.torso_error_rad &&
+           h.foot_lift_m < kHold.foot_lift_m;
   return h;
 }
 

@@ -69,15 +69,22 @@ class DoubleSupportSolver {
 // negative outside.
 double InsideConvexPolygon(const std::vector<double>& polygon, double x, double y);
 
-// Holds `qpos` for `seconds` under PD towards its own joint angles, with an integral term on the targets
-// (the robot config's gains and torque limits, standing on the floor), and reports how far it moved.
+// Holds `qpos` in MuJoCo standing on the floor, with the robot config's torque limits, under PD towards its
+// own joint angles, for 0.3 s of settling and then `seconds`, and reports how far it moved. Joint PD at the G1's
+// nominal gains cannot balance a humanoid even in its default pose
+// (`robot hold` falls after 1.5 s: balance is the policy's job), so the lower-body gains are stiffened 10x (kd
+// by sqrt(10)): the check asks whether the pose is a static equilibrium within the torque limits and the
+// support, not whether fixed targets balance.
 struct HoldResult {
-  double root_drift_m = 0;      // largest horizontal displacement of the pelvis
-  double height_drift_m = 0;    // largest change of pelvis height
-  double torso_drift_rad = 0;   // largest change of torso orientation
+  double settle_root_m = 0;     // horizontal pelvis displacement while settling (PD deflection under load)
+  double root_drift_m = 0;      // after settling: largest horizontal displacement of the pelvis
+  double height_drift_m = 0;    //   largest change of pelvis height
+  double torso_drift_rad = 0;   //   largest change of torso orientation
+  double torso_error_rad = 0;   // largest angle between the torso and its solved orientation, settling included
   double foot_lift_m = 0;       // highest lowest-point of a foot above the floor
   double saturated_share = 0;   // share of joint-steps at the torque limit
-  bool held = false;            // within 3 cm, 3 cm, 0.1 rad, 1 cm
+  bool held =
+      false;  // after settling within 2 cm, 1 cm, 0.05 rad; torso within 0.15 rad of the solution; feet down (1 cm)
 };
 HoldResult HoldPose(const Robot& robot, const std::vector<double>& qpos, double seconds);
 

@@ -22,20 +22,21 @@ Config ConfigOf(const std::string& path, const std::vector<std::string>& overrid
 
 TEST(TaskRegistry, ListsTheTasksAndNamesAnUnknownOne) {
   const std::vector<std::string> names = TaskNames();
-  EXPECT_EQ(names, (std::vector<std::string>{"tracking", "stand"}));
+  EXPECT_EQ(names, (std::vector<std::string>{"tracking", "stand", "amo"}));
   const std::string err = ErrorOf([] { MakeTask(ConfigOf("configs/tasks/stand_g1.toml", {"task.name=\"walk\""})); });
-  EXPECT_NE(err.find("task.name: no task \"walk\" (tasks: tracking, stand)"), std::string::npos) << err;
+  EXPECT_NE(err.find("task.name: no task \"walk\" (tasks: tracking, stand, amo)"), std::string::npos) << err;
   EXPECT_NE(err.find("stand_g1.toml"), std::string::npos) << err;
 }
 
 TEST(TaskRegistry, EveryTaskWritesTheInfoNamesTheTrainerReads) {
   TaskOptions no_data;
   no_data.load_motions = false;
-  for (const char* path : {"configs/tasks/tracking_g1.toml", "configs/tasks/stand_g1.toml"}) {
+  for (const char* path :
+       {"configs/tasks/tracking_g1.toml", "configs/tasks/stand_g1.toml", "configs/tasks/amo_g1.toml"}) {
     const std::shared_ptr<Task> task = MakeTask(ConfigOf(path), no_data);
     for (const char* n : {"done", "time_out", "episode_length", "episode_return", "physics_reset"})
       EXPECT_GE(task->spec().InfoIndex(n), 0) << task->name() << " lacks " << n;
-    EXPECT_EQ(task->spec().action_dim, task->robot().num_joints());
+    EXPECT_EQ(task->spec().action_dim, task->name() == "amo" ? 15 : task->robot().num_joints());
     ASSERT_EQ(task->spec().obs_groups.size(), task->layout().groups.size());
     for (size_t g = 0; g < task->layout().groups.size(); ++g) {
       EXPECT_EQ(task->spec().obs_groups[g].dim, task->layout().groups[g].dim);

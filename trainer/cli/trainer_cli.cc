@@ -61,7 +61,9 @@ void AddTrainerCommands(CLI::App& app, CLI::App& bench, Commands& commands) {
   auto dr = std::make_shared<std::string>("off");
   c = app.add_subcommand("eval", "play every clip with deterministic actions; H2O's metrics per clip and over the set");
   c->add_option("--policy", eval->policy, "a run directory or an exported policy.pt")->required();
-  c->add_option("--motions", eval->motions, "motion datasets (.h5)")->required();
+  c->add_option("--motions", eval->motions,
+                "motion datasets (.h5): the clips to play (tracking; required) or the arm motions (amo)");
+  c->add_option("--steps", eval->steps, "command-following tasks (amo): env steps per env (default 1500)");
   c->add_option("--split", eval->split, "only clips of this split (default: all)");
   c->add_option("--dr", *dr, "domain randomisation during evaluation: off or on")->capture_default_str();
   c->add_option("--out", eval->out_dir, "where eval.csv and eval.json go (default: beside the policy)");
@@ -79,10 +81,13 @@ void AddTrainerCommands(CLI::App& app, CLI::App& bench, Commands& commands) {
 
   auto play = std::make_shared<PlayOptions>();
   auto play_dr = std::make_shared<std::string>("off");
-  c = app.add_subcommand("play", "play one clip as eval does and render it offscreen: MP4 video and/or contact sheet");
+  c = app.add_subcommand("play",
+                         "play one clip as eval does (or a command task's commands) and render it offscreen: "
+                         "MP4 video and/or contact sheet");
   c->add_option("--policy", play->policy, "a run directory or an exported policy.pt")->required();
-  c->add_option("--motions", play->motions, "motion datasets (.h5)")->required();
-  c->add_option("--clip", play->clip, "the clip's name (`motion info` lists them)")->required();
+  c->add_option("--motions", play->motions, "motion datasets (.h5): the clips (tracking) or arm motions (amo)");
+  c->add_option("--clip", play->clip, "the clip's name (`motion info` lists them); tracking tasks");
+  c->add_option("--seconds", play->seconds, "command tasks (amo): seconds of the rollout")->capture_default_str();
   c->add_option("--dr", *play_dr, "domain randomisation during the rollout: off or on")->capture_default_str();
   c->add_option("--video", play->video, "write an H.264 MP4 here (needs the ffmpeg program)");
   c->add_option("--width", play->width, "image width in pixels (even)")->capture_default_str();

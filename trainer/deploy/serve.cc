@@ -12,6 +12,7 @@
 
 #include "envs/common/error.h"
 #include "envs/common/files.h"
+#include "envs/common/stop_signal.h"
 #include "envs/robot/robot_compare.h"
 #include "envs/robot/robot_sim.h"
 #include "envs/tasks/h2o_metrics.h"
@@ -27,27 +28,6 @@ namespace mimicpool {
 namespace {
 
 using Clock = std::chrono::steady_clock;
-
-std::atomic<bool> g_stop{false};
-void OnSignal(int) { g_stop = true; }
-
-// Ctrl-C (and SIGTERM) end the loop after the current step, with the summary written.
-class StopOnSignal {
- public:
-  StopOnSignal() {
-    g_stop = false;
-    old_int_ = std::signal(SIGINT, OnSignal);
-    old_term_ = std::signal(SIGTERM, OnSignal);
-  }
-  ~StopOnSignal() {
-    std::signal(SIGINT, old_int_);
-    std::signal(SIGTERM, old_term_);
-  }
-
- private:
-  void (*old_int_)(int);
-  void (*old_term_)(int);
-};
 
 // Warnings to stderr: the first three of a kind, then every 100th with its count (a broken stream at 50 Hz
 // must not flood the log).
@@ -186,7 +166,7 @@ int Serve(const ServeOptions& o) {
   const Clock::time_point start = Clock::now();
   Clock::time_point next_tick = start;
   long k = 0;
-  for (; (steps == 0 || k < steps) && !g_stop; ++k) {
+  for (; (steps == 0 || k < steps) && !StopOnSignal::requested(); ++k) {
     const double t = k * dt;
     const char* status = "tracking";
     if (file_mode) {
@@ -354,7 +334,7 @@ int Stream(const StreamOptions& o) {
   std::this_thread::sleep_for(std::chrono::duration<double>(o.start_delay_s));
   Clock::time_point next_tick = Clock::now();
   long sent = 0;
-  for (long k = 0; !g_stop && (o.loop || k < frames); ++k) {
+  for (long k = 0; !StopOnSignal::requested() && (o.loop || k < frames); ++k) {
     lib->Query(clip, (k % frames) * dt, &mf, kRoot | kJoints);
     ToReferenceFrame(mf.root_pos, mf.root_quat, mf.root_lin_vel_w, mf.root_ang_vel_w, mf.joint_pos, &f);
     const std::vector<double> v = codec.FromFrame(f, o.all_joints);

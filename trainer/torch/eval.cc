@@ -14,6 +14,7 @@
 #include "envs/common/threads.h"
 #include "motion_data/motion_library.h"
 #include "trainer/torch/clip_player.h"
+#include "trainer/torch/eval_commands.h"
 #include "trainer/trainer.h"
 
 namespace fs = std::filesystem;
@@ -38,11 +39,13 @@ nlohmann::json SetJson(const SetMetrics& m) {
 int Evaluate(const EvalOptions& o) {
   torch::NoGradGuard ng;
   torch::set_num_threads(ConfiguredThreads());
-  if (o.motions.empty()) throw Error("eval: --motions is required");
   PlayablePolicy policy = LoadPlayablePolicy(o.policy);
   std::string out_dir = o.out_dir;
   if (out_dir.empty()) out_dir = policy.run_dir.empty() ? fs::path(o.policy).parent_path().string() : policy.run_dir;
   if (out_dir.empty()) out_dir = ".";
+  if (!TaskPlaysClips(Config::FromString(policy.config_text, policy.source)))
+    return EvaluateCommandTask(o, policy, out_dir);
+  if (o.motions.empty()) throw Error("eval: --motions is required (the policy's task plays reference clips)");
   const std::shared_ptr<Task> task = EvalTask(
       policy.config_text, policy.source, o.motions,
       o.split.empty() ? std::vector<std::string>{} : std::vector<std::string>{o.split}, o.dr, {}, o.robot_config);

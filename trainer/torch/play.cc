@@ -23,6 +23,7 @@
 #include "motion_data/clip_lookup.h"
 #include "motion_data/motion_library.h"
 #include "trainer/torch/clip_player.h"
+#include "trainer/torch/eval_commands.h"
 #include "trainer/trainer.h"
 
 namespace mimicpool {
@@ -33,11 +34,66 @@ double Seconds() { return std::chrono::duration<double>(std::chrono::steady_cloc
 // What the rollout leaves for the renderer: per drawn control step, the robot's and the reference's qpos.
 struct Rollout {
   int nq = 0;
-  std::vector<double> robot_qpos, ref_qpos;  // frames x nq
+  std::vector<double> robot_qpos, ref_qpos;  // frames x nq (no reference: a command task)
   std::vector<double> body_error_m;          // per frame: mean body-position error (world frame)
+  std::vector<std::string> overlay;          // command tasks, per frame: the overlay's values
   ClipMetrics metrics;
-  int frames() const { return nq ? static_cast<int>(body_error_m.size()) : 0; }
+  double fell_s = -1;  // command tasks: when an episode ended by failure (s), else -1
+  int frames() const { return nq ? static_cast<int>(robot_qpos.size() / nq) : 0; }
 };
+
+// Command-following tasks (amo): `seconds` of the evaluation env under its own commands. The overlay shows
+// the command and the errors the task reports (its eval/ infos); a fall ends the rollout.
+Rollout PlayCommands(torch::jit::Module& module, const std::string& group, const std::shared_ptr<Task>& task,
+                     double seconds) {
+  torch::NoGradGuard ng;
+  const EnvSpec& spec = task->spec();
+  const int g = spec.GroupIndex(group);
+  if (g < 0) throw Error("the policy reads observation group '" + group + "', which the task does not have");
+  const int commands = task->layout().group(group).Offset("commands");
+  const int done = spec.InfoIndex("done"), time_out = spec.InfoIndex("time_out"),
+            e_h = spec.InfoIndex("eval/e_height_m"), e_p = spec.InfoIndex("eval/e_pitch_rad"),
+            e_v = spec.InfoIndex("eval/e_vel_mps");
+  if (commands < 0 || e_h < 0 || e_p < 0 || e_v < 0)
+    throw Error("the " + task->name() + " task has no commands and errors to show (commands, eval/e_height_m, ...)");
+  TaskPool tp = MakeTaskPool(task, 1, 1, 12345);
+  TaskEnv* env = tp.envs[0];
+  const BatchView v = tp.pool->view();
+  const mjModel* m = env->model();
+  if (!m || !env->data()) throw Error("the " + task->name() + " task's envs expose no simulation to draw");
+  Rollout r;
+  r.nq = m->nq;
+  const double dt = task->robot().config().control_dt();
+  const int steps = static_cast<int>(std::lround(seconds / dt));
+  Progress progress("play: rollout", steps, "steps");
+  tp.pool->Reset();
+  std::string errors = "-";
+  for (int step = 0; step < steps; ++step) {
+    const mjData* d = env->data();
+    r.robot_qpos.insert(r.robot_qpos.end(), d->qpos, d->qpos + m->nq);
+    const float* c = v.obs[g] + commands;  // vx vy wz roll pitch yaw height (scale 1)
+    char text[256];
+    std::snprintf(text, sizeof text, "%.2f / %.0f s\nv %.2f %.2f m/s, wz %.2f\nh %.2f m\nr %.2f p %.2f y %.2f rad\n%s",
+                  step * dt, seconds, c[0], c[1], c[2], c[6], c[3], c[4], c[5], errors.c_str());
+    r.overlay.push_back(text);
+    const torch::Tensor obs = torch::from_blob(const_cast<float*>(v.obs[g]), {1, v.obs_dim[g]});
+    const torch::Tensor actions = module.forward({obs}).toTensor().contiguous();
+    if (actions.dim() != 2 || actions.size(1) != spec.action_dim)
+      throw Error("the policy gives " + std::to_string(actions.size(-1)) + " actions, the task expects " +
+                  std::to_string(spec.action_dim));
+    tp.pool->Step(actions.data_ptr<float>());
+    progress.Update(step + 1);
+    std::snprintf(text, sizeof text, "E_h %.0f mm, E_p %.2f rad, E_v %.2f m/s", 1000 * v.info[e_h], v.info[e_p],
+                  v.info[e_v]);
+    errors = text;
+    if (v.info[done] != 0 && v.info[time_out] == 0) {
+      r.fell_s = (step + 1) * dt;
+      break;
+    }
+  }
+  progress.Finish();
+  return r;
+}
 
 // Plays `clip` on one env as PlayClips (clip_player.cc) does, recording every state between steps. The state
 // of the step that ends the clip is not recorded: the env has already started its next episode by then.
@@ -96,21 +152,32 @@ std::string Format(const char* fmt, double a, double b = 0) {
 }  // namespace
 
 int Play(const PlayOptions& o) {
-  if (o.motions.empty()) throw Error("play: --motions is required");
   if (o.video.empty() && o.sheet.empty())
     throw Error("play: nothing to write; give --video OUT.mp4 and/or --sheet OUT.png");
   if (o.frames < 0 || (o.frames > 0 && o.sheet.empty()))
     throw Error("play: --frames N needs --sheet OUT.png (N > 0 frames of the clip tiled into one image)");
   if (!(o.fps > 0)) throw Error("play --fps: must be positive, got " + std::to_string(o.fps));
+  if (!(o.seconds > 0)) throw Error("play --seconds: must be positive, got " + std::to_string(o.seconds));
   torch::set_num_threads(1);  // one env, batch 1: more threads only add synchronisation
   PlayablePolicy policy = LoadPlayablePolicy(o.policy);
-  const std::shared_ptr<Task> task =
-      EvalTask(policy.config_text, policy.source, o.motions, std::vector<std::string>{}, o.dr, {}, o.robot_config);
-  const MotionLibrary& lib = *task->motions();
-  std::string files;
-  for (const std::string& f : o.motions) files += (files.empty() ? "" : ", ") + f;
-  const int clip = FindClipByName(lib, o.clip, "play --clip '" + o.clip + "'", files);
-  const ClipInfo& info = lib.info(clip);
+  const bool clips = TaskPlaysClips(Config::FromString(policy.config_text, policy.source));
+  if (clips && o.motions.empty()) throw Error("play: --motions is required (the policy's task plays reference clips)");
+  if (clips && o.clip.empty()) throw Error("play: --clip is required (the policy's task plays reference clips)");
+  const std::shared_ptr<Task> task = clips ? EvalTask(policy.config_text, policy.source, o.motions,
+                                                      std::vector<std::string>{}, o.dr, {}, o.robot_config)
+                                           : CommandEvalTask(policy, o.motions, o.dr, o.robot_config);
+  int clip = -1;
+  ClipInfo info;
+  if (clips) {
+    std::string files;
+    for (const std::string& f : o.motions) files += (files.empty() ? "" : ", ") + f;
+    clip = FindClipByName(*task->motions(), o.clip, "play --clip '" + o.clip + "'", files);
+    info = task->motions()->info(clip);
+  } else {
+    info.name = task->name() + " commands";
+    info.split = "evaluation ranges";
+    info.duration = o.seconds;
+  }
   const double dt = task->robot().config().control_dt();
 
   // The renderer first: a missing OSMesa or a bad size fails before the rollout.
@@ -126,14 +193,16 @@ int Play(const PlayOptions& o) {
   const double t_rollout = Seconds();
   Rollout r;
   try {
-    r = PlayAndRecord(policy.module, policy.group, task, clip);
+    r = clips ? PlayAndRecord(policy.module, policy.group, task, clip)
+              : PlayCommands(policy.module, policy.group, task, o.seconds);
   } catch (const Error& e) {
     throw Error(o.policy + ": " + e.what());
   }
   const double rollout_s = Seconds() - t_rollout;
   const ClipMetrics& cm = r.metrics;
-  const bool failed = !cm.success;
-  const std::string failed_text = failed ? Format("FAILED at t=%.2f s", cm.fail_time_s) : "";
+  const bool failed = clips ? !cm.success : r.fell_s >= 0;
+  const std::string failed_text =
+      failed ? (clips ? Format("FAILED at t=%.2f s", cm.fail_time_s) : Format("FELL at t=%.2f s", r.fell_s)) : "";
 
   // Video: every stride-th control step (the frame rate the control rate allows nearest to --fps), then, after
   // a failure, the last state held for a second under the alert.
@@ -165,11 +234,16 @@ int Play(const PlayOptions& o) {
   auto draw = [&](const Shot& s, Image* out) {
     std::copy_n(r.robot_qpos.begin() + static_cast<size_t>(s.frame) * r.nq, r.nq, state->qpos);
     mj_forward(m, state.get());
-    RenderFrame f(state.get(), r.ref_qpos.data() + static_cast<size_t>(s.frame) * r.nq, s.frame * dt);
+    RenderFrame f(state.get(), clips ? r.ref_qpos.data() + static_cast<size_t>(s.frame) * r.nq : nullptr, s.frame * dt);
     // Corners only, so that small images keep the robot clear.
-    f.labels = "time\nerror";
-    f.values =
-        Format("%.2f / %.2f s", s.frame * dt, info.duration) + "\n" + Format("%.0f mm", 1000 * r.body_error_m[s.frame]);
+    if (clips) {
+      f.labels = "time\nerror";
+      f.values = Format("%.2f / %.2f s", s.frame * dt, info.duration) + "\n" +
+                 Format("%.0f mm", 1000 * r.body_error_m[s.frame]);
+    } else {
+      f.labels = "time\ncommand\n\n\nerror";
+      f.values = r.overlay[s.frame];
+    }
     f.caption = info.name + " (" + info.split + "), DR " + dr_text;
     f.alert = s.alert ? failed_text : "";
     renderer.Render(f, out);
@@ -211,12 +285,14 @@ int Play(const PlayOptions& o) {
 
   const long rendered = video_frames + static_cast<long>(sheet_shots.size());
   std::printf("play %s: %d steps (%.2f s of %.2f s) in %.1f s; ", info.name.c_str(), r.frames(), r.frames() * dt,
-              info.duration, rollout_s);
-  if (failed)
+              clips ? info.duration : o.seconds, rollout_s);
+  if (!clips)
+    std::printf(failed ? "fell at t=%.2f s\n" : "no fall\n", r.fell_s);
+  else if (failed)
     std::printf("FAILED at t=%.2f s (mean body error %.0f mm), ", cm.fail_time_s, 1000 * cm.fail_error_m);
   else
     std::printf("success, ");
-  std::printf("E_mpjpe %.1f mm, E_g-mpjpe %.1f mm\n", cm.e_mpjpe_mm, cm.e_g_mpjpe_mm);
+  if (clips) std::printf("E_mpjpe %.1f mm, E_g-mpjpe %.1f mm\n", cm.e_mpjpe_mm, cm.e_g_mpjpe_mm);
   std::printf("rendered %ld frames at %dx%d in %.1f s (%.1f frames/s)", rendered, o.width, o.height, draw_s,
               render_s > 0 ? rendered / render_s : 0.0);
   if (video_frames > 0)

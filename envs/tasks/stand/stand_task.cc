@@ -10,6 +10,7 @@
 #include "envs/common/state_archive.h"
 #include "envs/randomization/randomizer.h"
 #include "envs/robot/robot_sim.h"
+#include "envs/tasks/episode_end.h"
 
 namespace mimicpool {
 namespace {
@@ -99,6 +100,7 @@ enum Info {
 const char* const kInfoNames[kNumInfo] = {
     "done",     "time_out",    "episode_length", "episode_return",  "physics_reset", "step/pose_error_rad",
     "rew/pose", "rew/upright", "rew/height",     "rew/action_rate", "term/fell",     "term/physics"};
+constexpr EpisodeSlots kEpisodeSlots = {kDone, kTimeOut, kLength, kReturn, kPhysics, kRewPose, kTermFell, kTermPhysics};
 
 class StandEnv : public TaskEnv {
  public:
@@ -129,7 +131,7 @@ class StandEnv : public TaskEnv {
     shared_->randomizer->StepPushes(rng_, dt, sim_.root_dof(), sim_.data(), &pushes_);
     const bool ok = sim_.Step(action_, nullptr, nullptr);
     Randomizer::EndPushStep(&pushes_);
-    ++steps_;
+    ++book_.steps;
     float* info = slot.info;
     std::fill(info, info + kNumInfo, 0.f);
     double reward = 0;
@@ -149,31 +151,13 @@ class StandEnv : public TaskEnv {
           cfg_.action_rate * rate};
       for (int k = 0; k < 4; ++k) {
         reward += terms[k] * dt;
-        episode_terms_[k] += terms[k] * dt;
+        book_.terms[k] += terms[k] * dt;
       }
       info[kPoseError] = static_cast<float>(std::sqrt(pose / state_.q.size()));
       fell = state_.root_pos[2] < cfg_.min_height || state_.torso_contact;
     }
-    const bool blew_up = !ok || !std::isfinite(reward);
-    if (blew_up) {
-      reward = 0;
-      ++physics_resets_;
-      info[kPhysics] = 1;
-    }
-    episode_return_ += reward;
-    const bool time_out = !blew_up && !fell && steps_ * dt >= cfg_.max_episode_s - 1e-9;
-    *slot.reward = static_cast<float>(reward);
-    *slot.terminated = blew_up || fell;
-    *slot.truncated = time_out;
-    if (blew_up || fell || time_out) {
-      info[kDone] = 1;
-      info[kTimeOut] = time_out;
-      info[kLength] = static_cast<float>(steps_);
-      info[kReturn] = static_cast<float>(episode_return_);
-      for (int k = 0; k < 4; ++k) info[kRewPose + k] = static_cast<float>(episode_terms_[k]);
-      info[blew_up ? kTermPhysics : kTermFell] = blew_up || fell;
+    if (FinishStep(ok, fell, reward, dt, cfg_.max_episode_s, kEpisodeSlots, &book_, &physics_resets_, slot))
       StartEpisode();
-    }
     WriteObservation(slot.obs[0]);
   }
   std::string SaveState() const override {
@@ -195,9 +179,9 @@ class StandEnv : public TaskEnv {
   void Serialize(StateArchive& ar) {
     sim_.SerializePhysics(ar);
     sim_.SerializeActions(ar);
-    ar.Value(steps_);
-    ar.Value(episode_return_);
-    ar.Value(episode_terms_);
+    ar.Value(book_.steps);
+    ar.Value(book_.episode_return);
+    ar.Vector(book_.terms);
     ar.Vector(action_);
     ar.Vector(prev_action_);
     SerializePushState(ar, pushes_);
@@ -225,9 +209,9 @@ class StandEnv : public TaskEnv {
     sim_.ReadState(&state_);
     action_.assign(robot.num_joints(), 0.0);
     prev_action_ = action_;
-    steps_ = 0;
-    episode_return_ = 0;
-    std::fill(std::begin(episode_terms_), std::end(episode_terms_), 0.0);
+    book_.steps = 0;
+    book_.episode_return = 0;
+    book_.terms.assign(4, 0.0);
   }
   void WriteObservation(float* out) {
     shared_->obs.WriteGroup(
@@ -245,8 +229,7 @@ class StandEnv : public TaskEnv {
   std::vector<double> action_, prev_action_;
   StandSource src_;
   std::vector<double> scratch_;
-  int steps_ = 0;
-  double episode_return_ = 0, episode_terms_[4] = {};
+  EpisodeBook book_;
 };
 
 class StandTask : public Task {
