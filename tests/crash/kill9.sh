@@ -95,7 +95,12 @@ for i in $(seq 1 60); do
   [ $killed = 1 ] && train_kills=$((train_kills + 1))
 done
 if ! grep -q "^12," "$W/runs/killed/metrics.csv" 2> /dev/null; then
-  "$BIN" -j1 train --resume "$W/runs/killed" > "$W/last.log" 2>&1 || { cat "$W/last.log" >&2; fail "train --resume after $train_kills kills failed"; }
+  if [ -f "$W/runs/killed/checkpoint.pt" ]; then
+    "$BIN" -j1 train --resume "$W/runs/killed" > "$W/last.log" 2>&1 || { cat "$W/last.log" >&2; fail "train --resume after $train_kills kills failed"; }
+  else  # the last chain was killed before its first checkpoint: nothing to resume, so run it whole
+    rm -rf "$W/runs/killed"
+    "$BIN" -j1 "${TRAIN[@]}" --run killed > "$W/last.log" 2>&1 || { cat "$W/last.log" >&2; fail "train after $train_kills kills failed"; }
+  fi
 fi
 # Every column but the timing ones (3-5: samples_per_s, collect_s, learn_s).
 untimed() { cut -d, -f1-2,6- "$1"; }

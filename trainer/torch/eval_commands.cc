@@ -51,7 +51,9 @@ int EvaluateCommandTask(const EvalOptions& o, PlayablePolicy& policy, const std:
       names.push_back(n.substr(5));
     }
   }
-  if (metrics.empty()) throw Error("the " + task->name() + " task reports no eval/ metrics to evaluate");
+  if (metrics.empty())
+    throw Error(o.policy + ": the " + task->name() +
+                " task plays no reference clips and reports no eval/ metrics of commands: eval has nothing to measure");
   const int walking = spec.InfoIndex("eval/walking"), done = spec.InfoIndex("done");
   const int time_out = spec.InfoIndex("time_out");
   const int n = o.num_envs > 0 ? o.num_envs : 64, steps = o.steps > 0 ? o.steps : 1500;
