@@ -28,10 +28,11 @@ if [ "${1:-}" = "--sanitize" ]; then
   # target/fast builds one target without its CMake dependencies (the test programs depend on the binary):
   # the libraries are built first, in dependency order.
   LIBS="mimicpool_common mimicpool_mujoco mimicpool_robot mimicpool_motion_io mimicpool_motion mimicpool_pool
-        mimicpool_randomization mimicpool_tasks mimicpool_deploy"
+        mimicpool_randomization mimicpool_amo_module mimicpool_tasks mimicpool_deploy"
   # The fuzz targets' replays over their corpus and regressions (tests/fuzz), under the same sanitizers.
   FUZZ="g1_csv config dataset policy_json bvh twist_mimic"
-  TESTS="envs_tests motion_io_tests motion_tests motion_check_tests motion_synth_tests retarget_tests tracking_tests"
+  TESTS="envs_tests motion_io_tests motion_tests motion_check_tests motion_synth_tests retarget_tests tracking_tests
+         amo_task_tests"
   [ "$SAN" = thread ] && TESTS="tracking_tests motion_tests"  # the programs whose code runs threads
   if [ $TORCH = 1 ]; then
     TESTS="fault_tests cli_tests" FUZZ=""
