@@ -4,6 +4,7 @@
 #include <cstring>
 
 #include "envs/common/error.h"
+#include "envs/common/files.h"
 
 namespace mimicpool {
 namespace h5 {
@@ -285,6 +286,23 @@ std::vector<double> ReadMatrix(hid_t dset, hsize_t rows, hsize_t cols, const std
     CheckOk(H5Dread(dset, H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, out.data()),
             what + ": cannot read the values");
   return out;
+}
+
+void WriteFormatFile(const std::string& path, const std::string& format, int32_t version,
+                     const std::function<void(hid_t root, const std::string& where)>& write) {
+  SilenceHdf5Errors quiet;
+  WriteAtomically(path, [&](const std::string& tmp) {
+    Handle file(
+        CheckId(H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT), path + ": cannot create " + tmp),
+        H5Fclose);
+    const std::string where = path + ": ";
+    Handle root(CheckId(H5Gopen2(file.get(), "/", H5P_DEFAULT), where + "cannot open the root group"), H5Gclose);
+    WriteStringAttribute(root.get(), "format", format, where);
+    WriteInt32Attribute(root.get(), "format_version", version, where);
+    write(root.get(), where);
+    CheckOk(root.Close(), path + ": cannot close the root group");
+    CheckOk(file.Close(), path + ": cannot write the file");
+  });
 }
 
 }  // namespace h5

@@ -6,6 +6,7 @@
 #include <hdf5.h>
 
 #include <cstdint>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -93,6 +94,11 @@ void WriteStringListDataset(hid_t loc, const char* name, const std::vector<std::
 // Returns the open dataset so the caller can attach attributes.
 Handle WriteMatrix(hid_t group, const char* name, const std::vector<double>& data, hsize_t cols,
                    const std::string& where);
+
+// Writes a whole HDF5 file atomically (temporary file renamed): the root group with its `format` and
+// `format_version` attributes, then `write(root, where)` for the rest; closing errors (a full disk) are reported.
+void WriteFormatFile(const std::string& path, const std::string& format, int32_t version,
+                     const std::function<void(hid_t root, const std::string& where)>& write);
 
 // Reading.
 // An attribute or a dataset: the two kinds of HDF5 object that hold values.

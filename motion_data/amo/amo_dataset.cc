@@ -54,29 +54,19 @@ void AmoDataset::Check(const std::string& where) const {
 
 void WriteAmoDataset(const std::string& path, const AmoDataset& ds) {
   ds.Check(path);
-  SilenceHdf5Errors quiet;
-  WriteAtomically(path, [&](const std::string& tmp) {
-    Handle file(
-        CheckId(H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT), path + ": cannot create " + tmp),
-        H5Fclose);
-    const std::string where = path + ": ";
-    Handle root(CheckId(H5Gopen2(file.get(), "/", H5P_DEFAULT), where + "cannot open the root group"), H5Gclose);
-    WriteStringAttribute(root.get(), "format", kFormatName, where);
-    WriteInt32Attribute(root.get(), "format_version", AmoDataset::kFormatVersion, where);
-    WriteStringAttribute(root.get(), "robot", ds.robot, where);
-    WriteStringListAttribute(root.get(), "joint_names", ds.joint_names, where);
-    WriteStringListAttribute(root.get(), "input_names", {kAmoInputNames.begin(), kAmoInputNames.end()}, where);
-    WriteStringListAttribute(root.get(), "residual_names", {kAmoResidualNames.begin(), kAmoResidualNames.end()}, where);
-    WriteStringAttribute(root.get(), "seed", std::to_string(ds.seed), where);
-    WriteStringAttribute(root.get(), "arm_sources", ds.arm_sources, where);
-    WriteMatrix(root.get(), "inputs", ds.inputs, kAmoInputs, where);
-    WriteMatrix(root.get(), "arm_q", ds.arm_q, ds.joint_names.size() - kAmoOutputs, where);
-    WriteMatrix(root.get(), "lower", ds.lower, kAmoOutputs, where);
-    WriteMatrix(root.get(), "residuals", ds.residuals, kAmoResiduals, where);
-    WriteMatrix(root.get(), "solved", std::vector<double>(ds.solved.begin(), ds.solved.end()), 1, where);
-    WriteMatrix(root.get(), "held", std::vector<double>(ds.held.begin(), ds.held.end()), 1, where);
-    CheckOk(root.Close(), path + ": cannot close the root group");
-    CheckOk(file.Close(), path + ": cannot write the file");
+  WriteFormatFile(path, kFormatName, AmoDataset::kFormatVersion, [&](hid_t root, const std::string& where) {
+    WriteStringAttribute(root, "robot", ds.robot, where);
+    WriteStringListAttribute(root, "joint_names", ds.joint_names, where);
+    WriteStringListAttribute(root, "input_names", {kAmoInputNames.begin(), kAmoInputNames.end()}, where);
+    WriteStringListAttribute(root, "residual_names", {kAmoResidualNames.begin(), kAmoResidualNames.end()}, where);
+    WriteStringAttribute(root, "seed", std::to_string(ds.seed), where);
+    WriteStringAttribute(root, "arm_sources", ds.arm_sources, where);
+    WriteMatrix(root, "inputs", ds.inputs, kAmoInputs, where);
+    WriteMatrix(root, "arm_q", ds.arm_q, ds.joint_names.size() - kAmoOutputs, where);
+    WriteMatrix(root, "lower", ds.lower, kAmoOutputs, where);
+    WriteMatrix(root, "residuals", ds.residuals, kAmoResiduals, where);
+    WriteMatrix(root, "solved", std::vector<double>(ds.solved.begin(), ds.solved.end()), 1, where);
+    WriteMatrix(root, "held", std::vector<double>(ds.held.begin(), ds.held.end()), 1, where);
   });
 }
 

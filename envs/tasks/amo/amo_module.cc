@@ -122,34 +122,24 @@ int AmoModule::FirstOutOfRange(const double* in) const {
 }
 
 void AmoModule::Save(const std::string& path) const {
-  SilenceHdf5Errors quiet;
-  WriteAtomically(path, [&](const std::string& tmp) {
-    Handle file(
-        CheckId(H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT), path + ": cannot create " + tmp),
-        H5Fclose);
-    const std::string where = path + ": ";
-    Handle root(CheckId(H5Gopen2(file.get(), "/", H5P_DEFAULT), where + "cannot open the root group"), H5Gclose);
-    WriteStringAttribute(root.get(), "format", kFormatName, where);
-    WriteInt32Attribute(root.get(), "format_version", AmoModuleParams::kFormatVersion, where);
-    WriteStringAttribute(root.get(), "robot", p_.robot, where);
-    WriteStringAttribute(root.get(), "training", p_.training, where);
-    WriteStringListAttribute(root.get(), "input_names", p_.input_names, where);
-    WriteStringListAttribute(root.get(), "output_names", p_.output_names, where);
-    WriteStringAttribute(root.get(), "activation", "leaky_relu", where);
-    WriteDoubleAttribute(root.get(), "leaky_relu_slope", p_.leaky_relu_slope, where);
-    WriteInt32Attribute(root.get(), "layers", static_cast<int32_t>(p_.layers.size()), where);
-    WriteVector(root.get(), "input_mean", p_.input_mean, where);
-    WriteVector(root.get(), "input_std", p_.input_std, where);
-    WriteVector(root.get(), "output_mean", p_.output_mean, where);
-    WriteVector(root.get(), "output_std", p_.output_std, where);
-    WriteVector(root.get(), "input_min", p_.input_min, where);
-    WriteVector(root.get(), "input_max", p_.input_max, where);
+  WriteFormatFile(path, kFormatName, AmoModuleParams::kFormatVersion, [&](hid_t root, const std::string& where) {
+    WriteStringAttribute(root, "robot", p_.robot, where);
+    WriteStringAttribute(root, "training", p_.training, where);
+    WriteStringListAttribute(root, "input_names", p_.input_names, where);
+    WriteStringListAttribute(root, "output_names", p_.output_names, where);
+    WriteStringAttribute(root, "activation", "leaky_relu", where);
+    WriteDoubleAttribute(root, "leaky_relu_slope", p_.leaky_relu_slope, where);
+    WriteInt32Attribute(root, "layers", static_cast<int32_t>(p_.layers.size()), where);
+    WriteVector(root, "input_mean", p_.input_mean, where);
+    WriteVector(root, "input_std", p_.input_std, where);
+    WriteVector(root, "output_mean", p_.output_mean, where);
+    WriteVector(root, "output_std", p_.output_std, where);
+    WriteVector(root, "input_min", p_.input_min, where);
+    WriteVector(root, "input_max", p_.input_max, where);
     for (size_t i = 0; i < p_.layers.size(); ++i) {
-      WriteMatrix(root.get(), LayerField(i, "weight").c_str(), p_.layers[i].weight, p_.layers[i].inputs, where);
-      WriteVector(root.get(), LayerField(i, "bias").c_str(), p_.layers[i].bias, where);
+      WriteMatrix(root, LayerField(i, "weight").c_str(), p_.layers[i].weight, p_.layers[i].inputs, where);
+      WriteVector(root, LayerField(i, "bias").c_str(), p_.layers[i].bias, where);
     }
-    CheckOk(root.Close(), path + ": cannot close the root group");
-    CheckOk(file.Close(), path + ": cannot write the file");
   });
 }
 
