@@ -29,9 +29,13 @@ def read_rows(run):
 def compare(out, runs, names=("mean_episode_length", "mean_reward")):
     """Learning at equal wall-clock time: each run's curves against its training minutes (collect + learn)."""
     titles = {"mean_episode_length": "mean episode length (steps, last 200 episodes)",
-              "mean_reward": "mean reward per step"}
-    fig, axes = plt.subplots(1, len(names), figsize=(6 * len(names), 4), squeeze=False)
-    axes = axes[0]
+              "mean_reward": "mean reward per step",
+              "learning_rate": "PPO learning rate (the rate the update used)",
+              "kl": "PPO KL (per minibatch, or of the whole update)"}
+    cols = len(names) if len(names) <= 2 else 2
+    grid_rows = (len(names) + cols - 1) // cols
+    fig, axes = plt.subplots(grid_rows, cols, figsize=(6 * cols, 4 * grid_rows), squeeze=False)
+    axes = axes.flatten()
     for run in runs:
         rows = read_rows(run.rstrip("/"))
         minutes, t = [], 0.0
@@ -44,6 +48,8 @@ def compare(out, runs, names=("mean_episode_length", "mean_reward")):
             ax.plot(minutes, [float(r[name]) if r[name] != "nan" else math.nan for r in rows], label=run.rstrip("/").split("/")[-1])
     for ax, name in zip(axes, names):
         ax.set_title(titles.get(name, name), fontsize=10)
+        if name in ("learning_rate", "kl"):
+            ax.set_yscale("log")  # these span decades
         ax.set_xlabel("training wall-clock minutes")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)

@@ -35,6 +35,9 @@ TrainConfig ParseTrainConfig(const Config& config) {
   o.desired_kl = p.GetDouble("desired_kl", o.desired_kl);
   o.lr_min = p.GetDouble("lr_min", o.lr_min);
   o.lr_max = p.GetDouble("lr_max", o.lr_max);
+  o.lr_rule = p.GetString("lr_rule", o.lr_rule);
+  if (o.lr_rule != "minibatch" && o.lr_rule != "iteration")
+    throw Error(p.Where("lr_rule") + ": expected \"minibatch\" or \"iteration\", got \"" + o.lr_rule + "\"");
   o.max_bad_updates = p.GetInt("max_bad_updates", o.max_bad_updates);
   if (o.num_envs < 1) throw Error(p.Where("num_envs") + ": expected >= 1");
   if (o.steps_per_env < 1) throw Error(p.Where("steps_per_env") + ": expected >= 1");

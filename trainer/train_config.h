@@ -34,6 +34,11 @@ struct PpoConfig {
   bool adaptive_lr = true;
   double desired_kl = 0.008;
   double lr_min = 1e-5, lr_max = 1e-2;
+  // When the KL-adaptive rate changes: "minibatch" (rsl_rl: after every minibatch, on the KL from the rollout
+  // policy so far, which only grows within an update, so the rate falls to lr_min by the last epochs and has
+  // to climb back each iteration) or "iteration" (once per update, on the KL of the whole update; the rate
+  // is constant within an update).
+  std::string lr_rule = "minibatch";
   int max_bad_updates = 10;         // consecutive NaN/inf updates before the run stops
 };
 

@@ -16,6 +16,7 @@ using ::mimicpool::testing::ErrorOf;
 using ::mimicpool::testing::MakeTrackingPool;
 using ::mimicpool::testing::SlotBuffers;
 using ::mimicpool::testing::TestShared;
+using ::mimicpool::testing::TestTaskConfig;
 
 // DR and pushes off, RSI noise off: a deterministic starting state for comparisons.
 const std::vector<std::string> kQuiet = {"domain_randomization.friction.enabled=false",
@@ -201,6 +202,40 @@ TEST(TrackingEnv, FixedJointsIgnoreTheirActions) {
   for (int j : {19, 20, 21}) EXPECT_NEAR(env.state().q[j], pose[j], 0.05) << shared->config.robot.joint_names[j];
   EXPECT_GT(std::abs(env.state().q[26] - pose[26]), 0.3);
   EXPECT_EQ(env.state().action[19], 0.0) << "the fixed joint's action is dropped";
+}
+
+TEST(TrackingEnv, ResidualActionsPlayTheReferenceWithAZeroAction) {
+  // Clip 1 raises joint 16 by 0.6 sin^2(0.05 f) rad over the default pose (0.6 rad at frame 30). A zero
+  // residual action drives the robot exactly as the default-pose action that encodes the clip's next frame.
+  std::vector<double> q[3];
+  for (int run = 0; run < 3; ++run) {  // 0: default base, zero; 1: default base, the clip; 2: residual, zero
+    std::vector<std::string> o = kQuiet;
+    if (run == 2) o.push_back("task.action_base=\"reference\"");
+    auto shared = TestShared(o);
+    TrackingEnv env(shared, 1, 0);
+    SlotBuffers s(shared->spec);
+    env.QueueClip(1, 0.0);
+    env.Reset(s.slot);
+    std::vector<float> act(29, 0.f);
+    for (int k = 0; k < 30; ++k) {
+      const double x = std::sin((k + 1) * 0.05);
+      if (run == 1) act[16] = static_cast<float>(0.6 * x * x / shared->config.robot.action_scale);
+      env.Step(act.data(), s.slot);
+      // The observed last action is the policy's, not the reference folded into the PD target.
+      if (run == 2) {
+        for (int j = 0; j < 29; ++j) ASSERT_EQ(env.state().action[j], 0.0) << j;
+      }
+    }
+    q[run] = env.state().q;
+    for (double& v : q[run]) v -= shared->config.robot.default_pose[&v - q[run].data()];
+  }
+  EXPECT_LT(std::abs(q[0][16]), 0.1) << "a zero action holds the default pose";
+  EXPECT_GT(q[2][16], 0.3) << "a zero residual action follows the reference";
+  for (int j = 0; j < 29; ++j) EXPECT_NEAR(q[2][j], q[1][j], 1e-4) << "joint " << j;
+  EXPECT_NE(ErrorOf([] {
+              TestTaskConfig({"task.action_base=\"ref\""});
+            }).find("task.action_base: expected \"default\" or \"reference\", got \"ref\""),
+            std::string::npos);
 }
 
 TEST(TrackingEnv, PerfectTrackingAtResetScoresHigh) {

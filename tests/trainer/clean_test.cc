@@ -62,7 +62,7 @@ class Clean : public ::testing::Test {
     policy_ = root_ + "/zero.pt";
     zero.save(policy_);
     // Its policy.json as export writes it (the quick-start teacher's task and layout, the module's checksum).
-    const Config cfg = Config::Load(ResolveDataPath("configs/tasks/teacher_quickstart.toml"));
+    const Config cfg = ZeroPolicyConfig();
     TaskOptions no_data;
     no_data.load_motions = false;
     const std::shared_ptr<Task> task = MakeTask(cfg, no_data);
@@ -71,6 +71,13 @@ class Clean : public ::testing::Test {
                         DeploymentJson(*task, "teacher", 0, cfg.Dump(), ChecksumHex(bytes.data(), bytes.size())));
   }
   static void TearDownTestSuite() { fs::remove_all(root_); }
+  // The quick-start teacher's task with actions on the default pose: a zero action then holds one pose
+  // whatever the clip, so the zero-action policy tracks its own recorded rollout exactly.
+  static Config ZeroPolicyConfig() {
+    Config cfg = Config::Load(ResolveDataPath("configs/tasks/teacher_quickstart.toml"));
+    cfg.ApplyOverride("task.action_base=\"default\"");
+    return cfg;
+  }
   // `frames` frames of what the zero-action policy does from the default pose on the floor, at 50 Hz.
   static MotionClip RecordZeroPolicyRollout(const MotionDataset& like, int frames) {
     auto robot = Robot::Load(LoadRobotConfig(::mimicpool::testing::DefaultRobotConfig()));
@@ -91,7 +98,7 @@ class Clean : public ::testing::Test {
     one.clips = {still};
     const std::string path = root_ + "/still.h5";
     WriteDataset(path, one);
-    const std::string cfg = Config::Load(ResolveDataPath("configs/tasks/teacher_quickstart.toml")).Dump();
+    const std::string cfg = ZeroPolicyConfig().Dump();
     const std::shared_ptr<Task> task =
         EvalTask(cfg, "teacher_quickstart", std::vector<std::string>{path}, std::vector<std::string>{}, /*dr=*/false);
     TaskPool tp = MakeTaskPool(task, 1, 1, 1);

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 #include <torch/script.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <nlohmann/json.hpp>
@@ -17,6 +18,7 @@
 #include "motion_data/motion_library.h"
 #include "test_util.h"
 #include "trainer/deploy/policy_runtime.h"
+#include "trainer/deploy/policy_spec.h"
 #include "trainer/deploy/twist_mimic.h"
 #include "trainer/torch/export.h"
 #include "trainer/torch/policy.h"
@@ -75,6 +77,10 @@ std::string Deploy::root_, Deploy::dataset_;
 void ExpectRuntimeReproducesTrainer(const std::shared_ptr<Task>& task, const std::string& pt, int max_steps) {
   torch::NoGradGuard ng;
   std::unique_ptr<PolicyRuntime> rt = PolicyRuntime::Load(pt);
+  const PolicySpec spec = ReadPolicySpec(fs::path(pt).replace_extension(".json").string());
+  std::vector<char> fixed(spec.joint_names.size(), 0);
+  for (const std::string& f : spec.fixed_joints)
+    fixed[std::find(spec.joint_names.begin(), spec.joint_names.end(), f) - spec.joint_names.begin()] = 1;
   torch::jit::Module module = torch::jit::load(pt);
   TaskPool tp = MakeTaskPool(task, 1, 1, 7);
   auto* env = dynamic_cast<TrackingEnv*>(tp.envs[0]);
@@ -112,10 +118,13 @@ void ExpectRuntimeReproducesTrainer(const std::shared_ptr<Task>& task, const std
     const torch::Tensor a =
         module.forward({torch::from_blob(const_cast<float*>(row), {1, dim})}).toTensor().contiguous();
     for (int j = 0; j < nj; ++j) {
-      ASSERT_NEAR(rt->action()[j], std::clamp<double>(a.data_ptr<float>()[j], -10, 10), 1e-5) << "step " << steps;
-      ASSERT_NEAR(rt->targets()[j],
-                  task->robot().config().default_pose[j] + task->robot().config().action_scale * rt->action()[j],
-                  1e-12);
+      // Fixed joints' actions are dropped.
+      ASSERT_NEAR(rt->action()[j], fixed[j] ? 0.0 : std::clamp<double>(a.data_ptr<float>()[j], -10, 10), 1e-5)
+          << "step " << steps << ", joint " << j;
+      // The action is added to the default pose, or with residual actions to the reference frame fed.
+      const double base =
+          spec.action_base == "reference" && !fixed[j] ? ref.q[j] : task->robot().config().default_pose[j];
+      ASSERT_NEAR(rt->targets()[j], base + task->robot().config().action_scale * rt->action()[j], 1e-12);
     }
     tp.pool->Step(a.data_ptr<float>());
     if (v.info[task->spec().InfoIndex("done")] != 0) break;
@@ -126,6 +135,14 @@ void ExpectRuntimeReproducesTrainer(const std::shared_ptr<Task>& task, const std
 TEST_F(Deploy, RuntimeReproducesTheTrainersObservationsAndActionsFrameByFrame) {
   const std::string pt = root_ + "/student.pt";
   const std::shared_ptr<Task> task = ExportStudent(pt);
+  ExpectRuntimeReproducesTrainer(task, pt, 150);
+}
+
+TEST_F(Deploy, RuntimeWithResidualActionsAddsThemToTheReferenceAsTheTrainerDoes) {
+  const std::string pt = root_ + "/student_residual.pt";
+  const std::shared_ptr<Task> task =
+      ExportStudent(pt, {"task.action_base=\"reference\"", "task.fixed_joints=[\"left_wrist_roll_joint\"]"});
+  ASSERT_EQ(ReadPolicySpec(root_ + "/student_residual.json").action_base, "reference");
   ExpectRuntimeReproducesTrainer(task, pt, 150);
 }
 

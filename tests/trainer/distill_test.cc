@@ -146,6 +146,10 @@ TEST_F(Distill, BadArgumentsGiveClearErrors) {
   // A teacher trained on other observations than the student's task gives it.
   EXPECT_EQ(RunCommand(Distil("rl", "bad2", " 'observations.future_steps=[1,2]'"), &out), 1);
   EXPECT_NE(out.find("use the teacher's [observations] settings"), std::string::npos) << out;
+  // A student whose actions mean other joint targets than the teacher's (residual on the reference).
+  EXPECT_EQ(RunCommand(Distil("rl", "bad3", " 'task.action_base=\"reference\"'"), &out), 1);
+  EXPECT_NE(out.find("joint targets q* = default_pose"), std::string::npos) << out;
+  EXPECT_NE(out.find("use the teacher's robot.action_scale and task.action_base"), std::string::npos) << out;
 }
 
 // The exported student with its history kept by the caller, as policy.json describes: fed frame by frame

@@ -34,6 +34,10 @@ TEST(PolicySpec, ReadsWhatExportWritesAndOlderExports) {
   const PolicySpec o = ParsePolicySpec(old.dump(), "old.json");
   EXPECT_EQ(o.task, "tracking");
   EXPECT_EQ(o.module_checksum, "");
+  EXPECT_EQ(o.action_base, "default") << "older exports add the action to the default pose";
+  nlohmann::json residual = Small();
+  residual["action_base"] = "reference";
+  EXPECT_EQ(ParsePolicySpec(residual.dump(), "r.json").action_base, "reference");
 }
 
 TEST(PolicySpec, BadFieldsAreNamedWithWhatWasExpected) {
@@ -54,6 +58,8 @@ TEST(PolicySpec, BadFieldsAreNamedWithWhatWasExpected) {
       {[](nlohmann::json& j) { j["observation"]["terms"][1]["offset"] = 4; }, "offset 4, expected 3"},
       {[](nlohmann::json& j) { j["quaternion_convention"] = "xyzw"; }, "expected 'wxyz' (w first)"},
       {[](nlohmann::json& j) { j["policy_pt_fnv1a64"] = "xyz"; }, "must be 16 hexadecimal digits"},
+      {[](nlohmann::json& j) { j["action_base"] = "ref"; },
+       "p.json: field 'action_base' must be \"default\" or \"reference\", got \"ref\""},
   };
   for (const Case& c : cases) {
     nlohmann::json j = Small();

@@ -1,13 +1,16 @@
-// PPO pieces on hand-computed cases: GAE, the normaliser, the Gaussian KL, the KL weight schedule.
-#include <cmath>
-#include <utility>
+// PPO pieces on hand-computed cases: GAE, the normaliser, the Gaussian KL, the KL weight schedule, the rate rules.
+#include "trainer/torch/ppo.h"
 
 #include <gtest/gtest.h>
 
+#include <cmath>
+#include <utility>
+
+#include "envs/common/config.h"
 #include "test_util.h"
 #include "trainer/torch/policy.h"
-#include "trainer/torch/ppo.h"
 #include "trainer/torch/runner.h"
+#include "trainer/train_config.h"
 
 namespace mimicpool {
 namespace {
@@ -140,6 +143,66 @@ TEST(Ppo, FirstMinibatchSeesZeroKlAndUpdatesImproveTheSurrogate) {
   torch::NoGradGuard ng;
   const torch::Tensor mean1 = model->ActionMean(s.actor_obs.reshape({32, 4}));
   EXPECT_GT(GaussianKl(s.mu.reshape({32, 2}), s.sigma.reshape({32, 2}), mean1, model->Std().expand_as(mean1)).mean().item<double>(), 0);
+}
+
+// A rollout of `model` on random observations, with its own actions, values and GAE.
+RolloutStorage SampledRollout(ActorCritic& model, int steps, int envs, int obs_dim, int act_dim) {
+  RolloutStorage s(steps, envs, obs_dim, obs_dim, act_dim, true);
+  s.actor_obs = torch::randn({steps, envs, obs_dim});
+  {
+    torch::NoGradGuard ng;
+    const torch::Tensor mean =
+        model->ActionMean(s.actor_obs.reshape({steps * envs, obs_dim})).reshape({steps, envs, act_dim});
+    s.mu = mean;
+    s.sigma = model->Std().expand_as(mean);
+    s.actions = mean + s.sigma * torch::randn_like(mean);
+    s.log_probs = model->LogProb(mean, s.actions);
+    s.values = model->Value(s.actor_obs.reshape({steps * envs, obs_dim})).reshape({steps, envs});
+  }
+  s.rewards = torch::randn({steps, envs});
+  s.dones = torch::zeros({steps, envs});
+  ComputeGae(s.rewards, s.values, s.dones, torch::zeros({envs}), 0.99, 0.95, &s.returns, &s.advantages);
+  return s;
+}
+
+TEST(Ppo, IterationRuleKeepsTheRateWithinAnUpdateAndAdaptsOnTheWholeUpdatesKl) {
+  NetworkConfig nc;
+  nc.actor_hidden = {16};
+  nc.critic_hidden = {16};
+  PpoConfig pc;
+  pc.epochs = 3;
+  pc.minibatches = 4;
+  pc.learning_rate = 1e-3;
+  pc.desired_kl = 1e-7;  // every update overshoots it: the rate falls
+  double lr_after[2];
+  for (int rule = 0; rule < 2; ++rule) {
+    torch::manual_seed(3);
+    ActorCritic model(4, 4, 2, nc);
+    RolloutStorage s = SampledRollout(model, 8, 8, 4, 2);
+    pc.lr_rule = rule == 0 ? "minibatch" : "iteration";
+    Ppo ppo(model, pc);
+    const UpdateStats st = ppo.Update(s);
+    lr_after[rule] = ppo.learning_rate();
+    if (rule == 1) {
+      // All 12 minibatches ran at the starting rate; the update's KL (rollout policy against the final one,
+      // over every sample) lowered it once.
+      EXPECT_DOUBLE_EQ(st.learning_rate, 1e-3);
+      EXPECT_DOUBLE_EQ(ppo.learning_rate(), 1e-3 / 1.5);
+      torch::NoGradGuard ng;
+      const torch::Tensor mean = model->ActionMean(s.actor_obs.reshape({64, 4}));
+      const double kl = GaussianKl(s.mu.reshape({64, 2}), s.sigma.reshape({64, 2}), mean, model->Std().expand_as(mean))
+                            .mean()
+                            .item<double>();
+      EXPECT_NEAR(st.kl, kl, 1e-6 * kl + 1e-12);
+      EXPECT_GT(st.kl, 0);
+    }
+  }
+  // The minibatch rule (rsl_rl) lowers the rate after every minibatch but the first (whose KL is 0).
+  EXPECT_NEAR(lr_after[0], 1e-3 / std::pow(1.5, 11), 1e-12);
+  // Bad rule names are refused with the key named.
+  Config c = Config::FromString("[ppo]\nlr_rule = \"epoch\"\n", "t.toml");
+  const std::string err = ::mimicpool::testing::ErrorOf([&] { ParseTrainConfig(c); });
+  EXPECT_NE(err.find("ppo.lr_rule: expected \"minibatch\" or \"iteration\", got \"epoch\""), std::string::npos) << err;
 }
 
 TEST(Ppo, NanLossIsSkippedAndNeverReachesTheWeights) {

@@ -33,8 +33,9 @@ class PolicyRuntime {
   void Reset();
   // One control step: builds the observation, runs the module, processes the action (non-finite -> 0,
   // clipped to +-action_clip, fixed joints 0) and returns the joint targets
-  // default_pose + action_scale * action (rad, policy.json's joint order). Throws an Error when an input
-  // has the wrong size or a non-finite value (the caller decides what is safe).
+  // default_pose (or, with action_base "reference", ref.q) + action_scale * action (rad, policy.json's
+  // joint order). Throws an Error when an input has the wrong size or a non-finite value (the caller
+  // decides what is safe).
   const std::vector<double>& Act(const Proprioception& p, const ReferenceFrame& ref);
   const std::vector<double>& action() const { return action_; }   // the processed action (policy units)
   const std::vector<float>& observation() const { return obs_; }  // the last observation row fed

@@ -91,6 +91,11 @@ PolicySpec ParsePolicySpec(const std::string& text, const std::string& source) {
   s.default_pose = Numbers(j, "default_pose", n, source);
   s.action_scale = Number(j, "action_scale", source, true);
   if (j.contains("action_clip")) s.action_clip = Number(j, "action_clip", source, true);
+  if (j.contains("action_base")) {
+    s.action_base = Text(j, "action_base", source);
+    if (s.action_base != "default" && s.action_base != "reference")
+      throw Error(source + ": field 'action_base' must be \"default\" or \"reference\", got \"" + s.action_base + "\"");
+  }
   if (j.contains("fixed_joints")) {
     const json& fixed = Field(j, "fixed_joints", json::value_t::array, "an array of joint names", source);
     for (size_t i = 0; i < fixed.size(); ++i) {

@@ -62,6 +62,8 @@ UpdateStats Ppo::Update(RolloutStorage& s, const ExtraLoss& extra, double rl_sca
   advantages = dist_ ? NormalizeAdvantagesGlobally(advantages) : (advantages - advantages.mean()) / (advantages.std() + 1e-8);
   const torch::Tensor old_mu = flat(s.mu), old_sigma = flat(s.sigma);
 
+  // The KL-adaptive rate is PPO's trust region; a pure regression (DAgger, rl_scale 0) keeps its rate.
+  const bool adapt = config_.adaptive_lr && config_.desired_kl > 0 && rl_scale > 0;
   for (int epoch = 0; epoch < config_.epochs; ++epoch) {
     const torch::Tensor perm = torch::randperm(total, torch::kLong);
     for (int b = 0; b < config_.minibatches; ++b) {
@@ -107,11 +109,7 @@ UpdateStats Ppo::Update(RolloutStorage& s, const ExtraLoss& extra, double rl_sca
       if (dist_) SyncGradients(&kl, &kl_ok, &bad);
       if (kl_ok) {
         stats.kl += kl;
-        // The KL-adaptive rate is PPO's trust region; a pure regression (DAgger, rl_scale 0) keeps its rate.
-        if (config_.adaptive_lr && config_.desired_kl > 0 && rl_scale > 0) {
-          if (kl > 2.0 * config_.desired_kl) set_learning_rate(std::max(config_.lr_min, lr_ / 1.5));
-          else if (kl < 0.5 * config_.desired_kl && kl > 0.0) set_learning_rate(std::min(config_.lr_max, lr_ * 1.5));
-        }
+        if (adapt && config_.lr_rule == "minibatch") AdaptRate(kl);
       }
       if (!bad) {
         const double norm = torch::nn::utils::clip_grad_norm_(model_->parameters(), config_.max_grad_norm);
@@ -143,7 +141,29 @@ UpdateStats Ppo::Update(RolloutStorage& s, const ExtraLoss& extra, double rl_sca
   stats.teacher_kl /= good;
   stats.imitation_mse /= good;
   stats.kl /= std::max(1, stats.minibatches);
-  stats.learning_rate = lr_;
+  stats.learning_rate = lr_;  // the rate this update used (the minibatch rule: the last minibatch's)
+  if (adapt && config_.lr_rule == "iteration") {
+    // The KL of the whole update (rollout policy against the final one, over all samples) sets the next rate.
+    torch::NoGradGuard ng;
+    double sum = 0;
+    for (int b = 0; b < config_.minibatches; ++b) {
+      const torch::Tensor idx = torch::arange(b * mb_size, (b + 1) * mb_size, torch::kLong);
+      const torch::Tensor mean = model_->ActionMean(actor_obs.index_select(0, idx));
+      sum +=
+          GaussianKl(old_mu.index_select(0, idx), old_sigma.index_select(0, idx), mean, model_->Std().expand_as(mean))
+              .sum()
+              .item<double>();
+    }
+    double n = static_cast<double>(config_.minibatches * mb_size);
+    if (dist_) {
+      torch::Tensor v = torch::tensor({sum, n}, torch::kFloat64);
+      dist_->AllReduceSum(v);
+      sum = v[0].item<double>();
+      n = v[1].item<double>();
+    }
+    stats.kl = sum / n;
+    if (std::isfinite(stats.kl)) AdaptRate(stats.kl);
+  }
   if (dist_) {
     // The logged losses are the means over ranks (KL, rate and skips are already global).
     torch::Tensor v = torch::tensor({stats.surrogate_loss, stats.value_loss, stats.entropy, stats.teacher_kl, stats.imitation_mse},
@@ -157,6 +177,13 @@ UpdateStats Ppo::Update(RolloutStorage& s, const ExtraLoss& extra, double rl_sca
     stats.imitation_mse = v[4].item<double>();
   }
   return stats;
+}
+
+void Ppo::AdaptRate(double kl) {
+  if (kl > 2.0 * config_.desired_kl)
+    set_learning_rate(std::max(config_.lr_min, lr_ / 1.5));
+  else if (kl < 0.5 * config_.desired_kl && kl > 0.0)
+    set_learning_rate(std::min(config_.lr_max, lr_ * 1.5));
 }
 
 torch::Tensor Ppo::NormalizeAdvantagesGlobally(const torch::Tensor& a) {

@@ -27,6 +27,7 @@ void ComputeGae(const torch::Tensor& rewards, const torch::Tensor& values, const
                 torch::Tensor* advantages);
 
 struct UpdateStats {
+  // kl: the mean minibatch KL (lr_rule minibatch) or the KL of the whole update (lr_rule iteration).
   double value_loss = 0, surrogate_loss = 0, entropy = 0, kl = 0, learning_rate = 0;
   double teacher_kl = 0, imitation_mse = 0;  // distillation: KL(student || teacher) and mean-action MSE
   int bad_updates = 0;      // minibatches skipped for a NaN/inf loss or gradient
@@ -65,6 +66,8 @@ class Ppo {
   Distributed* dist_;
   std::vector<torch::Tensor> params_;
 
+  // The KL rule: the rate falls by 1.5 above 2 x desired_kl and rises by 1.5 below half of it.
+  void AdaptRate(double kl);
   torch::Tensor NormalizeAdvantagesGlobally(const torch::Tensor& advantages);
   void SyncGradients(double* kl, bool* kl_ok, bool* bad);
 };

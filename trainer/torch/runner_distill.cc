@@ -36,6 +36,11 @@ std::unique_ptr<Distillation> LoadDistillation(const DistillConfig& dc, const Ta
     throw Error("distill: the teacher in " + dc.teacher + " acts on " +
                 std::to_string(teacher.task->spec().action_dim) + " joints, the student's robot has " +
                 std::to_string(student.spec().action_dim));
+  // The student learns the teacher's actions: both must mean the same joint targets (scale, action base).
+  if (teacher.task->ActionText() != student.ActionText())
+    throw Error("distill: the teacher in " + dc.teacher + " has " + teacher.task->ActionText() +
+                "; the student's config gives " + student.ActionText() +
+                " (use the teacher's robot.action_scale and task.action_base)");
   d->teacher_group = student_group;
   return d;
 }

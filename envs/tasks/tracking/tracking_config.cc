@@ -21,6 +21,9 @@ TrackingConfig ParseTrackingConfig(const Config& config) {
   c.action_clip = t.GetDouble("action_clip", c.action_clip);
   if (!(c.max_episode_s > 0)) throw Error(t.Where("max_episode_s") + ": expected seconds > 0");
   if (!(c.action_clip > 0)) throw Error(t.Where("action_clip") + ": expected a value > 0");
+  c.action_base = t.GetString("action_base", c.action_base);
+  if (c.action_base != "default" && c.action_base != "reference")
+    throw Error(t.Where("action_base") + ": expected \"default\" or \"reference\", got \"" + c.action_base + "\"");
   if (t.Has("fixed_joints")) c.fixed_joints = t.GetStrings("fixed_joints");
   for (const auto& j : c.fixed_joints)
     if (std::find(c.robot.joint_names.begin(), c.robot.joint_names.end(), j) == c.robot.joint_names.end())

@@ -28,6 +28,10 @@ struct TrackingConfig {
   std::string mode = "train";   // "train" or "eval" (H2O criterion only, clips played from frame 0)
   double max_episode_s = 20.0;  // time-out even if the clip is longer
   double action_clip = 10.0;
+  // What the action is added to: "default" (TWIST: q* = default_pose + action_scale x action) or "reference"
+  // (a feed-forward reference: q* = the reference joint angles of the frame the step ends at + action_scale x
+  // action, so that a zero action already plays the clip open loop).
+  std::string action_base = "default";
   std::vector<std::string> fixed_joints;  // held at the default pose (TWIST fixes the 6 wrist joints)
   // Motion data.
   std::vector<std::string> datasets;
@@ -42,6 +46,7 @@ struct TrackingConfig {
   DrConfig dr;
 
   bool eval_mode() const { return mode == "eval"; }
+  bool residual_actions() const { return action_base == "reference"; }
 };
 
 // Parses a task config (with its robot sections). Errors name the file and key.

@@ -131,7 +131,7 @@ TrackingEnv::TrackingEnv(std::shared_ptr<TrackingShared> shared, uint64_t seed, 
   // Observation writers read this env's state through obs_src_.
   obs_src_.cfg = &cfg_;
   obs_src_.state = &state_;
-  obs_src_.last_action = &sim_.last_action();
+  obs_src_.last_action = &state_.action;  // the policy's action (not the residual's full target)
   obs_src_.history = &history_;
   obs_src_.dr = &dr_;
   obs_src_.time = &time_;
@@ -279,6 +279,13 @@ void TrackingEnv::Step(const float* action, const StepSlot& slot) {
   state_.action_prev = state_.action;
   state_.action = action_;
   state_.qd_prev = state_.qd;
+  if (cfg_.residual_actions()) {
+    // The same PD target in the simulator's default-pose form: the reference frame this step ends at is
+    // folded into the action, so the control delay holds back the whole target.
+    const ReferenceState& next = ReadReference(time_ + dt, &scratch_ref_, kJoints);
+    for (int j = 0; j < nj; ++j)
+      if (!sim_.fixed(j)) action_[j] += (next.q[j] - cfg_.robot.default_pose[j]) / cfg_.robot.action_scale;
+  }
 
   // Pushes: the base gets a velocity kick; the hands get a force held over a sampled duration.
   mjData* d = sim_.data();

@@ -18,9 +18,12 @@ std::string TrackingTask::DeploymentJson(const std::string& group) const {
   const TrackingConfig& c = shared_->config;
   nlohmann::json j;
   j["action"] =
-      "joint targets q* = default_pose + action_scale * action, robot joint order; the trainer clips each "
-      "action to +-action_clip and zeroes fixed_joints before use, and last_action in the observation is "
-      "that processed action (zeros on the first frame of an episode)";
+      std::string("joint targets q* = ") +
+      (c.residual_actions() ? "the reference joint angles q of the frame fed (the step's end)" : "default_pose") +
+      " + action_scale * action, robot joint order (fixed joints: default_pose); the trainer clips "
+      "each action to +-action_clip and zeroes fixed_joints before use, and last_action in the "
+      "observation is that processed action (zeros on the first frame of an episode)";
+  j["action_base"] = c.action_base;
   j["action_clip"] = c.action_clip;
   j["fixed_joints"] = c.fixed_joints;
   j["observation"] = nlohmann::json::parse(layout_.GroupJson(group));
@@ -38,9 +41,9 @@ std::string TrackingTask::DeploymentJson(const std::string& group) const {
 
 std::string TrackingTask::ActionText() const {
   char line[200];
-  std::snprintf(line, sizeof line,
-                "actions: %d floats, joint targets q* = default_pose + %.3g x action (robot joint order)",
-                robot_->num_joints(), shared_->config.robot.action_scale);
+  std::snprintf(line, sizeof line, "actions: %d floats, joint targets q* = %s + %.3g x action (robot joint order)",
+                robot_->num_joints(), shared_->config.residual_actions() ? "reference q" : "default_pose",
+                shared_->config.robot.action_scale);
   return line;
 }
 
