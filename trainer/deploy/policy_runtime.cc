@@ -186,11 +186,11 @@ const std::vector<double>& PolicyRuntime::Act(const Proprioception& p, const Ref
   const torch::Tensor a = module_->module.forward({in}).toTensor().contiguous();
   const float* av = a.data_ptr<float>();
   const double clip = spec_.action_clip > 0 ? spec_.action_clip : HUGE_VAL;
+  const bool residual = spec_.action_base == "reference";
   for (size_t j = 0; j < nj; ++j) {
     const double v = std::isfinite(av[j]) && !fixed_[j] ? std::clamp(static_cast<double>(av[j]), -clip, clip) : 0.0;
     action_[j] = v;
-    const bool residual = spec_.action_base == "reference" && !fixed_[j];
-    targets_[j] = (residual ? ref.q[j] : spec_.default_pose[j]) + spec_.action_scale * v;
+    targets_[j] = (residual && !fixed_[j] ? ref.q[j] : spec_.default_pose[j]) + spec_.action_scale * v;
   }
   // The frame just fed joins the history for the next step (oldest first).
   if (!history_.empty()) {

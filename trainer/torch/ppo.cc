@@ -147,12 +147,13 @@ UpdateStats Ppo::Update(RolloutStorage& s, const ExtraLoss& extra, double rl_sca
     torch::NoGradGuard ng;
     double sum = 0;
     for (int b = 0; b < config_.minibatches; ++b) {
-      const torch::Tensor idx = torch::arange(b * mb_size, (b + 1) * mb_size, torch::kLong);
-      const torch::Tensor mean = model_->ActionMean(actor_obs.index_select(0, idx));
-      sum +=
-          GaussianKl(old_mu.index_select(0, idx), old_sigma.index_select(0, idx), mean, model_->Std().expand_as(mean))
-              .sum()
-              .item<double>();
+      // Contiguous row blocks (views, no gather) bound the forward pass's memory as the minibatches do.
+      const int64_t from = static_cast<int64_t>(b) * mb_size;
+      const torch::Tensor mean = model_->ActionMean(actor_obs.narrow(0, from, mb_size));
+      sum += GaussianKl(old_mu.narrow(0, from, mb_size), old_sigma.narrow(0, from, mb_size), mean,
+                        model_->Std().expand_as(mean))
+                 .sum()
+                 .item<double>();
     }
     double n = static_cast<double>(config_.minibatches * mb_size);
     if (dist_) {
