@@ -20,6 +20,7 @@ target_link_libraries(mimicpool_mujoco
 add_library(mimicpool_robot
   robot/robot_config.cc
   robot/robot.cc
+  robot/robot_mirror.cc
   robot/pd_controller.cc
   robot/robot_sim.cc
   robot/robot_checks.cc

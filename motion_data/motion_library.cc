@@ -51,6 +51,15 @@ MotionLibrary::MotionLibrary(std::shared_ptr<const Robot> robot, const std::vect
   difficulty_.assign(clips_.size(), options_.difficulty_init);
   boost_.assign(clips_.size(), 1.0);
   RebuildCdf();
+  ConfigureSegments(options_.segments);
+}
+
+void MotionLibrary::ConfigureSegments(const SegmentOptions& options) {
+  options_.segments = options;
+  std::vector<double> max_start(clips_.size());
+  for (size_t c = 0; c < clips_.size(); ++c)
+    max_start[c] = std::max(0.0, clips_[c].duration() - options_.start_margin_s);
+  segments_ = SegmentSampler(max_start, options);
 }
 
 std::shared_ptr<MotionLibrary> MotionLibrary::Load(std::shared_ptr<const Robot> robot,
@@ -144,7 +153,8 @@ int MotionLibrary::SampleClip(std::mt19937_64& rng) const {
   return std::min(static_cast<int>(it - cdf_.begin()), num_clips() - 1);
 }
 
-void MotionLibrary::ReportEpisode(int clip, double completed_fraction) {
+void MotionLibrary::ReportEpisode(int clip, double completed_fraction, double fail_time_s) {
+  segments_.Report(clip, fail_time_s);
   double& d = difficulty_[clip];
   if (completed_fraction <= options_.fail_fraction)
     d *= options_.difficulty_up;

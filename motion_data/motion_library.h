@@ -1,6 +1,6 @@
 // The motion library: clips of one or more datasets, derived at the control rate and held compactly
 // (float32), answering "the reference at time t" for any (clip, t), and sampling clips by
-// weight x difficulty (TWIST's adaptive sampling).
+// weight x difficulty (TWIST's adaptive sampling), and start times within a clip (segment_sampler.h).
 #pragma once
 
 #include <cstdint>
@@ -11,6 +11,7 @@
 
 #include "motion_data/motion_clip.h"
 #include "motion_data/motion_kinematics.h"
+#include "motion_data/segment_sampler.h"
 
 namespace mimicpool {
 
@@ -23,6 +24,9 @@ struct MotionLibraryOptions {
   double difficulty_init = 9.0, difficulty_min = 1.0, difficulty_max = 9.0;
   double difficulty_up = 1.01, difficulty_down = 0.99;
   double fail_fraction = 0.5, success_fraction = 0.95;
+  // Training episodes start at least this long before a clip's end (s).
+  double start_margin_s = 1.0;
+  SegmentOptions segments;  // where in the clip (off: uniform)
 };
 
 // What a query fills. Sized by MotionLibrary::MakeFrame(); reused without allocation.
@@ -81,14 +85,22 @@ class MotionLibrary {
   // ---- sampling (weight x difficulty) ----
   // Draws a clip index with probability proportional to weight x difficulty.
   int SampleClip(std::mt19937_64& rng) const;
-  // Updates the clip's difficulty after an episode that covered `completed_fraction` of it. Not
+  // A training episode's start time (s) in `clip` from one uniform draw u in [0, 1): in
+  // [0, duration - start_margin_s], uniform or weighted by the segment sampler.
+  double SampleStart(int clip, double u) const { return segments_.SampleStart(clip, u); }
+  // Updates the clip's difficulty after an episode that covered `completed_fraction` of it, and its segments
+  // after one that failed at `fail_time_s` (s from the clip's start; negative: it did not fail). Not
   // thread-safe: the env pool applies these in env order after each parallel step (determinism).
-  void ReportEpisode(int clip, double completed_fraction);
+  void ReportEpisode(int clip, double completed_fraction, double fail_time_s = -1);
   const std::vector<double>& difficulty() const { return difficulty_; }
   void set_difficulty(const std::vector<double>& d);
   // Extra per-clip sampling multiplier (hard-negative mining); default 1.
   void set_sampling_boost(const std::vector<double>& boost);
   double SamplingProbability(int clip) const;
+  // (Re)starts the segment sampler with these options (every clip's bins at no failures).
+  void ConfigureSegments(const SegmentOptions& options);
+  const SegmentSampler& segments() const { return segments_; }
+  SegmentSampler& segments() { return segments_; }
 
  private:
   void RebuildCdf();
@@ -97,6 +109,7 @@ class MotionLibrary {
   std::vector<ClipKinematics> clips_;
   std::vector<ClipInfo> infos_;
   std::vector<double> difficulty_, boost_, cdf_;
+  SegmentSampler segments_;
 };
 
 }  // namespace mimicpool

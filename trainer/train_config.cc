@@ -38,6 +38,12 @@ TrainConfig ParseTrainConfig(const Config& config) {
   o.lr_rule = p.GetString("lr_rule", o.lr_rule);
   if (o.lr_rule != "minibatch" && o.lr_rule != "iteration")
     throw Error(p.Where("lr_rule") + ": expected \"minibatch\" or \"iteration\", got \"" + o.lr_rule + "\"");
+  o.symmetry = p.GetString("symmetry", o.symmetry);
+  if (o.symmetry != "none" && o.symmetry != "augment" && o.symmetry != "loss" && o.symmetry != "both")
+    throw Error(p.Where("symmetry") + ": expected \"none\", \"augment\", \"loss\" or \"both\", got \"" + o.symmetry +
+                "\"");
+  o.symmetry_coef = p.GetDouble("symmetry_coef", o.symmetry_coef);
+  if (!(o.symmetry_coef >= 0)) throw Error(p.Where("symmetry_coef") + ": expected a weight >= 0");
   o.max_bad_updates = p.GetInt("max_bad_updates", o.max_bad_updates);
   if (o.num_envs < 1) throw Error(p.Where("num_envs") + ": expected >= 1");
   if (o.steps_per_env < 1) throw Error(p.Where("steps_per_env") + ": expected >= 1");

@@ -39,6 +39,13 @@ struct PpoConfig {
   // to climb back each iteration) or "iteration" (once per update, on the KL of the whole update; the rate
   // is constant within an update).
   std::string lr_rule = "minibatch";
+  // Left <-> right mirror symmetry (rsl_rl's two forms; needs the robot's mirror data): "none"; "augment"
+  // (every minibatch also trains on its mirrored samples, with the same advantages and old log-probabilities);
+  // "loss" (adds symmetry_coef x |mean(mirrored obs) - mirrored mean(obs)|^2); "both".
+  std::string symmetry = "none";
+  double symmetry_coef = 1.0;
+  bool symmetry_augment() const { return symmetry == "augment" || symmetry == "both"; }
+  bool symmetry_loss() const { return symmetry == "loss" || symmetry == "both"; }
   int max_bad_updates = 10;         // consecutive NaN/inf updates before the run stops
 };
 

@@ -1,11 +1,68 @@
 #include "envs/robot/robot_config.h"
 
+#include <algorithm>
+#include <cmath>
 #include <filesystem>
+#include <utility>
 
 #include "envs/common/error.h"
 #include "envs/common/files.h"
 
 namespace mimicpool {
+namespace {
+
+// `names` (one per entry of `order`, each one of them) must map each entry to one whose entry maps back.
+std::vector<int> ParseMirrorMap(const ConfigSection& r, const std::string& key, const std::vector<std::string>& order,
+                                const std::string& what, std::vector<std::string>* names) {
+  *names = r.GetStrings(key);
+  if (names->size() != order.size())
+    throw Error(r.Where(key) + ": expected " + std::to_string(order.size()) + " names (one per entry of robot." + what +
+                "), got " + std::to_string(names->size()));
+  std::vector<int> index;
+  for (const auto& n : *names) {
+    const auto it = std::find(order.begin(), order.end(), n);
+    if (it == order.end()) throw Error(r.Where(key) + ": \"" + n + "\" is not in robot." + what);
+    index.push_back(static_cast<int>(it - order.begin()));
+  }
+  for (size_t i = 0; i < index.size(); ++i)
+    if (index[index[i]] != static_cast<int>(i))
+      throw Error(r.Where(key) + ": " + order[i] + " becomes " + order[index[i]] + ", which becomes " +
+                  order[index[index[i]]] + " (mirroring twice must give " + order[i] + " back)");
+  return index;
+}
+
+void ParseMirror(const ConfigSection& r, RobotConfig* c) {
+  const int n = c->num_joints();
+  const std::vector<int> j = ParseMirrorMap(r, "mirror_joints", c->joint_names, "joints", &c->mirror_joints);
+  c->mirror_signs = r.GetDoubles("mirror_signs", n, "one per entry of robot.joints");
+  for (int i = 0; i < n; ++i) {
+    const std::string& name = c->joint_names[i];
+    const double s = c->mirror_signs[i];
+    if (s != 1.0 && s != -1.0) throw Error(r.Where("mirror_signs") + ": expected 1 or -1 (joint " + name + ")");
+    if (c->mirror_signs[j[i]] != s)
+      throw Error(r.Where("mirror_signs") + ": " + name + " and its mirror " + c->joint_names[j[i]] +
+                  " have different signs");
+  }
+  // A mirrored observation of the default pose must be the default pose, and the two sides must be driven
+  // and rewarded alike, or the mirrored robot is another robot. Values overridden on one side only (a gain
+  // experiment) leave the robot without a mirror rather than failing to load: symmetry then refuses to run.
+  for (int i = 0; i < n && c->mirror_unusable.empty(); ++i) {
+    const std::string& name = c->joint_names[i];
+    if (std::abs(c->mirror_signs[i] * c->default_pose[j[i]] - c->default_pose[i]) > 1e-9)
+      c->mirror_unusable = "robot.default_pose is not mirror-symmetric at " + name + " and " + c->joint_names[j[i]];
+    for (const auto& [key, v] : {std::pair<const char*, const std::vector<double>*>{"kp", &c->kp},
+                                 {"kd", &c->kd},
+                                 {"torque_limit", &c->torque_limit},
+                                 {"tracking_joint_weights", &c->tracking_joint_weights}})
+      if (c->mirror_unusable.empty() && (*v)[i] != (*v)[j[i]])
+        c->mirror_unusable =
+            std::string("robot.") + key + " differs between " + name + " and its mirror " + c->joint_names[j[i]];
+  }
+  ParseMirrorMap(r, "mirror_key_points", c->key_points, "key_points", &c->mirror_key_points);
+  ParseMirrorMap(r, "mirror_feet", c->feet, "feet", &c->mirror_feet);
+}
+
+}  // namespace
 
 RobotConfig ParseRobotConfig(const Config& config) {
   const ConfigSection r = config.Section("robot");
@@ -40,6 +97,8 @@ RobotConfig ParseRobotConfig(const Config& config) {
       throw Error(r.Where("tracking_joint_weights") + ": weights must be >= 0 (joint " + c.joint_names[i] + ")");
   c.root_height = r.GetDouble("root_height");
   if (!(c.root_height > 0)) throw Error(r.Where("root_height") + ": expected a height > 0 (m)");
+
+  if (r.Has("mirror_joints")) ParseMirror(r, &c);
 
   const ConfigSection p = config.Section("physics");
   c.timestep = p.GetDouble("timestep");

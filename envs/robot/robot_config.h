@@ -32,6 +32,11 @@ struct RobotConfig {
   std::vector<std::string> hands;              // end-effector bodies (pushes act on them)
   std::vector<double> tracking_joint_weights;  // per joint: weight of its error in joint tracking rewards
   double root_height = 0;                      // m, nominal standing pelvis height (for resets and checks)
+  // Left <-> right mirror (robot_mirror.h), optional: per joint the joint it becomes and the sign of its
+  // angle there; per key point and per foot the one it becomes. Empty: the robot has no mirror data.
+  std::vector<std::string> mirror_joints, mirror_key_points, mirror_feet;
+  std::vector<double> mirror_signs;
+  std::string mirror_unusable;  // why the mirror data does not fit the rest of the config ("" = it fits)
 
   // Physics and control rate.
   double timestep = 0.002;  // s, physics step

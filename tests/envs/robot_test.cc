@@ -8,6 +8,7 @@
 #include "envs/common/files.h"
 #include "envs/robot/pd_controller.h"
 #include "envs/robot/robot_checks.h"
+#include "envs/robot/robot_mirror.h"
 #include "test_util.h"
 
 namespace mimicpool {
@@ -186,16 +187,75 @@ TEST(Robot, ReferenceModelRunsWithAConfigOfItsOwn) {
   EXPECT_EQ(robot->model()->nu, 29);
 }
 
+// The shipped mirror is a mirror of the shipped model: the mirrored pose puts every body where the mirror
+// image of its other-side body is (forward kinematics, random joint angles), and joint ranges mirror too.
+// Not to the last bit: the published G1 numbers the model carries are slightly asymmetric (the shoulders sit
+// at y = +0.10022 and -0.10021 m; the waist and torso centres of mass lie up to 0.34 mm off the middle),
+// measured here as 1e-5 m on body origins and 0.4 mm on centres of mass.
+TEST(Robot, MirroredPoseIsTheMirrorImageOfThePose) {
+  auto robot = Robot::Load(LoadRobotConfig(DefaultRobotConfig()));
+  const RobotMirror mirror = MakeRobotMirror(robot->config());
+  ASSERT_FALSE(mirror.empty());
+  EXPECT_TRUE(mirror.joints.IsInvolution());
+  const mjModel* m = robot->model();
+  const int nj = robot->num_joints();
+  for (int j = 0; j < nj; ++j) {
+    const int jid = m->dof_jntid[robot->dof_adr()[j]], kid = m->dof_jntid[robot->dof_adr()[mirror.joints.index[j]]];
+    const double s = mirror.joints.sign[j];
+    const double lo = s > 0 ? m->jnt_range[2 * kid] : -m->jnt_range[2 * kid + 1];
+    const double hi = s > 0 ? m->jnt_range[2 * kid + 1] : -m->jnt_range[2 * kid];
+    EXPECT_NEAR(m->jnt_range[2 * jid], lo, 1e-9) << robot->config().joint_names[j];
+    EXPECT_NEAR(m->jnt_range[2 * jid + 1], hi, 1e-9) << robot->config().joint_names[j];
+  }
+  auto other_side = [&](int b) {
+    std::string n = mj_id2name(m, mjOBJ_BODY, b);
+    for (auto [from, to] : {std::pair<std::string, std::string>{"left_", "right_"}, {"right_", "left_"}})
+      if (n.rfind(from, 0) == 0) return mj_name2id(m, mjOBJ_BODY, (to + n.substr(from.size())).c_str());
+    return b;
+  };
+  DataPtr d = MakeData(m), e = MakeData(m);
+  std::mt19937_64 rng(4);
+  std::uniform_real_distribution<double> angle(-0.6, 0.6);
+  for (int trial = 0; trial < 5; ++trial) {
+    double pos[3] = {0.3, 0.2, 0.8}, quat[4] = {0.9, 0.1, -0.2, 0.3};
+    mju_normalize4(quat);
+    std::vector<double> q(nj);
+    for (double& v : q) v = angle(rng);
+    auto place = [&](mjData* data, const double* p, const double* qt, const std::vector<double>& joints) {
+      for (int k = 0; k < 3; ++k) data->qpos[k] = p[k];
+      for (int k = 0; k < 4; ++k) data->qpos[3 + k] = qt[k];
+      for (int j = 0; j < nj; ++j) data->qpos[robot->qpos_adr()[j]] = joints[j];
+      mj_kinematics(m, data);
+    };
+    place(d.get(), pos, quat, q);
+    MirrorPose(mirror, pos, quat, q.data());
+    place(e.get(), pos, quat, q);
+    for (int b = 1; b < m->nbody; ++b) {
+      const int o = other_side(b);
+      ASSERT_GE(o, 0) << mj_id2name(m, mjOBJ_BODY, b);
+      EXPECT_DOUBLE_EQ(m->body_mass[b], m->body_mass[o]) << mj_id2name(m, mjOBJ_BODY, b);
+      for (int k = 0; k < 3; ++k) {
+        EXPECT_NEAR(e->xpos[3 * o + k], kMirrorVector[k] * d->xpos[3 * b + k], 2e-5)
+            << mj_id2name(m, mjOBJ_BODY, b) << " axis " << k;
+        EXPECT_NEAR(e->xipos[3 * o + k], kMirrorVector[k] * d->xipos[3 * b + k], 1e-3)
+            << mj_id2name(m, mjOBJ_BODY, b) << " centre of mass, axis " << k;
+      }
+    }
+  }
+}
+
 // ---- bad input ----
 
 class RobotBadInput : public ::testing::Test {
  protected:
-  // Writes a copy of the shipped config with `replace` substituted for `find`.
+  // Writes a copy of the shipped config with `replace` substituted for every `find` (a joint renamed is
+  // renamed in the mirror map too).
   std::string VariantConfig(const std::string& find, const std::string& replace) {
     std::string text = ReadText(DefaultRobotConfig());
-    const auto pos = text.find(find);
+    auto pos = text.find(find);
     EXPECT_NE(pos, std::string::npos) << find;
-    text.replace(pos, find.size(), replace);
+    for (; pos != std::string::npos; pos = text.find(find, pos + replace.size()))
+      text.replace(pos, find.size(), replace);
     const std::string path = dir_.Path("robot.toml");
     WriteFile(path, text);
     return path;
@@ -240,6 +300,31 @@ TEST_F(RobotBadInput, WrongNumberOfGains) {
 TEST_F(RobotBadInput, KeyPointTheModelLacks) {
   const std::string msg = LoadError(VariantConfig("\"head\",", "\"hat\","));
   EXPECT_NE(msg.find("\"hat\" is neither a body nor a site"), std::string::npos) << msg;
+}
+
+TEST_F(RobotBadInput, MirrorDataThatIsNotAMirror) {
+  std::string msg = LoadError(VariantConfig("mirror_feet = [\"right_ankle_roll_link\", \"left_ankle_roll_link\"]",
+                                            "mirror_feet = [\"right_ankle_roll_link\", \"right_ankle_roll_link\"]"));
+  EXPECT_NE(msg.find("robot.mirror_feet: left_ankle_roll_link becomes right_ankle_roll_link, which becomes "
+                     "right_ankle_roll_link (mirroring twice must give left_ankle_roll_link back)"),
+            std::string::npos)
+      << msg;
+  msg = LoadError(VariantConfig("mirror_signs = [\n  1, -1,", "mirror_signs = [\n  1, 1,"));
+  EXPECT_NE(
+      msg.find("robot.mirror_signs: left_hip_roll_joint and its mirror right_hip_roll_joint have different signs"),
+      std::string::npos)
+      << msg;
+  // Values that differ between the sides (a one-sided gain experiment) load, without a mirror, and say why.
+  const RobotConfig pose =
+      LoadRobotConfig(VariantConfig("  0.0, -0.4, 0.0, 1.2, 0.0, 0.0, 0.0,", "  0.0, 0.4, 0.0, 1.2, 0.0, 0.0, 0.0,"));
+  EXPECT_EQ(pose.mirror_unusable,
+            "robot.default_pose is not mirror-symmetric at left_shoulder_roll_joint and right_shoulder_roll_joint");
+  EXPECT_TRUE(MakeRobotMirror(pose).empty());
+  const RobotConfig kd = LoadRobotConfig(DefaultRobotConfig(), {"robot.kd=[3,3,3,4,2,2, 3,3,3,4,2,3, 4,4,4, "
+                                                                "5,5,5,5,1,1,1, 5,5,5,5,1,1,1]"});
+  EXPECT_EQ(kd.mirror_unusable, "robot.kd differs between left_ankle_roll_joint and its mirror right_ankle_roll_joint");
+  msg = LoadError(VariantConfig("mirror_signs = [\n  1, -1, -1, 1, 1, -1,", "mirror_signs = [\n  1, -1, -1, 1, 1, 2,"));
+  EXPECT_NE(msg.find("robot.mirror_signs: expected 1 or -1 (joint left_ankle_roll_joint)"), std::string::npos) << msg;
 }
 
 TEST_F(RobotBadInput, BinaryReportsErrorsOnStderrWithNonZeroExit) {

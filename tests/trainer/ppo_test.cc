@@ -99,11 +99,17 @@ std::pair<double, double> Losses(ActorCritic& model, const RolloutStorage& s) {
   return {surrogate, value};
 }
 
-TEST(Ppo, FirstMinibatchSeesZeroKlAndUpdatesImproveTheSurrogate) {
-  torch::manual_seed(1);
+// A small network for the update tests: one hidden layer of 16 for actor and critic.
+NetworkConfig Hidden16() {
   NetworkConfig nc;
   nc.actor_hidden = {16};
   nc.critic_hidden = {16};
+  return nc;
+}
+
+TEST(Ppo, FirstMinibatchSeesZeroKlAndUpdatesImproveTheSurrogate) {
+  torch::manual_seed(1);
+  const NetworkConfig nc = Hidden16();
   ActorCritic model(4, 4, 2, nc);
   model->shared_normalizer = true;
   PpoConfig pc;
@@ -166,9 +172,7 @@ RolloutStorage SampledRollout(ActorCritic& model, int steps, int envs, int obs_d
 }
 
 TEST(Ppo, IterationRuleKeepsTheRateWithinAnUpdateAndAdaptsOnTheWholeUpdatesKl) {
-  NetworkConfig nc;
-  nc.actor_hidden = {16};
-  nc.critic_hidden = {16};
+  const NetworkConfig nc = Hidden16();
   PpoConfig pc;
   pc.epochs = 3;
   pc.minibatches = 4;
@@ -230,6 +234,119 @@ TEST(Ppo, NanLossIsSkippedAndNeverReachesTheWeights) {
   });
   EXPECT_NE(msg.find("training stopped: 6 consecutive updates had a NaN or infinite loss or gradient"), std::string::npos) << msg;
   EXPECT_NE(msg.find("the last checkpoint is intact"), std::string::npos) << msg;
+}
+
+// A mirror of 4-float observations (entries 0 and 1 swap, entry 2 flips) and 2-float actions (swap).
+SignedPermutation ObsMirror4() { return {{1, 0, 2, 3}, {1, 1, -1, 1}}; }
+SignedPermutation ActionMirror2() { return {{1, 0}, {1, 1}}; }
+
+// E |mean(mirrored obs) - mirrored mean(obs)|^2 over the stored observations.
+double Asymmetry(ActorCritic& model, const RolloutStorage& s) {
+  torch::NoGradGuard ng;
+  const TensorMirror om(ObsMirror4()), am(ActionMirror2());
+  const torch::Tensor obs = s.actor_obs.reshape({-1, 4});
+  return (model->ActionMean(om(obs)) - am(model->ActionMean(obs))).pow(2).mean().item<double>();
+}
+
+TEST(PpoSymmetry, TheMirrorLossMakesThePolicyMirrorSymmetric) {
+  const NetworkConfig nc = Hidden16();
+  PpoConfig pc;
+  pc.symmetry_coef = 10.0;
+  pc.learning_rate = 3e-3;
+  pc.adaptive_lr = false;
+  // The same updates on the same rollout, without and with the loss: PPO alone moves the policy's means
+  // away from symmetry; the loss keeps them mirror-symmetric.
+  double asymmetry[2];
+  UpdateStats st;
+  for (int with_loss = 0; with_loss < 2; ++with_loss) {
+    torch::manual_seed(5);
+    ActorCritic model(4, 4, 2, nc);
+    RolloutStorage s = SampledRollout(model, 8, 8, 4, 2);
+    pc.symmetry = with_loss ? "loss" : "none";
+    Ppo ppo(model, pc);
+    ppo.SetMirror(ObsMirror4(), ObsMirror4(), ActionMirror2());
+    for (int i = 0; i < 30; ++i) st = ppo.Update(s);
+    asymmetry[with_loss] = Asymmetry(model, s);
+  }
+  EXPECT_GT(asymmetry[0], 1e-3);
+  EXPECT_LT(asymmetry[1], asymmetry[0] / 10);
+  EXPECT_GT(st.symmetry_loss, 0);
+  torch::manual_seed(5);
+  ActorCritic model(4, 4, 2, nc);
+  RolloutStorage s = SampledRollout(model, 8, 8, 4, 2);
+  pc.symmetry = "loss";
+  // Without a mirror the update refuses, naming what is missing.
+  Ppo unset(model, pc);
+  EXPECT_NE(::mimicpool::testing::ErrorOf([&] { unset.Update(s); }).find("no mirror was given"), std::string::npos);
+  Config c = Config::FromString("[ppo]\nsymmetry = \"mirror\"\n", "t.toml");
+  EXPECT_NE(::mimicpool::testing::ErrorOf([&] {
+              ParseTrainConfig(c);
+            }).find("ppo.symmetry: expected \"none\", \"augment\", \"loss\" or \"both\", got \"mirror\""),
+            std::string::npos);
+}
+
+// Augmentation trains on each sample and its mirror with the sample's advantage, return and old
+// log-probability: on a batch that already holds every sample's mirror it adds nothing (the same update
+// as without it), and on another batch it changes the update.
+TEST(PpoSymmetry, AugmentingAMirrorClosedBatchChangesNothing) {
+  const NetworkConfig nc = Hidden16();
+  PpoConfig pc;
+  pc.epochs = 1;
+  pc.minibatches = 1;
+  pc.adaptive_lr = false;
+  const TensorMirror om(ObsMirror4()), am(ActionMirror2());
+  auto closed = [&](const RolloutStorage& s) {
+    RolloutStorage c(s.steps, 2 * s.envs, 4, 4, 2, true);
+    auto both = [&](const torch::Tensor& x, const TensorMirror* m) {
+      const torch::Tensor flat = x.reshape({s.steps * s.envs, -1});
+      return torch::cat({x, (m ? (*m)(flat) : flat).reshape(x.sizes())}, 1);
+    };
+    c.actor_obs = both(s.actor_obs, &om);
+    c.actions = both(s.actions, &am);
+    c.mu = both(s.mu, &am);
+    c.sigma = both(s.sigma, &am);
+    c.log_probs = both(s.log_probs.unsqueeze(-1), nullptr).squeeze(-1);
+    c.values = both(s.values.unsqueeze(-1), nullptr).squeeze(-1);
+    c.returns = both(s.returns.unsqueeze(-1), nullptr).squeeze(-1);
+    c.advantages = both(s.advantages.unsqueeze(-1), nullptr).squeeze(-1);
+    return c;
+  };
+  auto weights_after = [&](const std::string& symmetry, bool mirror_closed) {
+    torch::manual_seed(9);
+    ActorCritic model(4, 4, 2, nc);
+    RolloutStorage s = SampledRollout(model, 4, 8, 4, 2);
+    if (mirror_closed) s = closed(s);
+    pc.symmetry = symmetry;
+    Ppo ppo(model, pc);
+    ppo.SetMirror(ObsMirror4(), ObsMirror4(), ActionMirror2());
+    ppo.Update(s);
+    std::vector<torch::Tensor> w;
+    for (const auto& p : model->parameters()) w.push_back(p.detach().clone());
+    return w;
+  };
+  auto max_diff = [](const std::vector<torch::Tensor>& a, const std::vector<torch::Tensor>& b) {
+    double d = 0;
+    for (size_t i = 0; i < a.size(); ++i) d = std::max(d, (a[i] - b[i]).abs().max().item<double>());
+    return d;
+  };
+  EXPECT_LT(max_diff(weights_after("augment", true), weights_after("none", true)), 1e-6);
+  EXPECT_GT(max_diff(weights_after("augment", false), weights_after("none", false)), 1e-5);
+}
+
+TEST(PpoSymmetry, AMirroredNormaliserHasMirrorSymmetricStatistics) {
+  Normalizer n(4);
+  n->set_mirror(ObsMirror4());
+  torch::manual_seed(2);
+  n->Update(torch::randn({50, 4}) + torch::tensor({1.0f, -2.0f, 3.0f, 0.5f}));
+  const torch::Tensor mean = n->mean(), std = n->std();
+  EXPECT_NEAR(mean[0].item<double>(), mean[1].item<double>(), 1e-12);
+  EXPECT_NEAR(mean[2].item<double>(), 0.0, 1e-12);
+  EXPECT_NEAR(std[0].item<double>(), std[1].item<double>(), 1e-12);
+  EXPECT_DOUBLE_EQ(n->count(), 100);
+  // So the mirror of a normalised row is the normalised mirrored row.
+  const torch::Tensor x = torch::randn({5, 4});
+  const TensorMirror m(ObsMirror4());
+  EXPECT_LT((m(n->forward(x)) - n->forward(m(x))).abs().max().item<double>(), 1e-6);
 }
 
 }  // namespace

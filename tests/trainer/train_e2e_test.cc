@@ -39,7 +39,10 @@ class TrainE2E : public ::testing::Test {
   static void TearDownTestSuite() { fs::remove_all(root_); }
   static std::string Bin() { return MIMICPOOL_BINARY; }
   static std::string Config() { return ResolveDataPath("tests/testdata/teacher_smoke.toml"); }
-  static std::string Common() { return "'motion.datasets=[\"" + dataset_ + "\"]' ppo.num_envs=16 ppo.steps_per_env=8"; }
+  static std::string Common() {
+    return "'motion.datasets=[\"" + dataset_ +
+           "\"]' ppo.num_envs=16 ppo.steps_per_env=8 motion.segment_bin_s=0.5 ppo.symmetry=both";
+  }
   static std::string root_, dataset_;
 };
 std::string TrainE2E::root_, TrainE2E::dataset_;
@@ -50,6 +53,7 @@ TEST_F(TrainE2E, RunDirectoryHoldsConfigMetricsCheckpointAndLog) {
   const auto rows = DeterministicRows(root_ + "/full/metrics.csv");
   EXPECT_EQ(rows.size(), 11u);  // header + 10 iterations
   EXPECT_NE(ReadText(root_ + "/full/metrics.csv").find("rew/key_body"), std::string::npos);
+  EXPECT_NE(ReadText(root_ + "/full/metrics.csv").find(",symmetry_loss\n"), std::string::npos);
 }
 
 TEST_F(TrainE2E, FivePlusResumePlusFiveEqualsTenInOneGo) {

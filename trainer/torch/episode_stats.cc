@@ -100,7 +100,8 @@ std::string FormatMetric(double v) {
   return buf;
 }
 
-MetricsLog::MetricsLog(std::string path, const InfoSlots& slots) : path_(std::move(path)) {
+MetricsLog::MetricsLog(std::string path, const InfoSlots& slots, const std::vector<std::string>& extra)
+    : path_(std::move(path)) {
   header_ = {"iteration", "env_steps", "samples_per_s", "collect_s", "learn_s", "mean_reward"};
   for (const std::string& n : slots.step_names) header_.push_back("mean_" + n);
   for (const char* h : {"episodes", "mean_episode_length", "mean_episode_return"}) header_.push_back(h);
@@ -110,6 +111,7 @@ MetricsLog::MetricsLog(std::string path, const InfoSlots& slots) : path_(std::mo
   for (const char* h : {"surrogate_loss", "value_loss", "entropy", "teacher_kl", "imitation_mse", "kl_lambda",
                         "learning_rate", "kl", "action_std", "bad_updates", "physics_resets", "mining_failed_clips"})
     header_.push_back(h);
+  header_.insert(header_.end(), extra.begin(), extra.end());
 }
 
 void MetricsLog::Open(bool resume, int iteration) {
@@ -120,7 +122,10 @@ void MetricsLog::Open(bool resume, int iteration) {
     std::istringstream in(ReadText(path_));
     std::string line, kept;
     std::getline(in, line);
-    if (line != head) throw Error(path_ + ": columns differ from this version's; cannot resume into it");
+    if (line != head)
+      throw Error(path_ +
+                  ": columns differ from this version's (or ppo.symmetry was switched, which adds or drops "
+                  "the symmetry_loss column); cannot resume into it");
     kept = line + "\n";
     while (std::getline(in, line)) {
       if (line.empty()) continue;

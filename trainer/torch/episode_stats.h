@@ -42,7 +42,9 @@ struct EpisodeStats {
 // metrics.csv: one row per iteration.
 class MetricsLog {
  public:
-  MetricsLog(std::string path, const InfoSlots& slots);
+  // `extra`: columns after the standard ones (e.g. symmetry_loss, only in runs that have it, so that the
+  // metrics of older runs still resume).
+  MetricsLog(std::string path, const InfoSlots& slots, const std::vector<std::string>& extra = {});
   // Writes the header; on resume keeps the rows up to `iteration` (later rows are recomputed identically).
   void Open(bool resume, int iteration);
   // The columns from mean_reward to the last term/ column, for `stats`.

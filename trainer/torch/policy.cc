@@ -28,9 +28,16 @@ void CombineMoments(double* n_a, torch::Tensor& mean_a, torch::Tensor& var_a, do
 
 }  // namespace
 
+TensorMirror::TensorMirror(const SignedPermutation& m) {
+  if (m.empty()) return;
+  index_ = torch::tensor(std::vector<int64_t>(m.index.begin(), m.index.end()), torch::kLong);
+  sign_ = torch::tensor(m.sign, torch::kFloat32);
+}
+
 void NormalizerImpl::Update(const torch::Tensor& batch, Distributed* dist) {
   torch::NoGradGuard no_grad;
-  const torch::Tensor x = batch.to(torch::kFloat64).contiguous();
+  torch::Tensor x = batch.to(torch::kFloat64).contiguous();
+  if (!mirror_.empty() && x.size(0) > 0) x = torch::cat({x, mirror_(x)}).contiguous();
   const int64_t rows = x.size(0), dim = x.size(1);
   double n_b = static_cast<double>(rows);
   if (rows == 0 && !dist) return;

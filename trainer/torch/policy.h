@@ -2,16 +2,29 @@
 // The only place with torch/ headers is trainer/torch/.
 #pragma once
 
+#include <torch/torch.h>
+
 #include <string>
 #include <vector>
 
-#include <torch/torch.h>
-
+#include "envs/common/signed_permutation.h"
 #include "trainer/train_config.h"
 
 namespace mimicpool {
 
 class Distributed;
+
+// A signed permutation of the columns of a batch (B x dim): the mirrored rows x[:, index] x sign.
+class TensorMirror {
+ public:
+  TensorMirror() = default;
+  explicit TensorMirror(const SignedPermutation& m);
+  bool empty() const { return !index_.defined(); }
+  torch::Tensor operator()(const torch::Tensor& x) const { return x.index_select(1, index_) * sign_.to(x.dtype()); }
+
+ private:
+  torch::Tensor index_, sign_;
+};
 
 // Running mean/variance of observations (Chan et al.'s parallel update), frozen on request.
 class NormalizerImpl : public torch::nn::Module {
@@ -20,6 +33,9 @@ class NormalizerImpl : public torch::nn::Module {
   // Folds a batch (B x dim) into the statistics; with `dist`, the batches of all its ranks (every rank
   // calls it, and every rank ends with the same statistics).
   void Update(const torch::Tensor& batch, Distributed* dist = nullptr);
+  // With a mirror, every batch is folded in together with its mirrored rows, so that the statistics are
+  // mirror-symmetric and mirroring a normalised row is the same signed permutation as mirroring a raw one.
+  void set_mirror(const SignedPermutation& mirror) { mirror_ = TensorMirror(mirror); }
   torch::Tensor forward(const torch::Tensor& x) const;
   torch::Tensor mean() const { return mean_; }
   torch::Tensor std() const;
@@ -28,6 +44,7 @@ class NormalizerImpl : public torch::nn::Module {
  private:
   torch::Tensor mean_, var_, count_;  // float64 buffers: the statistics run for millions of samples
   double eps_;
+  TensorMirror mirror_;
 };
 TORCH_MODULE(Normalizer);
 

@@ -41,6 +41,12 @@ Ppo::Ppo(ActorCritic model, const PpoConfig& config, Distributed* dist)
       optimizer_(model->parameters(), torch::optim::AdamOptions(config.learning_rate)),
       lr_(config.learning_rate), dist_(dist), params_(model->parameters()) {}
 
+void Ppo::SetMirror(const SignedPermutation& actor, const SignedPermutation& critic, const SignedPermutation& action) {
+  actor_mirror_ = TensorMirror(actor);
+  critic_mirror_ = TensorMirror(critic);
+  action_mirror_ = TensorMirror(action);
+}
+
 void Ppo::set_learning_rate(double lr) {
   lr_ = lr;
   for (auto& group : optimizer_.param_groups()) static_cast<torch::optim::AdamOptions&>(group.options()).lr(lr);
@@ -64,14 +70,34 @@ UpdateStats Ppo::Update(RolloutStorage& s, const ExtraLoss& extra, double rl_sca
 
   // The KL-adaptive rate is PPO's trust region; a pure regression (DAgger, rl_scale 0) keeps its rate.
   const bool adapt = config_.adaptive_lr && config_.desired_kl > 0 && rl_scale > 0;
+  const bool augment = config_.symmetry_augment();
+  if (config_.symmetry != "none" && (actor_mirror_.empty() || critic_mirror_.empty() || action_mirror_.empty()))
+    throw Error("ppo.symmetry = \"" + config_.symmetry + "\" but no mirror was given (Ppo::SetMirror)");
   for (int epoch = 0; epoch < config_.epochs; ++epoch) {
     const torch::Tensor perm = torch::randperm(total, torch::kLong);
     for (int b = 0; b < config_.minibatches; ++b) {
       const torch::Tensor idx = perm.slice(0, b * mb_size, (b + 1) * mb_size);
-      const torch::Tensor mean = model_->ActionMean(actor_obs.index_select(0, idx));
+      torch::Tensor obs_b = actor_obs.index_select(0, idx), act_b = actions.index_select(0, idx);
+      torch::Tensor critic_b = s.shared_obs ? obs_b : critic_obs.index_select(0, idx);
+      torch::Tensor adv = advantages.index_select(0, idx), ret = returns.index_select(0, idx);
+      torch::Tensor old_lp = old_log_probs.index_select(0, idx), ov = old_values.index_select(0, idx);
+      if (augment) {
+        // The mirrored half reuses the advantages, returns and old log-probabilities of its originals (a
+        // mirror-symmetric task has the same ones).
+        obs_b = torch::cat({obs_b, actor_mirror_(obs_b)});
+        critic_b = s.shared_obs ? obs_b : torch::cat({critic_b, critic_mirror_(critic_b)});
+        act_b = torch::cat({act_b, action_mirror_(act_b)});
+        adv = adv.repeat({2});
+        ret = ret.repeat({2});
+        old_lp = old_lp.repeat({2});
+        ov = ov.repeat({2});
+      }
+      const torch::Tensor mean_all = model_->ActionMean(obs_b);
+      // The samples themselves (the mirrored half, if any, follows them).
+      const torch::Tensor mean = augment ? mean_all.narrow(0, 0, mb_size) : mean_all;
       const torch::Tensor std = model_->Std().expand_as(mean);
-      const torch::Tensor log_prob = model_->LogProb(mean, actions.index_select(0, idx));
-      const torch::Tensor value = model_->Value(critic_obs.index_select(0, idx));
+      const torch::Tensor log_prob = model_->LogProb(mean_all, act_b);
+      const torch::Tensor value = model_->Value(critic_b);
 
       // KL between the rollout policy and the current one, for the adaptive learning rate.
       double kl = 0;
@@ -80,14 +106,11 @@ UpdateStats Ppo::Update(RolloutStorage& s, const ExtraLoss& extra, double rl_sca
         kl = GaussianKl(old_mu.index_select(0, idx), old_sigma.index_select(0, idx), mean, std).mean().item<double>();
       }
 
-      const torch::Tensor adv = advantages.index_select(0, idx);
-      const torch::Tensor ratio = torch::exp(log_prob - old_log_probs.index_select(0, idx));
+      const torch::Tensor ratio = torch::exp(log_prob - old_lp);
       const torch::Tensor surrogate =
           -torch::min(adv * ratio, adv * torch::clamp(ratio, 1.0 - config_.clip, 1.0 + config_.clip)).mean();
-      const torch::Tensor ret = returns.index_select(0, idx);
       torch::Tensor value_loss;
       if (config_.clip_value) {
-        const torch::Tensor ov = old_values.index_select(0, idx);
         const torch::Tensor clipped = ov + (value - ov).clamp(-config_.clip, config_.clip);
         value_loss = torch::max((value - ret).pow(2), (clipped - ret).pow(2)).mean();
       } else {
@@ -95,6 +118,19 @@ UpdateStats Ppo::Update(RolloutStorage& s, const ExtraLoss& extra, double rl_sca
       }
       const torch::Tensor entropy = model_->Entropy();
       torch::Tensor loss = rl_scale * (surrogate + config_.value_coef * value_loss - config_.entropy_coef * entropy);
+      torch::Tensor symmetry_loss;
+      if (config_.symmetry_loss()) {
+        // rsl_rl's mirror loss: the action for the mirrored observation should be the mirrored action (the
+        // target is detached, so the loss pulls the mirrored half towards the original's mirror).
+        const torch::Tensor mirrored_mean =
+            augment ? mean_all.narrow(0, mb_size, mb_size) : model_->ActionMean(actor_mirror_(obs_b));
+        symmetry_loss = (mirrored_mean - action_mirror_(mean).detach()).pow(2).mean();
+        loss = loss + config_.symmetry_coef * symmetry_loss;
+      } else if (augment) {
+        // Logged only: how far the policy is from mirror-symmetric.
+        torch::NoGradGuard ng;
+        symmetry_loss = (mean_all.narrow(0, mb_size, mb_size) - action_mirror_(mean)).pow(2).mean();
+      }
       ExtraTerms terms;
       if (extra) {
         terms = extra(idx, mean, std);
@@ -132,6 +168,7 @@ UpdateStats Ppo::Update(RolloutStorage& s, const ExtraLoss& extra, double rl_sca
       stats.entropy += entropy.item<double>();
       stats.teacher_kl += terms.teacher_kl;
       stats.imitation_mse += terms.imitation_mse;
+      if (symmetry_loss.defined()) stats.symmetry_loss += symmetry_loss.item<double>();
     }
   }
   const int good = std::max(1, stats.minibatches - stats.bad_updates);
@@ -140,6 +177,7 @@ UpdateStats Ppo::Update(RolloutStorage& s, const ExtraLoss& extra, double rl_sca
   stats.entropy /= good;
   stats.teacher_kl /= good;
   stats.imitation_mse /= good;
+  stats.symmetry_loss /= good;
   stats.kl /= std::max(1, stats.minibatches);
   stats.learning_rate = lr_;  // the rate this update used (the minibatch rule: the last minibatch's)
   if (adapt && config_.lr_rule == "iteration") {
@@ -167,7 +205,8 @@ UpdateStats Ppo::Update(RolloutStorage& s, const ExtraLoss& extra, double rl_sca
   }
   if (dist_) {
     // The logged losses are the means over ranks (KL, rate and skips are already global).
-    torch::Tensor v = torch::tensor({stats.surrogate_loss, stats.value_loss, stats.entropy, stats.teacher_kl, stats.imitation_mse},
+    torch::Tensor v = torch::tensor({stats.surrogate_loss, stats.value_loss, stats.entropy, stats.teacher_kl,
+                                     stats.imitation_mse, stats.symmetry_loss},
                                     torch::kFloat64);
     dist_->AllReduceSum(v);
     v /= dist_->world();
@@ -176,6 +215,7 @@ UpdateStats Ppo::Update(RolloutStorage& s, const ExtraLoss& extra, double rl_sca
     stats.entropy = v[2].item<double>();
     stats.teacher_kl = v[3].item<double>();
     stats.imitation_mse = v[4].item<double>();
+    stats.symmetry_loss = v[5].item<double>();
   }
   return stats;
 }

@@ -30,6 +30,7 @@ struct UpdateStats {
   // kl: the mean minibatch KL (lr_rule minibatch) or the KL of the whole update (lr_rule iteration).
   double value_loss = 0, surrogate_loss = 0, entropy = 0, kl = 0, learning_rate = 0;
   double teacher_kl = 0, imitation_mse = 0;  // distillation: KL(student || teacher) and mean-action MSE
+  double symmetry_loss = 0;  // mean |mean(mirrored obs) - mirrored mean(obs)|^2 (logged with augment alone too)
   int bad_updates = 0;      // minibatches skipped for a NaN/inf loss or gradient
   int minibatches = 0;
 };
@@ -51,6 +52,9 @@ class Ppo {
   Ppo(ActorCritic model, const PpoConfig& config, Distributed* dist = nullptr);
   // `rl_scale` multiplies the PPO loss (0 turns PPO off, as in DAgger).
   UpdateStats Update(RolloutStorage& storage, const ExtraLoss& extra = nullptr, double rl_scale = 1.0);
+  // The mirrors of the stored (normalised, with mirror-symmetric statistics) actor and critic rows and of
+  // the actions, for PpoConfig::symmetry.
+  void SetMirror(const SignedPermutation& actor, const SignedPermutation& critic, const SignedPermutation& action);
   double learning_rate() const { return lr_; }
   void set_learning_rate(double lr);
   torch::optim::Adam& optimizer() { return optimizer_; }
@@ -65,6 +69,7 @@ class Ppo {
   int consecutive_bad_ = 0;
   Distributed* dist_;
   std::vector<torch::Tensor> params_;
+  TensorMirror actor_mirror_, critic_mirror_, action_mirror_;
 
   // The KL rule: the rate falls by 1.5 above 2 x desired_kl and rises by 1.5 below half of it.
   void AdaptRate(double kl);

@@ -128,6 +128,18 @@ Runner::Runner(RunSetup setup, std::string run_dir) : setup_(std::move(setup)), 
   actor_group_ = spec.GroupIndex(tc.run.actor_group);
   critic_group_ = spec.GroupIndex(tc.run.critic_group);
   ppo_ = std::make_unique<Ppo>(model_, tc.ppo, dist_);
+  tc_symmetry_ = tc.ppo.symmetry != "none";
+  if (tc_symmetry_) {
+    const SignedPermutation &am = spec.obs_groups[actor_group_].mirror, &cm = spec.obs_groups[critic_group_].mirror;
+    if (am.empty() || cm.empty() || spec.action_mirror.empty())
+      throw Error("ppo.symmetry = \"" + tc.ppo.symmetry + "\": the " + task_->name() +
+                  " task has no left-right mirror (" +
+                  (spec.no_mirror_reason.empty() ? "it defines none" : spec.no_mirror_reason) + ")");
+    ppo_->SetMirror(am, cm, spec.action_mirror);
+    // Mirror-symmetric statistics: a mirrored normalised row is then the same signed permutation.
+    model_->actor_norm->set_mirror(am);
+    model_->critic_norm->set_mirror(cm);
+  }
   storage_ = std::make_unique<RolloutStorage>(tc.ppo.steps_per_env, tc.ppo.num_envs, spec.obs_groups[actor_group_].dim,
                                               spec.obs_groups[critic_group_].dim, spec.action_dim,
                                               actor_group_ == critic_group_);
@@ -265,7 +277,9 @@ int Runner::Run(bool resume) {
     Log("resumed " + run_dir_ + " at iteration " + std::to_string(start));
   }
   if (is_root()) {
-    metrics_ = std::make_unique<MetricsLog>(run_dir_ + "/metrics.csv", info_);
+    metrics_ = std::make_unique<MetricsLog>(
+        run_dir_ + "/metrics.csv", info_,
+        tc_symmetry_ ? std::vector<std::string>{"symmetry_loss"} : std::vector<std::string>{});
     metrics_->Open(resume, start);
   }
   std::signal(SIGINT, OnSignal);
@@ -332,6 +346,7 @@ int Runner::Run(bool resume) {
                      distill_ ? us.imitation_mse : no_teacher, lambda, us.learning_rate, us.kl, action_std,
                      static_cast<double>(us.bad_updates), static_cast<double>(st.physics_resets), mined})
       row.push_back(FormatMetric(v));
+    if (tc_symmetry_) row.push_back(FormatMetric(us.symmetry_loss));
     metrics_->Write(row);
 
     const double elapsed = Seconds(run_start);

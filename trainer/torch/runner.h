@@ -121,6 +121,7 @@ class Runner {
   torch::Tensor teacher_mu_, teacher_sigma_;  // [T, N, a] labels when distilling
   int actor_group_ = 0, critic_group_ = 0;
   bool update_normalizer_ = true;
+  bool tc_symmetry_ = false;  // ppo.symmetry is on: metrics.csv has a symmetry_loss column
   long env_steps_ = 0;
   std::deque<double> recent_lengths_, recent_returns_;
   std::shared_ptr<Task> mining_task_;    // the training clips in evaluation mode

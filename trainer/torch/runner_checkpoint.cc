@@ -171,6 +171,8 @@ void Runner::SaveCheckpoint(int iteration) {
   auto write_local = [&](torch::serialize::OutputArchive& ar) {
     ar.write("pool_state", BytesTensor(pool_.pool->SaveState()));
     ar.write("difficulty", DoubleTensor(task_->motions() ? task_->motions()->difficulty() : std::vector<double>{}));
+    ar.write("segment_failures",
+             DoubleTensor(task_->motions() ? task_->motions()->segments().state() : std::vector<double>{}));
     ar.write("generator", at::detail::getDefaultCPUGenerator().get_state());
     ar.write("recent_lengths", DoubleTensor(std::vector<double>(recent_lengths_.begin(), recent_lengths_.end())));
     ar.write("recent_returns", DoubleTensor(std::vector<double>(recent_returns_.begin(), recent_returns_.end())));
@@ -263,7 +265,12 @@ int Runner::LoadCheckpoint() {
     }
     torch::serialize::InputArchive& local = dist_ ? rank_ar : ar;
     pool_.pool->LoadState(TensorBytes(get(local, "pool_state")));
-    if (task_->motions()) task_->motions()->set_difficulty(TensorDoubles(get(local, "difficulty")));
+    if (task_->motions()) {
+      task_->motions()->set_difficulty(TensorDoubles(get(local, "difficulty")));
+      // Checkpoints from before segment sampling have no such state: uniform start times were all they had.
+      torch::Tensor segments;
+      if (local.try_read("segment_failures", segments)) task_->motions()->segments().set_state(TensorDoubles(segments));
+    }
     at::Generator gen = at::detail::getDefaultCPUGenerator();
     gen.set_state(get(local, "generator"));
     const auto lengths = TensorDoubles(get(local, "recent_lengths"));

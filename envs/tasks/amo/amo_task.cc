@@ -537,7 +537,7 @@ std::shared_ptr<Task> MakeAmoTask(const Config& config, const TaskOptions& optio
   s->spec.action_dim = kLower;
   s->spec.info_names = InfoNames();
   s->obs = MakeAmoObs(c, nj, static_cast<int>(s->robot->feet().size()), amo, &s->proprio_dim);
-  for (const ObsGroup& g : s->obs.layout.groups) s->spec.obs_groups.push_back({g.name, g.dim});
+  for (const ObsGroup& g : s->obs.layout.groups) s->spec.obs_groups.push_back({g.name, g.dim, {}});
   return std::make_shared<AmoTask>(s);
 }
 

@@ -280,7 +280,7 @@ std::shared_ptr<Task> MakeStandTask(const Config& config, const TaskOptions& opt
                    {{"joint_vel", nj, 0.05, 0.0, "qdot (rad/s)"}, JointVel},
                    {{"last_action", nj, 1.0, 0.0, "previous action"}, LastAction}},
                   false, "actor and critic");
-  for (const ObsGroup& g : s->obs.layout.groups) s->spec.obs_groups.push_back({g.name, g.dim});
+  for (const ObsGroup& g : s->obs.layout.groups) s->spec.obs_groups.push_back({g.name, g.dim, {}});
   return std::make_shared<StandTask>(s);
 }
 

@@ -2,7 +2,9 @@
 
 #include <cmath>
 
+#include "envs/common/error.h"
 #include "envs/mujoco/quat.h"
+#include "envs/robot/robot_mirror.h"
 #include "envs/tasks/tracking/reference_frame.h"
 #include "motion_data/motion_library.h"
 
@@ -74,6 +76,103 @@ void ProprioHistory(const ObsSource& src, ObsOut& out) {
 
 using Term = ObsTermWriter<ObsSource>;
 
+// Builds a group's mirror block by block, in the order its terms write (the writers above).
+class MirrorBuilder {
+ public:
+  MirrorBuilder(const RobotMirror& m, SignedPermutation* out) : m_(m), out_(out) {}
+  void Same(int n = 1) {
+    for (int i = 0; i < n; ++i) out_->Append(base_ + i, 1);
+    base_ += n;
+  }
+  void Flip() { out_->Append(base_++, -1); }
+  void Vector(const float* signs = kMirrorVector) {
+    for (int k = 0; k < 3; ++k) out_->Append(base_ + k, signs[k]);
+    base_ += 3;
+  }
+  void Joints(bool signed_values = true) {
+    for (int j = 0; j < m_.joints.size(); ++j)
+      out_->Append(base_ + m_.joints.index[j], signed_values ? m_.joints.sign[j] : 1);
+    base_ += m_.joints.size();
+  }
+  void Points() {
+    for (int p : m_.key_points)
+      for (int k = 0; k < 3; ++k) out_->Append(base_ + 3 * p + k, kMirrorVector[k]);
+    base_ += 3 * static_cast<int>(m_.key_points.size());
+  }
+  void Feet() {
+    for (int f : m_.feet) out_->Append(base_ + f, 1);
+    base_ += static_cast<int>(m_.feet.size());
+  }
+  // Root height, roll, pitch, yaw - robot yaw, linear velocity (3), yaw rate (PutReferenceRoot).
+  void ReferenceRoot() {
+    Same();
+    Flip();
+    Same();
+    Flip();
+    Vector();
+    Flip();
+  }
+  void Proprio(bool projected_gravity) {
+    Vector(kMirrorAxial);  // base_ang_vel
+    if (projected_gravity) {
+      Vector();
+    } else {
+      Flip();  // roll
+      Same();  // pitch
+    }
+    Joints();  // joint_pos (q - default: the default pose is symmetric)
+    Joints();  // joint_vel
+    Joints();  // last_action
+  }
+  void Term(const ObsTerm& t, const TrackingConfig& c) {
+    const int start = base_;
+    const std::string& n = t.name;
+    if (n == "future_reference") {
+      for (size_t f = 0; f < c.obs.future_steps.size(); ++f) {
+        ReferenceRoot();
+        Joints();
+        Points();
+      }
+    } else if (n == "next_reference") {
+      ReferenceRoot();
+      Joints();
+    } else if (n == "base_ang_vel") {
+      Vector(kMirrorAxial);
+    } else if (n == "base_roll_pitch") {
+      Flip();
+      Same();
+    } else if (n == "projected_gravity" || n == "priv_base_lin_vel") {
+      Vector();
+    } else if (n == "joint_pos" || n == "joint_vel" || n == "last_action") {
+      Joints();
+    } else if (n == "priv_root_height") {
+      Same();
+    } else if (n == "priv_key_points") {
+      Points();
+    } else if (n == "priv_foot_contact") {
+      Feet();
+    } else if (n == "priv_dr") {
+      Same(3);        // friction, base mass, link mass
+      Vector();       // CoM offset (root frame)
+      Vector();       // gravity offset (world)
+      Same(3);        // delay, mean Kp and Kd scale
+      Joints(false);  // motor strength per joint
+    } else if (n == "proprio_history") {
+      for (int h = 0; h < c.obs.history; ++h) Proprio(c.obs.projected_gravity);
+    } else {
+      throw Error("observation term '" + n + "' has no mirror rule (envs/tasks/tracking/observations.cc)");
+    }
+    if (base_ - start != t.dim)
+      throw Error("observation term '" + n + "': its mirror rule covers " + std::to_string(base_ - start) +
+                  " values, the term has " + std::to_string(t.dim));
+  }
+
+ private:
+  const RobotMirror& m_;
+  SignedPermutation* out_;
+  int base_ = 0;
+};
+
 }  // namespace
 
 int FutureFrameDim(int num_joints, int num_points) { return kReferenceRootDim + num_joints + 3 * num_points; }
@@ -129,6 +228,14 @@ TrackingObs MakeTrackingObs(const TrackingConfig& config, int num_points, int dr
 
   obs.AddGroup("teacher", teacher, false, "the critic of teacher and student reads this group");
   obs.AddGroup("student", student, true);
+  const RobotMirror mirror = MakeRobotMirror(config.robot);
+  if (!mirror.empty()) {
+    for (const ObsGroup& g : obs.layout.groups) {
+      obs.mirrors.emplace_back();
+      MirrorBuilder b(mirror, &obs.mirrors.back());
+      for (const ObsTerm& t : g.terms) b.Term(t, config);
+    }
+  }
   return obs;
 }
 

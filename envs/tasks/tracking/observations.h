@@ -7,6 +7,7 @@
 #include <string>
 #include <vector>
 
+#include "envs/common/signed_permutation.h"
 #include "envs/randomization/randomizer.h"
 #include "envs/tasks/obs_layout.h"
 #include "envs/tasks/tracking/rewards.h"
@@ -32,6 +33,9 @@ using ObsWriter = void (*)(const ObsSource& src, ObsOut& out);
 struct TrackingObs : ObsWriters<ObsSource> {
   int proprio_dim = 0;       // one frame of proprioception (the history unit)
   int future_frame_dim = 0;  // one future reference frame of the teacher
+  // Per group, the observation of the left <-> right mirrored state as a signed permutation of this one;
+  // empty when the robot has no mirror data (robot_mirror.h).
+  std::vector<SignedPermutation> mirrors;
 };
 
 // Size of one future reference frame: height 1, roll+pitch 2, relative yaw 1, linear velocity in the

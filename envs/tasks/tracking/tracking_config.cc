@@ -37,6 +37,17 @@ TrackingConfig ParseTrackingConfig(const Config& config) {
     throw Error(m.Where("velocity_smoothing") + ": expected an odd window >= 1");
   c.rsi_joint_noise = m.GetDouble("rsi_joint_noise", c.rsi_joint_noise);
   c.rsi_height_offset = m.GetDouble("rsi_height_offset", c.rsi_height_offset);
+  SegmentOptions& so = c.segments;
+  so.bin_s = m.GetDouble("segment_bin_s", so.bin_s);
+  so.uniform = m.GetDouble("segment_uniform", so.uniform);
+  so.alpha = m.GetDouble("segment_alpha", so.alpha);
+  so.kernel_bins = m.GetInt("segment_kernel_bins", so.kernel_bins);
+  so.kernel_decay = m.GetDouble("segment_kernel_decay", so.kernel_decay);
+  if (!(so.bin_s >= 0)) throw Error(m.Where("segment_bin_s") + ": expected seconds >= 0 (0 = uniform start times)");
+  if (!(so.uniform > 0)) throw Error(m.Where("segment_uniform") + ": expected a weight > 0");
+  if (!(so.alpha > 0 && so.alpha <= 1)) throw Error(m.Where("segment_alpha") + ": expected a rate in (0, 1]");
+  if (so.kernel_bins < 0) throw Error(m.Where("segment_kernel_bins") + ": expected a bin count >= 0");
+  if (!(so.kernel_decay > 0)) throw Error(m.Where("segment_kernel_decay") + ": expected a factor > 0");
 
   const ConfigSection o = config.Section("observations");
   std::vector<int> steps = {1};

@@ -10,6 +10,7 @@
 #include "envs/randomization/randomizer.h"
 #include "envs/robot/robot_config.h"
 #include "envs/tasks/tracking/rewards.h"
+#include "motion_data/segment_sampler.h"
 
 namespace mimicpool {
 
@@ -39,6 +40,7 @@ struct TrackingConfig {
   int velocity_smoothing = 1;
   double rsi_joint_noise = 0.05;    // rad, uniform +-, reference state initialisation
   double rsi_height_offset = 0.01;  // m added to the root height at reset (feet never start in the floor)
+  SegmentOptions segments;          // where training episodes start within a clip (off: uniform)
   ObservationConfig obs;
   RewardParams rewards;
   std::vector<double> reward_weights;  // indexed like RewardTable()

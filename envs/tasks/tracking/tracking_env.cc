@@ -9,6 +9,7 @@
 #include "envs/common/random.h"
 #include "envs/common/seed.h"
 #include "envs/mujoco/quat.h"
+#include "envs/robot/robot_mirror.h"
 
 namespace mimicpool {
 namespace {
@@ -74,11 +75,34 @@ std::shared_ptr<TrackingShared> MakeTrackingShared(const TrackingConfig& config,
     throw Error("motion library rate " + std::to_string(motions->fps()) + " Hz differs from the control rate " +
                 std::to_string(1.0 / config.robot.control_dt()) + " Hz");
   s->motions = std::move(motions);
+  s->motions->ConfigureSegments(config.segments);
   s->randomizer = std::make_unique<Randomizer>(config.dr, *s->robot);
   const int nj = s->robot->num_joints();
   s->obs = MakeTrackingObs(config, static_cast<int>(s->robot->key_points().size()), DrObservationDim(nj));
-  for (const auto& g : s->obs.layout.groups) s->spec.obs_groups.push_back({g.name, g.dim});
+  for (size_t g = 0; g < s->obs.layout.groups.size(); ++g)
+    s->spec.obs_groups.push_back({s->obs.layout.groups[g].name, s->obs.layout.groups[g].dim,
+                                  g < s->obs.mirrors.size() ? s->obs.mirrors[g] : SignedPermutation{}});
   s->spec.action_dim = nj;
+  // A fixed joint whose mirror is not fixed makes the two sides different robots: no mirror then.
+  const RobotMirror mirror = MakeRobotMirror(config.robot);
+  std::string& why = s->spec.no_mirror_reason;
+  if (mirror.empty())
+    why = !config.robot.mirror_unusable.empty() ? config.robot.mirror_unusable
+                                                : "the robot config has no robot.mirror_joints, mirror_signs, "
+                                                  "mirror_key_points and mirror_feet";
+  const auto& names = config.robot.joint_names;
+  for (const std::string& j : config.fixed_joints) {
+    const int i = static_cast<int>(std::find(names.begin(), names.end(), j) - names.begin());
+    const std::string& other = names[mirror.empty() ? i : mirror.joints.index[i]];
+    if (why.empty() &&
+        std::find(config.fixed_joints.begin(), config.fixed_joints.end(), other) == config.fixed_joints.end())
+      why = "task.fixed_joints holds " + j + " but not its mirror " + other;
+  }
+  if (why.empty()) {
+    s->spec.action_mirror = mirror.joints;
+  } else {
+    for (ObsGroupSpec& g : s->spec.obs_groups) g.mirror = {};
+  }
   auto& info = s->spec.info_names;
   auto add = [&](const std::string& n) {
     info.push_back(n);
@@ -195,8 +219,8 @@ void TrackingEnv::StartEpisode() {
   clip_ = queued ? queued_clip_ : sampled;
   queued_clip_ = -1;
   const double duration = lib.duration(clip_);
-  // Training starts at a random time, leaving at least a second of the clip; evaluation at frame 0.
-  start_time_ = queued ? std::clamp(queued_time_, 0.0, duration) : eval ? 0.0 : u * std::max(0.0, duration - 1.0);
+  // Training starts at a sampled time, leaving at least a second of the clip; evaluation at frame 0.
+  start_time_ = queued ? std::clamp(queued_time_, 0.0, duration) : eval ? 0.0 : lib.SampleStart(clip_, u);
   time_ = start_time_;
   steps_ = 0;
   episode_return_ = 0;
@@ -388,6 +412,7 @@ void TrackingEnv::Step(const float* action, const StepSlot& slot) {
     }
     pending_clip_ = clip_;
     pending_fraction_ = std::min(1.0, fraction);
+    pending_fail_time_ = reason != kTermNone ? time_ : -1.0;
     PartTimer timer(shared_->time_parts, &times_.resets);
     StartEpisode();
   }
@@ -396,7 +421,8 @@ void TrackingEnv::Step(const float* action, const StepSlot& slot) {
 }
 
 void TrackingEnv::AfterStep() {
-  if (pending_clip_ >= 0 && !cfg_.eval_mode()) shared_->motions->ReportEpisode(pending_clip_, pending_fraction_);
+  if (pending_clip_ >= 0 && !cfg_.eval_mode())
+    shared_->motions->ReportEpisode(pending_clip_, pending_fraction_, pending_fail_time_);
   pending_clip_ = -1;
 }
 

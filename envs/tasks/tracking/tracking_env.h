@@ -108,7 +108,7 @@ class TrackingEnv : public TaskEnv {
   std::vector<double> torque_noise_;
   // Pending motion-library update (applied in AfterStep, in env order).
   int pending_clip_ = -1;
-  double pending_fraction_ = 0;
+  double pending_fraction_ = 0, pending_fail_time_ = -1;  // fail time: s from the clip's start, -1 none
   H2oMetrics eval_;  // evaluation mode only
 };
 
