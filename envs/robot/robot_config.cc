@@ -11,17 +11,25 @@
 namespace mimicpool {
 namespace {
 
-// `names` (one per entry of `order`, each one of them) must map each entry to one whose entry maps back.
+// `names` (one per entry of `order`) maps each entry to one whose entry maps back. A name missing from `order`
+// (a derived config that changed the list, e.g. g1_reference.toml's key points) leaves the robot without a
+// mirror (`unusable` says why); a map that is not its own inverse is an error in the mirror data itself.
 std::vector<int> ParseMirrorMap(const ConfigSection& r, const std::string& key, const std::vector<std::string>& order,
-                                const std::string& what, std::vector<std::string>* names) {
+                                const std::string& what, std::vector<std::string>* names, std::string* unusable) {
   *names = r.GetStrings(key);
-  if (names->size() != order.size())
-    throw Error(r.Where(key) + ": expected " + std::to_string(order.size()) + " names (one per entry of robot." + what +
-                "), got " + std::to_string(names->size()));
+  if (names->size() != order.size()) {
+    if (unusable->empty())
+      *unusable = r.Where(key) + " has " + std::to_string(names->size()) + " names, robot." + what + " has " +
+                  std::to_string(order.size());
+    return {};
+  }
   std::vector<int> index;
   for (const auto& n : *names) {
     const auto it = std::find(order.begin(), order.end(), n);
-    if (it == order.end()) throw Error(r.Where(key) + ": \"" + n + "\" is not in robot." + what);
+    if (it == order.end()) {
+      if (unusable->empty()) *unusable = r.Where(key) + ": \"" + n + "\" is not in robot." + what;
+      return {};
+    }
     index.push_back(static_cast<int>(it - order.begin()));
   }
   for (size_t i = 0; i < index.size(); ++i)
@@ -33,8 +41,12 @@ std::vector<int> ParseMirrorMap(const ConfigSection& r, const std::string& key, 
 
 void ParseMirror(const ConfigSection& r, RobotConfig* c) {
   const int n = c->num_joints();
-  const std::vector<int> j = ParseMirrorMap(r, "mirror_joints", c->joint_names, "joints", &c->mirror_joints);
+  const std::vector<int> j =
+      ParseMirrorMap(r, "mirror_joints", c->joint_names, "joints", &c->mirror_joints, &c->mirror_unusable);
   c->mirror_signs = r.GetDoubles("mirror_signs", n, "one per entry of robot.joints");
+  ParseMirrorMap(r, "mirror_key_points", c->key_points, "key_points", &c->mirror_key_points, &c->mirror_unusable);
+  ParseMirrorMap(r, "mirror_feet", c->feet, "feet", &c->mirror_feet, &c->mirror_unusable);
+  if (j.empty()) return;
   for (int i = 0; i < n; ++i) {
     const std::string& name = c->joint_names[i];
     const double s = c->mirror_signs[i];
@@ -58,8 +70,6 @@ void ParseMirror(const ConfigSection& r, RobotConfig* c) {
         c->mirror_unusable =
             std::string("robot.") + key + " differs between " + name + " and its mirror " + c->joint_names[j[i]];
   }
-  ParseMirrorMap(r, "mirror_key_points", c->key_points, "key_points", &c->mirror_key_points);
-  ParseMirrorMap(r, "mirror_feet", c->feet, "feet", &c->mirror_feet);
 }
 
 }  // namespace

@@ -323,6 +323,17 @@ TEST_F(RobotBadInput, MirrorDataThatIsNotAMirror) {
   const RobotConfig kd = LoadRobotConfig(DefaultRobotConfig(), {"robot.kd=[3,3,3,4,2,2, 3,3,3,4,2,3, 4,4,4, "
                                                                 "5,5,5,5,1,1,1, 5,5,5,5,1,1,1]"});
   EXPECT_EQ(kd.mirror_unusable, "robot.kd differs between left_ankle_roll_joint and its mirror right_ankle_roll_joint");
+  // A derived config that changes a list the mirror names (g1_reference.toml's key points) loads without a
+  // mirror unless it gives its own map.
+  const RobotConfig points =
+      LoadRobotConfig(DefaultRobotConfig(),
+                      {"robot.key_points=[\"left_palm\", \"right_palm\", \"left_elbow_link\", \"right_elbow_link\", "
+                       "\"left_knee_link\", \"right_knee_link\", \"left_ankle_roll_link\", "
+                       "\"right_ankle_roll_link\", \"torso_link\"]"});
+  EXPECT_NE(points.mirror_unusable.find("robot.mirror_key_points: \"head\" is not in robot.key_points"),
+            std::string::npos)
+      << points.mirror_unusable;
+  EXPECT_TRUE(MakeRobotMirror(points).empty());
   msg = LoadError(VariantConfig("mirror_signs = [\n  1, -1, -1, 1, 1, -1,", "mirror_signs = [\n  1, -1, -1, 1, 1, 2,"));
   EXPECT_NE(msg.find("robot.mirror_signs: expected 1 or -1 (joint left_ankle_roll_joint)"), std::string::npos) << msg;
 }
