@@ -11,6 +11,25 @@
 
 namespace mimicpool::testing {
 
+// DR and pushes off, RSI noise off: a deterministic starting state for comparisons.
+inline const std::vector<std::string> kQuiet = {"domain_randomization.friction.enabled=false",
+                                                "domain_randomization.base_mass.enabled=false",
+                                                "domain_randomization.link_mass.enabled=false",
+                                                "domain_randomization.base_com.enabled=false",
+                                                "domain_randomization.kp.enabled=false",
+                                                "domain_randomization.kd.enabled=false",
+                                                "domain_randomization.motor_strength.enabled=false",
+                                                "domain_randomization.gravity.enabled=false",
+                                                "domain_randomization.torque_noise.enabled=false",
+                                                "domain_randomization.control_delay.enabled=false",
+                                                "domain_randomization.push_interval.enabled=false",
+                                                "domain_randomization.hand_push_interval.enabled=false",
+                                                "motion.rsi_joint_noise=0.0",
+                                                "observations.noise_ang_vel=0.0",
+                                                "observations.noise_gravity=0.0",
+                                                "observations.noise_joint_pos=0.0",
+                                                "observations.noise_joint_vel=0.0"};
+
 inline TrackingConfig TestTaskConfig(const std::vector<std::string>& overrides = {}) {
   return LoadTrackingConfig(ResolveDataPath("configs/tasks/tracking_g1.toml"), overrides);
 }
