@@ -85,6 +85,7 @@ struct BenchTrainOptions {
   std::vector<std::string> overrides;
   std::vector<std::string> motions;
   int iterations = 3;
+  std::string profile;  // if set: a Chrome trace (chrome://tracing) of one more, untimed update
 };
 int BenchTrain(const BenchTrainOptions& options);
 

@@ -134,7 +134,7 @@ void Randomizer::Apply(const DrSample& s, mjModel* model, PdGains* gains) const 
     const int a = robot_.actuator()[j];
     model->actuator_ctrlrange[2 * a] = -gains->torque_limit[j];
     model->actuator_ctrlrange[2 * a + 1] = gains->torque_limit[j];
-    if (rc.damping == PdDamping::kImplicit) model->dof_damping[robot_.dof_adr()[j]] = gains->kd[j];
+    if (KdIsJointDamping(rc.damping)) model->dof_damping[robot_.dof_adr()[j]] = gains->kd[j];
   }
   for (int g : friction_geoms_)
     model->geom_friction[3 * g] = config_.friction.enabled ? s.friction : nominal->geom_friction[3 * g];

@@ -102,9 +102,14 @@ void Robot::Resolve() {
 
   // Physics settings of the config win over the MJCF's <option>.
   m->opt.timestep = config_.timestep;
-  if (config_.damping == PdDamping::kImplicit) {
-    m->opt.integrator = mjINT_IMPLICIT;
-    for (int i = 0; i < n; ++i) m->dof_damping[dof_adr_[i]] = config_.kd[i];
+  if (KdIsJointDamping(config_.damping)) {
+    m->opt.integrator = config_.damping == PdDamping::kImplicit ? mjINT_IMPLICIT : mjINT_EULER;
+    for (int i = 0; i < n; ++i) {
+      m->dof_damping[dof_adr_[i]] = config_.kd[i];
+      // The motor command is Kp e plus the damping MuJoCo takes off again, which may exceed the torque limit;
+      // ApplyPd bounds the whole PD torque instead of the ctrlrange.
+      m->actuator_ctrllimited[actuator_[i]] = 0;
+    }
   }
 }
 

@@ -120,10 +120,27 @@ RobotConfig ParseRobotConfig(const Config& config) {
     c.damping = PdDamping::kExplicit;
   } else if (damping == "implicit") {
     c.damping = PdDamping::kImplicit;
+  } else if (damping == "euler_damping") {
+    c.damping = PdDamping::kEulerDamping;
   } else {
-    throw Error(p.Where("pd_damping") + ": expected \"explicit\" or \"implicit\", got \"" + damping + "\"");
+    throw Error(p.Where("pd_damping") + ": expected \"explicit\", \"implicit\" or \"euler_damping\", got \"" + damping +
+                "\"");
   }
   return c;
+}
+
+bool KdIsJointDamping(PdDamping d) { return d != PdDamping::kExplicit; }
+
+const char* PdDampingName(PdDamping d) {
+  switch (d) {
+    case PdDamping::kExplicit:
+      return "explicit";
+    case PdDamping::kImplicit:
+      return "implicit";
+    case PdDamping::kEulerDamping:
+      return "euler_damping";
+  }
+  return "?";
 }
 
 RobotConfig LoadRobotConfig(const std::string& path, const std::vector<std::string>& overrides) {

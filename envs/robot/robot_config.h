@@ -12,8 +12,14 @@ namespace mimicpool {
 // How the PD controller's damping term is integrated.
 enum class PdDamping {
   kExplicit,  // tau = Kp e - Kd qdot, all computed by us each substep
-  kImplicit,  // tau = Kp e by us; Kd as joint damping, integrated implicitly by MuJoCo
+  kImplicit,  // tau = Kp e by us; Kd as joint damping, MuJoCo's `implicit` integrator
+  // tau = Kp e by us; Kd as joint damping under the model's Euler integrator, which integrates joint damping
+  // implicitly (one extra factorisation of M + h diag(Kd) per step): stable at larger steps, unlike kExplicit.
+  kEulerDamping,
 };
+
+bool KdIsJointDamping(PdDamping d);  // every mode but kExplicit leaves Kd to MuJoCo
+const char* PdDampingName(PdDamping d);
 
 struct RobotConfig {
   std::string name;

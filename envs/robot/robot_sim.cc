@@ -162,10 +162,13 @@ void RobotSim::ReadState(RobotState* out) const {
   quat::RotateInverse(s.root_quat, s.lin_vel_w, s.lin_vel_b);
   std::memcpy(s.ang_vel_b, d->qvel + root_dof_ + 3, 3 * sizeof(double));
   quat::ToRollPitchYaw(s.root_quat, s.rpy);
+  // The PD torque of the last substep: the motor command, plus the joint damping MuJoCo applied itself
+  // when Kd is the joints' damping (qfrc_passive holds -Kd qdot; the model has no other passive force).
+  const bool kd_in_model = KdIsJointDamping(robot_.config().damping);
   for (int j = 0; j < nj; ++j) {
     s.q[j] = d->qpos[robot_.qpos_adr()[j]];
     s.qd[j] = d->qvel[robot_.dof_adr()[j]];
-    s.tau[j] = d->ctrl[robot_.actuator()[j]];
+    s.tau[j] = d->ctrl[robot_.actuator()[j]] + (kd_in_model ? d->qfrc_passive[robot_.dof_adr()[j]] : 0.0);
   }
   const auto& pts = robot_.key_points();
   for (size_t k = 0; k < pts.size(); ++k)

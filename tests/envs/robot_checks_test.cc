@@ -1,9 +1,11 @@
 #include "envs/robot/robot_checks.h"
 
-#include <cmath>
-
 #include <gtest/gtest.h>
 
+#include <cmath>
+
+#include "envs/mujoco/mj_util.h"
+#include "envs/robot/pd_controller.h"
 #include "envs/robot/physics_bench.h"
 #include "test_util.h"
 
@@ -22,9 +24,51 @@ TEST(RobotChecks, FixedBaseHoldPassesOnTheShippedModel) {
 
 TEST(RobotChecks, HoldFailsWhenTheControlIsUnstable) {
   // Explicit PD at 5 ms with these gains rings: the check must be able to fail.
-  auto robot = Robot::Load(LoadRobotConfig(::mimicpool::testing::DefaultRobotConfig(),
-                                           {"physics.timestep=0.005", "physics.decimation=4"}));
+  auto robot =
+      Robot::Load(LoadRobotConfig(::mimicpool::testing::DefaultRobotConfig(),
+                                  {"physics.timestep=0.005", "physics.decimation=4", "physics.pd_damping=explicit"}));
   EXPECT_FALSE(RunFixedBaseHold(*robot).passed);
+}
+
+TEST(RobotChecks, HoldPassesAt5msWithKdAsJointDamping) {
+  // The same gains and step with the damping integrated implicitly by the Euler integrator settle.
+  auto robot = Robot::Load(
+      LoadRobotConfig(::mimicpool::testing::DefaultRobotConfig(),
+                      {"physics.timestep=0.005", "physics.decimation=4", "physics.pd_damping=euler_damping"}));
+  EXPECT_EQ(robot->model()->opt.integrator, mjINT_EULER);
+  EXPECT_TRUE(RunFixedBaseHold(*robot).passed);
+}
+
+TEST(RobotChecks, KdAsJointDampingAppliesTheSameBoundedPdTorqueAsExplicitPd) {
+  const std::string cfg = ::mimicpool::testing::DefaultRobotConfig();
+  auto expl = Robot::Load(LoadRobotConfig(cfg, {"physics.pd_damping=explicit"}));
+  auto damp = Robot::Load(LoadRobotConfig(cfg, {"physics.pd_damping=euler_damping"}));
+  const mjModel* m = damp->model();
+  DataPtr de = MakeData(expl->model()), dd = MakeData(m);
+  const int n = damp->num_joints();
+  // Joints 0.2 rad off their default pose and moving at up to +-15 rad/s: some torques saturate.
+  for (int j = 0; j < n; ++j) {
+    for (mjData* d : {de.get(), dd.get()}) {
+      d->qpos[damp->qpos_adr()[j]] = damp->config().default_pose[j] + (j % 2 ? 0.2 : -0.2);
+      d->qvel[damp->dof_adr()[j]] = 15.0 * std::sin(1.7 * j);
+    }
+  }
+  const PdGains gains = NominalGains(damp->config());
+  const std::vector<double>& target = damp->config().default_pose;
+  ApplyPd(*expl, gains, target.data(), nullptr, de.get());
+  ApplyPd(*damp, gains, target.data(), nullptr, dd.get());
+  mj_forward(m, dd.get());
+  int saturated = 0;
+  for (int j = 0; j < n; ++j) {
+    const int a = damp->actuator()[j], v = damp->dof_adr()[j];
+    EXPECT_DOUBLE_EQ(m->dof_damping[v], gains.kd[j]) << damp->config().joint_names[j];
+    EXPECT_EQ(m->actuator_ctrllimited[a], 0) << "ApplyPd bounds the torque, not the ctrlrange";
+    // The motor command plus MuJoCo's damping force is explicit PD's clipped torque.
+    EXPECT_NEAR(dd->ctrl[a] + dd->qfrc_passive[v], de->ctrl[a], 1e-9) << damp->config().joint_names[j];
+    EXPECT_LE(std::abs(dd->ctrl[a] + dd->qfrc_passive[v]), gains.torque_limit[j] + 1e-9);
+    saturated += std::abs(de->ctrl[a]) >= gains.torque_limit[j] - 1e-9;
+  }
+  EXPECT_GT(saturated, 0) << "the case must exercise the torque limit";
 }
 
 TEST(RobotChecks, StandingStartsOnTheFloorAndFallsWithoutAPolicy) {

@@ -41,8 +41,10 @@ TEST_F(Cli, RobotHoldPassesOnTheShippedModelAndFailsWithUnstableControl) {
   EXPECT_EQ(RunCommand(Bin() + " robot hold" + Robot(), &out), 0) << out;
   EXPECT_NE(out.find("check 1 PASSED"), std::string::npos) << out;
   // Explicit PD at 5 ms rings (robot_checks_test has the same case on the library): exit status 1.
-  EXPECT_EQ(
-      RunCommand(Bin() + " robot hold" + Robot() + " --set physics.timestep=0.005 --set physics.decimation=4", &out), 1)
+  EXPECT_EQ(RunCommand(Bin() + " robot hold" + Robot() +
+                           " --set physics.timestep=0.005 --set physics.decimation=4 --set physics.pd_damping=explicit",
+                       &out),
+            1)
       << out;
   EXPECT_NE(out.find("check 1 FAILED"), std::string::npos) << out;
   EXPECT_NE(out.find("check 1 failed (see the table above)"), std::string::npos) << out;

@@ -140,6 +140,7 @@ void AddTrainerCommands(CLI::App& app, CLI::App& bench, Commands& commands) {
   c->add_option("--motions", bt->motions, "motion datasets instead of the config's");
   c->add_option("--iterations", bt->iterations, "measured iterations")->capture_default_str();
   c->add_option("--set", bt->overrides, "config overrides KEY=VALUE (repeatable)");
+  c->add_option("--profile", bt->profile, "write a Chrome trace (chrome://tracing) of one more, untimed update here");
   commands.push_back({c, [bt] { return BenchTrain(*bt); }});
 
   auto bd = std::make_shared<BenchDistOptions>();

@@ -1,5 +1,7 @@
 // `mimicpool bench train`: where a training iteration's time goes, and how close the PPO update gets to
 // the machine's matrix-product rate on the same shapes.
+#include <torch/csrc/autograd/profiler_legacy.h>
+
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
@@ -45,6 +47,12 @@ int BenchTrain(const BenchTrainOptions& o) {
     const auto t0 = std::chrono::steady_clock::now();
     runner.UpdateOnly();
     learn += Seconds(t0);
+  }
+  if (!o.profile.empty()) {
+    // One more update under the profiler, outside the timed ones (the profiler has a cost of its own).
+    runner.CollectOnly();
+    torch::autograd::profiler::RecordProfile trace(o.profile);
+    runner.UpdateOnly();
   }
   const double total = collect + learn;
   const int n = o.iterations;

@@ -92,11 +92,15 @@ UpdateStats Ppo::Update(RolloutStorage& s, const ExtraLoss& extra, double rl_sca
         old_lp = old_lp.repeat({2});
         ov = ov.repeat({2});
       }
-      const torch::Tensor mean_all = model_->ActionMean(obs_b);
+      // The mirror loss's pass over the mirrored rows rides in the same actor pass as the samples (one pass
+      // over twice the rows: every layer works row by row, so the numbers are those of two passes).
+      const bool mirror_rows = config_.symmetry_loss() && !augment;
+      const torch::Tensor mean_all =
+          model_->ActionMean(mirror_rows ? torch::cat({obs_b, actor_mirror_(obs_b)}) : obs_b);
       // The samples themselves (the mirrored half, if any, follows them).
-      const torch::Tensor mean = augment ? mean_all.narrow(0, 0, mb_size) : mean_all;
+      const torch::Tensor mean = augment || mirror_rows ? mean_all.narrow(0, 0, mb_size) : mean_all;
       const torch::Tensor std = model_->Std().expand_as(mean);
-      const torch::Tensor log_prob = model_->LogProb(mean_all, act_b);
+      const torch::Tensor log_prob = model_->LogProb(augment ? mean_all : mean, act_b);
       const torch::Tensor value = model_->Value(critic_b);
 
       // KL between the rollout policy and the current one, for the adaptive learning rate.
@@ -122,8 +126,7 @@ UpdateStats Ppo::Update(RolloutStorage& s, const ExtraLoss& extra, double rl_sca
       if (config_.symmetry_loss()) {
         // rsl_rl's mirror loss: the action for the mirrored observation should be the mirrored action (the
         // target is detached, so the loss pulls the mirrored half towards the original's mirror).
-        const torch::Tensor mirrored_mean =
-            augment ? mean_all.narrow(0, mb_size, mb_size) : model_->ActionMean(actor_mirror_(obs_b));
+        const torch::Tensor mirrored_mean = mean_all.narrow(0, mb_size, mb_size);
         symmetry_loss = (mirrored_mean - action_mirror_(mean).detach()).pow(2).mean();
         loss = loss + config_.symmetry_coef * symmetry_loss;
       } else if (augment) {

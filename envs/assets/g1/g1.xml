@@ -5,7 +5,7 @@
      Generated once from the facts; edit by hand from here on. MuJoCo 2.2.2. Quaternions are w-first. -->
 <mujoco model="mimicpool_g1_29dof">
   <compiler angle="radian" autolimits="true"/>
-  <option timestep="0.002" integrator="Euler"/>
+  <option timestep="0.005" integrator="Euler"/>
   <!-- A small stack keeps each mjData well under 1 MB (the 2.2 default reserves ~17 MB). -->
   <size nstack="60000" nconmax="48" njmax="300"/>
   <default>
