@@ -275,8 +275,11 @@ TEST(DomainRandomization, SamplesStayInRangeAndChangeTheDynamics) {
     for (double v : s.gravity) EXPECT_LE(std::abs(v), 0.1);
     for (double v : s.kp_scale) EXPECT_TRUE(v >= 0.75 && v <= 1.25);
     for (double v : s.strength) EXPECT_TRUE(v >= 0.8 && v <= 1.2);
-    EXPECT_GE(s.delay_substeps, 10);  // 20 ms at 2 ms
-    EXPECT_LE(s.delay_substeps, 30);
+    // The delay range in substeps of the robot's physics step (20-60 ms: 4-12 substeps at 5 ms).
+    const double dt = shared->robot->config().timestep;
+    EXPECT_GE(s.delay_substeps, std::lround(c.control_delay.low / dt));
+    EXPECT_LE(s.delay_substeps, std::lround(c.control_delay.high / dt));
+    EXPECT_GT(s.delay_substeps, 0);
   }
   // Applied to an env's own model: masses, CoM and gravity really change.
   TrackingEnv env(shared, 2, 0);
