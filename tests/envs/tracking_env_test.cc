@@ -195,6 +195,39 @@ TEST(TrackingEnv, ObservationAfterAResetMatchesAFreshEnv) {
       ASSERT_NEAR(a.obs[g][k], b.obs[g][k], 1e-5) << "group " << g << " index " << k;
 }
 
+// priv_root_offset: the reference root's x y relative to the robot's root, turned into the robot's heading
+// frame, at every future step (the standing clip's root does not move, so every step reads the same root).
+TEST(TrackingEnv, RootOffsetIsTheReferenceRootInTheRobotsHeadingFrame) {
+  std::vector<std::string> o = kQuiet;
+  o.push_back("observations.root_offset=true");
+  auto shared = TestShared(o);
+  const int at = shared->obs.layout.group("teacher").Offset("priv_root_offset");
+  const int nf = static_cast<int>(shared->config.obs.future_steps.size());
+  ASSERT_GE(at, 0);
+  TrackingEnv env(shared, 3, 0);
+  SlotBuffers b(shared->spec);
+  env.QueueClip(0, 0.5);
+  env.Reset(b.slot);
+  std::vector<float> act(29);
+  std::mt19937_64 rng(9);
+  for (int s = 0; s < 25; ++s) {
+    for (float& x : act) x = static_cast<float>(0.8 * (2 * Uniform01(rng) - 1));
+    env.Step(act.data(), b.slot);
+    ASSERT_FALSE(b.terminated);
+  }
+  const TrackedState& st = env.state();
+  const double* ref = env.reference().root_pos;
+  const double dx = ref[0] - st.root_pos[0], dy = ref[1] - st.root_pos[1], yaw = st.rpy[2];
+  ASSERT_GT(std::hypot(dx, dy), 1e-3) << "the robot should have drifted under random actions";
+  for (int f = 0; f < nf; ++f) {
+    EXPECT_NEAR(b.obs[0][at + 2 * f], std::cos(yaw) * dx + std::sin(yaw) * dy, 1e-5) << "frame " << f;
+    EXPECT_NEAR(b.obs[0][at + 2 * f + 1], -std::sin(yaw) * dx + std::cos(yaw) * dy, 1e-5) << "frame " << f;
+  }
+  // Off (TWIST's observation): no such term.
+  EXPECT_EQ(TestShared(kQuiet)->obs.layout.group("teacher").Offset("priv_root_offset"), -1);
+  EXPECT_EQ(TestShared(kQuiet)->obs.layout.group("teacher").dim, shared->obs.layout.group("teacher").dim - 2 * nf);
+}
+
 TEST(TrackingEnv, FixedJointsIgnoreTheirActions) {
   std::vector<std::string> o = kQuiet;
   o.push_back("task.fixed_joints=[\"left_wrist_roll_joint\", \"left_wrist_pitch_joint\", \"left_wrist_yaw_joint\"]");

@@ -57,6 +57,8 @@ TEST(TrackingEnv, MirroredStateObservesTheMirrorOfTheObservation) {
   for (const bool gravity : {false, true}) {
     std::vector<std::string> o = kQuiet;
     o.push_back(gravity ? "observations.projected_gravity=true" : "observations.projected_gravity=false");
+    // The root offsets (x same, y flipped per frame) ride with the second case.
+    o.push_back(gravity ? "observations.root_offset=true" : "observations.root_offset=false");
     const TrackingConfig c = TestTaskConfig(o);
     auto robot = Robot::Load(c.robot);
     auto shared = MakeTrackingShared(c, ClipAndItsMirror(robot));

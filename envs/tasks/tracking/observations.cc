@@ -30,6 +30,18 @@ void FutureReference(const ObsSource& src, ObsOut& out) {
     PutReferenceFrame(src.reference(*src.time + step * src.cfg->robot.control_dt(), kRoot | kJoints | kPoints),
                       *src.state, true, out);
 }
+// Where the reference's root will be relative to the robot's root, in the robot's heading frame (m, x y): the
+// drift in the world that the reference frames (velocities, heights, angles) cannot show and that H2O's
+// evaluation, in world coordinates, fails on.
+void FutureRootOffset(const ObsSource& src, ObsOut& out) {
+  const double c = std::cos(src.state->rpy[2]), s = std::sin(src.state->rpy[2]);
+  for (int step : src.cfg->obs.future_steps) {
+    const ReferenceState& r = src.reference(*src.time + step * src.cfg->robot.control_dt(), kRoot);
+    const double dx = r.root_pos[0] - src.state->root_pos[0], dy = r.root_pos[1] - src.state->root_pos[1];
+    out.Put(c * dx + s * dy);
+    out.Put(-s * dx + c * dy);
+  }
+}
 void NextReference(const ObsSource& src, ObsOut& out) {
   PutReferenceFrame(src.reference(*src.time + src.cfg->robot.control_dt(), kRoot | kJoints), *src.state, false, out);
 }
@@ -133,6 +145,11 @@ class MirrorBuilder {
         Joints();
         Points();
       }
+    } else if (n == "priv_root_offset") {
+      for (size_t f = 0; f < c.obs.future_steps.size(); ++f) {
+        Same();
+        Flip();
+      }
     } else if (n == "next_reference") {
       ReferenceRoot();
       Joints();
@@ -204,6 +221,10 @@ TrackingObs MakeTrackingObs(const TrackingConfig& config, int num_points, int dr
             ": root height, roll, pitch, yaw - robot yaw, lin vel (ref root frame), yaw rate, joints, key points rel. "
             "root (heading frame)"},
        FutureReference}};
+  if (o.root_offset)
+    teacher.push_back({{"priv_root_offset", 2 * nf, 1.0, 0.0,
+                        "reference root - robot root at the same steps, x y in the robot's heading frame (m)"},
+                       FutureRootOffset});
   teacher.insert(teacher.end(), proprio.begin(), proprio.end());
   teacher.push_back({{"priv_base_lin_vel", 3, 1.0, 0.0, "root linear velocity, root frame (m/s)"}, BaseLinVel});
   teacher.push_back({{"priv_root_height", 1, 1.0, 0.0, "root z (m)"}, RootHeight});

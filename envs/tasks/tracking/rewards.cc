@@ -39,6 +39,12 @@ double KeyBody(const RewardInputs& in) {
   for (size_t k = 0; k < in.s.point_rel.size(); ++k) dp += Sq(in.s.point_rel[k] - in.r.point_rel[k]);
   return std::exp(-in.p.key_body_scale * dp);
 }
+// The root's x y in the world: TWIST's terms are all local, so a policy that keeps up with the reference's
+// velocity can still drift away from where it is, which H2O's evaluation (world coordinates) fails on.
+double RootXy(const RewardInputs& in) {
+  return std::exp(-in.p.root_xy_scale *
+                  (Sq(in.s.root_pos[0] - in.r.root_pos[0]) + Sq(in.s.root_pos[1] - in.r.root_pos[1])));
+}
 
 // ---- Feet ----
 double FeetSlip(const RewardInputs& in) {
@@ -111,6 +117,7 @@ const std::vector<RewardTermDef> kRewardTable = {
     {"joint_acc", JointAcc, -2.5e-7},
     {"action_rate", ActionRate, -0.01},
     {"feet_air_time", FeetAirTime, 0.0},
+    {"root_xy", RootXy, 0.0},
 };
 
 }  // namespace

@@ -56,6 +56,7 @@ TrackingConfig ParseTrackingConfig(const Config& config) {
   c.obs.history = o.GetInt("history", c.obs.history);
   if (c.obs.history < 0) throw Error(o.Where("history") + ": expected >= 0");
   c.obs.projected_gravity = o.GetBool("projected_gravity", c.obs.projected_gravity);
+  c.obs.root_offset = o.GetBool("root_offset", c.obs.root_offset);
   c.obs.noise = o.GetBool("noise", c.obs.noise);
   c.obs.ang_vel_scale = o.GetDouble("ang_vel_scale", c.obs.ang_vel_scale);
   c.obs.joint_vel_scale = o.GetDouble("joint_vel_scale", c.obs.joint_vel_scale);
@@ -74,6 +75,7 @@ TrackingConfig ParseTrackingConfig(const Config& config) {
   p.root_pose_angle_factor = r.GetDouble("root_pose_angle_factor", p.root_pose_angle_factor);
   p.root_vel_ang_factor = r.GetDouble("root_vel_ang_factor", p.root_vel_ang_factor);
   p.key_body_scale = r.GetDouble("key_body_scale", p.key_body_scale);
+  p.root_xy_scale = r.GetDouble("root_xy_scale", p.root_xy_scale);
   p.contact_force_limit = r.GetDouble("contact_force_limit", p.contact_force_limit);
   p.soft_limit = r.GetDouble("soft_limit", p.soft_limit);
   p.soft_torque_limit = r.GetDouble("soft_torque_limit", p.soft_torque_limit);

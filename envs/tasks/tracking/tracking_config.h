@@ -18,6 +18,9 @@ struct ObservationConfig {
   std::vector<int> future_steps;   // policy steps ahead of the teacher's reference frames
   int history = 10;                // student: proprioception frames of history
   bool projected_gravity = false;  // orientation as projected gravity (3) instead of roll, pitch (2)
+  // Teacher: the future reference roots' x y relative to the robot's root (priv_root_offset). TWIST's
+  // observation leaves the drift in the world out.
+  bool root_offset = false;
   bool noise = true;               // student sensor noise on (eval turns it off unless --dr on)
   double ang_vel_scale = 0.25, joint_vel_scale = 0.05;
   // Student sensor noise (uniform +- value, in the units before scaling).
