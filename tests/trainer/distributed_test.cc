@@ -182,6 +182,19 @@ TEST(DistributedGroup, NormalizerMergeEqualsTheStatisticsOfTheConcatenatedData) 
     EXPECT_TRUE(torch::equal(per_rank[r]->mean(), per_rank[0]->mean()));
     EXPECT_TRUE(torch::equal(per_rank[r]->std(), per_rank[0]->std()));
   }
+  // Several batches accumulated, then one fold (one all-reduce), with a rank that has nothing to add.
+  OnRanks(3, [&](Distributed& d) {
+    if (d.rank() != 1)
+      for (int u = 0; u < 2; ++u) per_rank[d.rank()]->Accumulate(batches[d.rank()][u] * 0.5 - 1);
+    per_rank[d.rank()]->Fold(&d);
+  });
+  whole->Update(torch::cat({batches[0][0], batches[0][1], batches[2][0], batches[2][1]}) * 0.5 - 1);
+  for (int r = 0; r < 3; ++r) {
+    EXPECT_EQ(per_rank[r]->count(), whole->count());
+    EXPECT_TRUE(torch::allclose(per_rank[r]->mean(), whole->mean(), 1e-12, 1e-12)) << "rank " << r;
+    EXPECT_TRUE(torch::allclose(per_rank[r]->std(), whole->std(), 1e-12, 1e-12)) << "rank " << r;
+    EXPECT_TRUE(torch::equal(per_rank[r]->mean(), per_rank[0]->mean()));
+  }
 }
 
 TEST(DistributedGroup, PpoUpdatesKeepEveryRanksParametersBitwiseIdentical) {

@@ -7,6 +7,7 @@
 #include <utility>
 
 #include "envs/common/config.h"
+#include "envs/common/error.h"
 #include "test_util.h"
 #include "trainer/torch/policy.h"
 #include "trainer/torch/runner.h"
@@ -48,6 +49,34 @@ TEST(Normalizer, ChanUpdateEqualsTheStatisticsOfAllSamples) {
   EXPECT_DOUBLE_EQ(n->count(), 137);
   const torch::Tensor z = n->forward(all.to(torch::kFloat32));
   EXPECT_LT(z.mean(0).abs().max().item<double>(), 1e-4);
+}
+
+TEST(Normalizer, AccumulatedBatchesChangeNothingUntilTheFold) {
+  torch::manual_seed(1);
+  Normalizer n(3);
+  const torch::Tensor a = torch::randn({40, 3}) * 3 + 2, b = torch::randn({25, 3}) - 1, c = torch::randn({9, 3}) * 0.1;
+  n->Update(a);
+  const torch::Tensor mean_a = n->mean().clone(), std_a = n->std().clone();
+  n->Accumulate(b);
+  n->Accumulate(c);
+  EXPECT_TRUE(torch::equal(n->mean(), mean_a));
+  EXPECT_TRUE(torch::equal(n->std(), std_a));
+  EXPECT_DOUBLE_EQ(n->count(), 40);
+  EXPECT_DOUBLE_EQ(n->pending_count(), 34);
+  n->Fold();
+  EXPECT_DOUBLE_EQ(n->pending_count(), 0);
+  const torch::Tensor all = torch::cat({a, b, c}).to(torch::kFloat64);
+  EXPECT_DOUBLE_EQ(n->count(), 74);
+  EXPECT_TRUE(torch::allclose(n->mean(), all.mean(0), 1e-9, 1e-9));
+  EXPECT_TRUE(torch::allclose(n->std(), (all.var(0, false) + 1e-4).sqrt(), 1e-9, 1e-9));
+  n->Fold();  // nothing pending: nothing changes
+  EXPECT_DOUBLE_EQ(n->count(), 74);
+  try {
+    n->Accumulate(torch::zeros({2, 4}));
+    FAIL() << "a batch of 4 columns was taken by a 3-column normaliser";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("expected a batch of 3 columns, got 4"), std::string::npos) << e.what();
+  }
 }
 
 TEST(GaussianKl, ZeroForEqualAndMatchesTheClosedForm) {

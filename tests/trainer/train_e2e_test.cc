@@ -99,6 +99,31 @@ TEST_F(TrainE2E, TwoDeterministicRunsOnTwoThreadsWriteIdenticalMetrics) {
   for (double v : m.at("value_loss")) EXPECT_TRUE(std::isfinite(v));
 }
 
+// The normaliser's statistics stay fixed while an iteration collects (one all-reduce per iteration in a
+// multi-process run) and take in all of its observations at its end.
+TEST_F(TrainE2E, TheNormaliserTakesInAWholeIterationAtItsEnd) {
+  const int envs = 8, steps = 6;
+  RunSetup setup = LoadRunSetup(Config(), {"motion.datasets=[\"" + dataset_ + "\"]", "ppo.num_envs=8",
+                                           "ppo.steps_per_env=6", "ppo.symmetry=none"});
+  Runner runner(setup, root_ + "/normaliser");
+  const Normalizer norm = runner.model()->actor_norm;
+  runner.CollectOnly();
+  EXPECT_DOUBLE_EQ(norm->count(), envs * steps);
+  EXPECT_DOUBLE_EQ(norm->pending_count(), 0);
+  const torch::Tensor mean1 = norm->mean().clone(), std1 = norm->std().clone();
+  runner.CollectOnly();
+  EXPECT_DOUBLE_EQ(norm->count(), 2 * envs * steps);
+  // Every stored row of the second iteration was normalised with the first iteration's statistics: undone
+  // with them, they give the raw rows, whose sum the second fold added to the running mean.
+  const torch::Tensor z = runner.storage().actor_obs.reshape({envs * steps, -1}).to(torch::kFloat64);
+  const torch::Tensor raw = z * std1 + mean1;
+  const torch::Tensor expected = (mean1 * (envs * steps) + raw.sum(0)) / (2 * envs * steps);
+  const torch::Tensor unclamped = (z.abs() < 9.99).all(0);
+  ASSERT_GT(unclamped.sum().item<int64_t>(), z.size(1) / 2);
+  const torch::Tensor err = ((norm->mean() - expected).abs() / (std1 + 1e-3)).masked_select(unclamped);
+  EXPECT_LT(err.max().item<double>(), 1e-5);
+}
+
 TEST_F(TrainE2E, ExportRoundTripsInCppAndPython) {
   std::string out;
   const std::string pt = root_ + "/policy.pt";

@@ -34,44 +34,44 @@ TensorMirror::TensorMirror(const SignedPermutation& m) {
   sign_ = torch::tensor(m.sign, torch::kFloat32);
 }
 
-void NormalizerImpl::Update(const torch::Tensor& batch, Distributed* dist) {
+void NormalizerImpl::Accumulate(const torch::Tensor& batch) {
   torch::NoGradGuard no_grad;
+  const int64_t dim = mean_.size(0);
+  if (batch.dim() != 2 || batch.size(1) != dim)
+    throw Error("normaliser: expected a batch of " + std::to_string(dim) + " columns, got " +
+                std::to_string(batch.dim() == 2 ? batch.size(1) : -1));
   torch::Tensor x = batch.to(torch::kFloat64).contiguous();
   if (!mirror_.empty() && x.size(0) > 0) x = torch::cat({x, mirror_(x)}).contiguous();
-  const int64_t rows = x.size(0), dim = x.size(1);
-  double n_b = static_cast<double>(rows);
-  if (rows == 0 && !dist) return;
+  if (pending_.empty()) pending_.assign(1 + 2 * dim, 0.0);
   // Plain loops in a fixed order: ATen's parallel reductions round differently from one process to the
   // next for wide batches, and a resumed run must continue bit for bit.
-  torch::Tensor mean_b = torch::zeros({dim}, torch::kFloat64), var_b = torch::zeros({dim}, torch::kFloat64);
+  const int64_t rows = x.size(0);
   const double* px = x.data_ptr<double>();
-  double* pm = mean_b.data_ptr<double>();
-  double* pv = var_b.data_ptr<double>();
-  for (int64_t r = 0; r < rows; ++r)
-    for (int64_t k = 0; k < dim; ++k) pm[k] += px[r * dim + k];
-  for (int64_t k = 0; k < dim; ++k) pm[k] /= std::max(1.0, n_b);
+  const double* shift = mean_.data_ptr<double>();
+  double* s1 = pending_.data() + 1;
+  double* s2 = s1 + dim;
   for (int64_t r = 0; r < rows; ++r)
     for (int64_t k = 0; k < dim; ++k) {
-      const double d = px[r * dim + k] - pm[k];
-      pv[k] += d * d;
+      const double d = px[r * dim + k] - shift[k];
+      s1[k] += d;
+      s2[k] += d * d;
     }
-  for (int64_t k = 0; k < dim; ++k) pv[k] /= std::max(1.0, n_b);
-  if (dist) {
-    // The moments of all ranks' batches together in one all-reduce of 1 + 2 dim numbers (whatever the
-    // number of ranks): counts, sums and squared deviations, the latter two shifted by the running mean,
-    // which every rank holds alike and which is close to the data (so the shifted formula loses no
-    // precision). The all-reduced sums are bitwise the same on every rank.
-    const torch::Tensor shift = mean_.clone();
-    const torch::Tensor d = mean_b - shift;
-    torch::Tensor sums = torch::cat({torch::tensor({n_b}, torch::kFloat64), d * n_b, var_b * n_b + d * d * n_b});
-    dist->AllReduceSum(sums);
-    const double n = sums[0].item<double>();
-    if (n == 0) return;
-    const torch::Tensor mean_d = sums.slice(0, 1, 1 + dim) / n;  // global mean - shift
-    mean_b = shift + mean_d;
-    var_b = (sums.slice(0, 1 + dim) / n - mean_d * mean_d).clamp_min(0.0);
-    n_b = n;
-  }
+  pending_[0] += static_cast<double>(rows);
+}
+
+void NormalizerImpl::Fold(Distributed* dist) {
+  torch::NoGradGuard no_grad;
+  const int64_t dim = mean_.size(0);
+  if (pending_.empty()) pending_.assign(1 + 2 * dim, 0.0);
+  // One all-reduce of 1 + 2 dim numbers whatever the number of ranks; its sums are bitwise the same on every rank.
+  torch::Tensor sums = torch::from_blob(pending_.data(), {1 + 2 * dim}, torch::kFloat64).clone();
+  pending_.clear();
+  if (dist) dist->AllReduceSum(sums);
+  const double n_b = sums[0].item<double>();
+  if (n_b == 0) return;
+  const torch::Tensor mean_d = sums.slice(0, 1, 1 + dim) / n_b;  // batch mean - running mean
+  const torch::Tensor mean_b = mean_ + mean_d;
+  const torch::Tensor var_b = (sums.slice(0, 1 + dim) / n_b - mean_d * mean_d).clamp_min(0.0);
   double n_a = count_.item<double>();
   CombineMoments(&n_a, mean_, var_, n_b, mean_b, var_b);
   count_.fill_(n_a);

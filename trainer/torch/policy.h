@@ -30,9 +30,16 @@ class TensorMirror {
 class NormalizerImpl : public torch::nn::Module {
  public:
   explicit NormalizerImpl(int dim, double eps = 1e-2);
-  // Folds a batch (B x dim) into the statistics; with `dist`, the batches of all its ranks (every rank
-  // calls it, and every rank ends with the same statistics).
-  void Update(const torch::Tensor& batch, Distributed* dist = nullptr);
+  // Adds a batch (B x dim) to the pending moments; the statistics change only at Fold, so that a trainer
+  // can take in a whole rollout with one all-reduce instead of one per env step.
+  void Accumulate(const torch::Tensor& batch);
+  // Folds the pending moments into the statistics and clears them; with `dist`, those of all its ranks (every
+  // rank calls it, with or without pending rows, and every rank ends with the same statistics).
+  void Fold(Distributed* dist = nullptr);
+  void Update(const torch::Tensor& batch, Distributed* dist = nullptr) {
+    Accumulate(batch);
+    Fold(dist);
+  }
   // With a mirror, every batch is folded in together with its mirrored rows, so that the statistics are
   // mirror-symmetric and mirroring a normalised row is the same signed permutation as mirroring a raw one.
   void set_mirror(const SignedPermutation& mirror) { mirror_ = TensorMirror(mirror); }
@@ -40,11 +47,16 @@ class NormalizerImpl : public torch::nn::Module {
   torch::Tensor mean() const { return mean_; }
   torch::Tensor std() const;
   double count() const { return count_.item<double>(); }
+  double pending_count() const { return pending_.empty() ? 0.0 : pending_[0]; }
 
  private:
   torch::Tensor mean_, var_, count_;  // float64 buffers: the statistics run for millions of samples
   double eps_;
   TensorMirror mirror_;
+  // Since the last Fold: the row count, then per column the sums of (x - mean) and of (x - mean)^2. Shifted by
+  // the running mean (the same on every rank, and unchanged until Fold), which is close to the data, so the
+  // one-pass formula loses no precision.
+  std::vector<double> pending_;
 };
 TORCH_MODULE(Normalizer);
 

@@ -170,8 +170,13 @@ void Runner::Collect(EpisodeStats* st) {
     const torch::Tensor c_obs =
         shared_obs ? a_obs : torch::from_blob(const_cast<float*>(v.obs[critic_group_]), {n, c_dim});
     if (update_normalizer_) {
-      model_->actor_norm->Update(a_obs, dist_);
-      if (!shared_obs) model_->critic_norm->Update(c_obs, dist_);
+      // The statistics stay fixed while an iteration collects and take in its observations at the end: one
+      // all-reduce per iteration instead of one per env step (docs/benchmarks.md). A fresh normaliser takes in
+      // the first batch at once, so that the first iteration is normalised too.
+      const bool fresh = model_->actor_norm->count() == 0;
+      model_->actor_norm->Accumulate(a_obs);
+      if (!shared_obs) model_->critic_norm->Accumulate(c_obs);
+      if (fresh) FoldNormalizers();
     }
     // Stored normalised with the statistics the actions were drawn with, so that the update's ratios and
     // KL compare the same inputs.
@@ -221,6 +226,12 @@ void Runner::Collect(EpisodeStats* st) {
                                                             const_cast<float*>(v.obs[critic_group_]), {n, c_dim})));
   ComputeGae(storage_->rewards, storage_->values, storage_->dones, last, pc.gamma, pc.lam, &storage_->returns,
              &storage_->advantages);
+  if (update_normalizer_) FoldNormalizers();
+}
+
+void Runner::FoldNormalizers() {
+  model_->actor_norm->Fold(dist_);
+  if (actor_group_ != critic_group_) model_->critic_norm->Fold(dist_);
 }
 
 double Runner::CollectOnly() {

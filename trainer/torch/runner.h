@@ -94,6 +94,8 @@ class Runner {
 
  private:
   void Collect(EpisodeStats* stats);
+  // Folds the observations collected since the last fold into the normalisers (a collective over ranks).
+  void FoldNormalizers();
   // The teacher's labels of the current observations (distillation), and the loss term of the update.
   void LabelWithTeacher(int t, const BatchView& v);
   ExtraLoss DistillationLoss(int iteration, double* lambda, double* rl_scale) const;
