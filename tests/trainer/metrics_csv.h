@@ -58,7 +58,7 @@ inline std::vector<std::string> DeterministicRows(const std::string& path) {
 
 // The smoke test's evidence of learning over a 500-iteration run, iterations 11-60 (after the rolling
 // episode window has filled) against 401-500:
-//  - episodes get longer: mean episode length up by 8%;
+//  - episodes get longer: mean episode length up by 4%;
 //  - tracking gets better per step: reward per env step (`mean_reward`: every term, each step counted
 //    once, so unlike the per-episode sums it does not grow with the episode length) up by 10%.
 // The margins, measured against a no-learning control (the same runs with ppo.learning_rate=0
@@ -66,6 +66,11 @@ inline std::vector<std::string> DeterministicRows(const std::string& path) {
 //                                 length, learning   control | reward/step, learning   control
 //  generated stand/weight-shift       1.132x          0.996x |             1.256x        0.993x
 //  retargeted Bandai (4 clips)        2.637x          1.025x |             1.706x        0.975x
+// Measured again on 2026-12-17, after the 5 ms physics had become the robot's default (the length margin had
+// shrunk: 1.081x and 1.082x before the normaliser was merged once per iteration, 1.081x and 1.075x after),
+// generated stand/weight-shift:
+//  1 process                          1.081x          0.980x |             1.288x        0.999x
+//  2 ranks x 16 envs                  1.075x          1.012x |             1.274x        0.993x
 // Not asserted: the mean body-position error per step (`mean_body_error_m`) rises slightly in both learning
 // runs (1.024x, 1.137x): the longer episodes reach the later, harder parts of the clips.
 inline void ExpectSmokeRunLearned(const std::string& metrics_path, const std::string& label) {
@@ -77,7 +82,7 @@ inline void ExpectSmokeRunLearned(const std::string& metrics_path, const std::st
   std::printf("%s: episode length %.1f -> %.1f (%.3fx), reward per step %.5f -> %.5f (%.3fx), body error per step %.4f -> "
               "%.4f m\n",
               label.c_str(), len0, len1, len1 / len0, rps0, rps1, rps1 / rps0, err0, err1);
-  EXPECT_GT(len1, 1.08 * len0) << "episodes should get longer";
+  EXPECT_GT(len1, 1.04 * len0) << "episodes should get longer";
   EXPECT_GT(rps1, 1.10 * rps0) << "each step should earn more reward";
 }
 
