@@ -114,13 +114,15 @@ TEST_F(Serve, FileModeScoresTheClipAsEvalDoes) {
 TEST_F(Serve, TracksAStreamAsTheFileModeDoesAndPublishesTheState) {
   std::string out;
   const std::string summary = root_ + "/redis.json";
-  // The publisher (TWIST's high-level server's role) starts after serve, which waits in the default pose.
+  // The publisher (TWIST's high-level server's role) starts after serve, which waits in the default pose. Its
+  // 1.5 s delay covers serve's start-up (loading the policy and the model: 0.4 s once under CI's load, when a
+  // 0.5 s delay left serve only 5 steps in the default pose).
   const std::string stream = Bin() + " stream --motions " + dataset_ + " --clip " + clip_ + " --redis " + Redis() +
-                             " --all-joints --delay 0.5 > " + root_ + "/stream.log 2>&1 & echo $! > " + root_ +
+                             " --all-joints --delay 1.5 > " + root_ + "/stream.log 2>&1 & echo $! > " + root_ +
                              "/stream.pid";
   ASSERT_EQ(RunCommand(Cli() + " del action_mimic_g1 && " + stream, &out), 0) << out;
   ASSERT_EQ(
-      RunCommand(Bin() + " serve --policy " + Student() + " --redis " + Redis() + " --duration 3 --summary " + summary,
+      RunCommand(Bin() + " serve --policy " + Student() + " --redis " + Redis() + " --duration 4 --summary " + summary,
                  &out),
       0)
       << out;
