@@ -38,7 +38,7 @@ mimicpool_test(retarget_tests motion_data/retarget_test.cc)
 target_link_libraries(retarget_tests PRIVATE mimicpool_motion)
 mimicpool_test(motion_synth_tests motion_data/motion_synth_test.cc)
 target_link_libraries(motion_synth_tests PRIVATE mimicpool_motion)
-mimicpool_test(trainer_tests trainer/ppo_test.cc trainer/train_e2e_test.cc trainer/learning_smoke_test.cc
+mimicpool_test(trainer_tests trainer/ppo_test.cc trainer/flat_adam_test.cc trainer/train_e2e_test.cc trainer/learning_smoke_test.cc
   trainer/distill_test.cc trainer/clean_test.cc)
 find_package(Torch REQUIRED)
 target_include_directories(trainer_tests SYSTEM PRIVATE ${TORCH_INCLUDE_DIRS})

@@ -29,6 +29,7 @@ add_library(mimicpool_trainer
   train_config.cc
   torch/policy.cc
   torch/ppo.cc
+  torch/flat_adam.cc
   torch/runner.cc
   torch/runner_checkpoint.cc
   torch/runner_distill.cc
@@ -47,6 +48,8 @@ add_library(mimicpool_trainer
   torch/amo_fit.cc)
 # c10d's Gloo headers are compiled in only where this is defined.
 set_source_files_properties(torch/distributed.cc PROPERTIES COMPILE_DEFINITIONS USE_C10D_GLOO)
+# Adam's fused loop: lets the compiler vectorise its square roots (no errno to set; they are never negative).
+set_source_files_properties(torch/flat_adam.cc PROPERTIES COMPILE_OPTIONS -fno-math-errno)
 target_link_libraries(mimicpool_trainer
   PUBLIC mimicpool_tasks mimicpool_deploy
   PRIVATE mimicpool_render ${TORCH_LIBRARIES} ${GLOO_LIBRARY} nlohmann_json::nlohmann_json mimicpool_warnings)

@@ -141,6 +141,16 @@ TEST(TrackingTerminations, EachConditionEndsTheEpisode) {
   x = s;
   x.point_w[3] += 0.75;
   EXPECT_EQ(CheckTermination(x, r, c, false), kTermKeyBody);
+  // The mean body error in training: off by default, and the mean (not the largest body) counts.
+  x = s;
+  x.body_w[0] += 0.45;
+  EXPECT_EQ(CheckTermination(x, r, c, false), kTermNone);
+  TerminationConfig mean = c;
+  mean.mean_body_error = 0.4;
+  EXPECT_EQ(CheckTermination(x, r, mean, false), kTermNone) << "one body 0.45 m off is not a mean of 0.4 m";
+  for (double& v : x.body_w) v += 0.25;
+  EXPECT_EQ(CheckTermination(x, r, c, false), kTermNone);
+  EXPECT_EQ(CheckTermination(x, r, mean, false), kTermBodyError);
   // Evaluation: only H2O's mean body error counts.
   x = s;
   x.torso_contact = true;

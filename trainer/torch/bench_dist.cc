@@ -78,9 +78,8 @@ int BenchDist(const BenchDistOptions& o) {
               collect / o.iterations, learn / o.iterations);
   if (dist) {
     const int per_it_grad = tc.ppo.epochs * tc.ppo.minibatches;
-    // One all-reduce per observation group and env step.
-    const int groups = tc.run.actor_group == tc.run.critic_group ? 1 : 2;
-    const int per_it_norm = groups * tc.ppo.steps_per_env;
+    // One all-reduce per observation group and iteration (the normalisers take in an iteration at its end).
+    const int per_it_norm = tc.run.actor_group == tc.run.critic_group ? 1 : 2;
     const double comm = per_it_grad * grad_s + per_it_norm * norm_s;
     std::printf(
         "\n| collective (Gloo, loopback) | size | per call | calls per iteration | per iteration "

@@ -37,9 +37,12 @@ void ComputeGae(const torch::Tensor& rewards, const torch::Tensor& values, const
 }
 
 Ppo::Ppo(ActorCritic model, const PpoConfig& config, Distributed* dist)
-    : model_(model), config_(config),
-      optimizer_(model->parameters(), torch::optim::AdamOptions(config.learning_rate)),
-      lr_(config.learning_rate), dist_(dist), params_(model->parameters()) {}
+    : model_(model),
+      config_(config),
+      // Three floats follow the gradients for SyncGradients' all-reduce.
+      optimizer_(model->parameters(), config.learning_rate, kSyncExtras),
+      lr_(config.learning_rate),
+      dist_(dist) {}
 
 void Ppo::SetMirror(const SignedPermutation& actor, const SignedPermutation& critic, const SignedPermutation& action) {
   actor_mirror_ = TensorMirror(actor);
@@ -49,7 +52,7 @@ void Ppo::SetMirror(const SignedPermutation& actor, const SignedPermutation& cri
 
 void Ppo::set_learning_rate(double lr) {
   lr_ = lr;
-  for (auto& group : optimizer_.param_groups()) static_cast<torch::optim::AdamOptions&>(group.options()).lr(lr);
+  optimizer_.set_learning_rate(lr);
 }
 
 UpdateStats Ppo::Update(RolloutStorage& s, const ExtraLoss& extra, double rl_scale) {
@@ -140,7 +143,7 @@ UpdateStats Ppo::Update(RolloutStorage& s, const ExtraLoss& extra, double rl_sca
         loss = loss + terms.loss;
       }
       ++stats.minibatches;
-      optimizer_.zero_grad();
+      optimizer_.ZeroGrad();
       bool bad = !std::isfinite(loss.item<double>());
       if (!bad) loss.backward();
       bool kl_ok = std::isfinite(kl);
@@ -151,12 +154,12 @@ UpdateStats Ppo::Update(RolloutStorage& s, const ExtraLoss& extra, double rl_sca
         if (adapt && config_.lr_rule == "minibatch") AdaptRate(kl);
       }
       if (!bad) {
-        const double norm = torch::nn::utils::clip_grad_norm_(model_->parameters(), config_.max_grad_norm);
+        const double norm = optimizer_.ClipGradNorm(config_.max_grad_norm);
         bad = !std::isfinite(norm);
       }
       if (bad) {
         // A NaN/inf never reaches the weights (or a checkpoint): skip this minibatch.
-        optimizer_.zero_grad();
+        optimizer_.ZeroGrad();
         ++stats.bad_updates;
         if (++consecutive_bad_ > config_.max_bad_updates)
           throw Error("training stopped: " + std::to_string(consecutive_bad_) +
@@ -165,7 +168,7 @@ UpdateStats Ppo::Update(RolloutStorage& s, const ExtraLoss& extra, double rl_sca
         continue;
       }
       consecutive_bad_ = 0;
-      optimizer_.step();
+      optimizer_.Step();
       stats.surrogate_loss += surrogate.item<double>();
       stats.value_loss += value_loss.item<double>();
       stats.entropy += entropy.item<double>();
@@ -242,27 +245,22 @@ torch::Tensor Ppo::NormalizeAdvantagesGlobally(const torch::Tensor& a) {
 }
 
 void Ppo::SyncGradients(double* kl, bool* kl_ok, bool* bad) {
-  std::vector<torch::Tensor> parts;
-  for (const torch::Tensor& p : params_)
-    parts.push_back(!*bad && p.grad().defined() ? p.grad().reshape({-1}) : torch::zeros({p.numel()}, p.options()));
-  // The KL, whether it was finite, and whether this rank's loss or gradient was bad ride in the same bucket.
-  parts.push_back(torch::tensor({*kl_ok ? static_cast<float>(*kl) : 0.0f, *kl_ok ? 1.0f : 0.0f, *bad ? 1.0f : 0.0f}));
-  torch::Tensor bucket = torch::cat(parts);
-  dist_->AllReduceSum(bucket);
+  // The gradients are one flat buffer; the KL, whether it was finite, and whether this rank's loss or
+  // gradient was bad ride in its last three floats (one all-reduce, no copies).
+  torch::Tensor& bucket = optimizer_.grads();
   const int64_t n = bucket.numel();
-  const float kl_count = bucket[n - 2].item<float>();
+  if (*bad) bucket.zero_();
+  float* tail = bucket.data_ptr<float>() + n - kSyncExtras;
+  tail[0] = *kl_ok ? static_cast<float>(*kl) : 0.0f;
+  tail[1] = *kl_ok ? 1.0f : 0.0f;
+  tail[2] = *bad ? 1.0f : 0.0f;
+  dist_->AllReduceSum(bucket);
+  const float kl_count = tail[1];
   *kl_ok = kl_count > 0;
-  *kl = *kl_ok ? bucket[n - 3].item<float>() / kl_count : 0.0;
-  *bad = bucket[n - 1].item<float>() > 0;
+  *kl = *kl_ok ? tail[0] / kl_count : 0.0;
+  *bad = tail[2] > 0;
   if (*bad) return;
   bucket.div_(static_cast<double>(dist_->world()));
-  int64_t offset = 0;
-  for (torch::Tensor& p : params_) {
-    const int64_t k = p.numel();
-    if (!p.grad().defined()) p.mutable_grad() = torch::zeros_like(p);
-    p.mutable_grad().copy_(bucket.slice(0, offset, offset + k).view_as(p));
-    offset += k;
-  }
 }
 
 }  // namespace mimicpool

@@ -3,10 +3,11 @@
 // learning rate adapted to the measured KL.
 #pragma once
 
-#include <functional>
-
 #include <torch/torch.h>
 
+#include <functional>
+
+#include "trainer/torch/flat_adam.h"
 #include "trainer/torch/policy.h"
 
 namespace mimicpool {
@@ -57,18 +58,18 @@ class Ppo {
   void SetMirror(const SignedPermutation& actor, const SignedPermutation& critic, const SignedPermutation& action);
   double learning_rate() const { return lr_; }
   void set_learning_rate(double lr);
-  torch::optim::Adam& optimizer() { return optimizer_; }
+  FlatAdam& optimizer() { return optimizer_; }
   // Consecutive bad updates so far (the run stops past PpoConfig::max_bad_updates).
   int consecutive_bad() const { return consecutive_bad_; }
 
  private:
   ActorCritic model_;
   PpoConfig config_;
-  torch::optim::Adam optimizer_;
+  FlatAdam optimizer_;
   double lr_;
   int consecutive_bad_ = 0;
   Distributed* dist_;
-  std::vector<torch::Tensor> params_;
+  static constexpr int64_t kSyncExtras = 3;  // the KL, its count, the bad flag (SyncGradients)
   TensorMirror actor_mirror_, critic_mirror_, action_mirror_;
 
   // The KL rule: the rate falls by 1.5 above 2 x desired_kl and rises by 1.5 below half of it.

@@ -202,7 +202,7 @@ void Runner::SaveCheckpoint(int iteration) {
   torch::serialize::OutputArchive m, opt;
   model_->save(m);
   ar.write("model", m);
-  ppo_->optimizer().save(opt);
+  ppo_->optimizer().Save(opt);
   ar.write("optimizer", opt);
   ar.write("iteration", torch::tensor(static_cast<int64_t>(iteration)));
   ar.write("env_steps", torch::tensor(static_cast<int64_t>(env_steps_)));
@@ -241,7 +241,7 @@ int Runner::LoadCheckpoint() {
     torch::serialize::InputArchive opt;
     LoadModuleChecked(ar, *model_, setup_.config.Dump(), "its networks do not fit this run's");
     ar.read("optimizer", opt);
-    ppo_->optimizer().load(opt);
+    ppo_->optimizer().Load(opt);
     // A fresh tensor per entry: read() into a defined tensor would try to resize its storage.
     auto get = [](torch::serialize::InputArchive& a, const std::string& key) {
       torch::Tensor t;

@@ -169,6 +169,7 @@ int CheckTermination(const TrackedState& s, const ReferenceState& r, const Termi
     return kTermRootSpeed;
   if (c.key_body_error > 0 && MaxPointError(s.point_w, r.point_w) > c.key_body_error) return kTermKeyBody;
   if (c.max_body_error > 0 && MaxPointError(s.body_w, r.body_w) > c.max_body_error) return kTermBodyError;
+  if (c.mean_body_error > 0 && MeanBodyError(s.body_w, r.body_w) > c.mean_body_error) return kTermBodyError;
   return kTermNone;
 }
 

@@ -84,6 +84,7 @@ struct TerminationConfig {
   double root_speed = 5.0;       // m/s
   double key_body_error = 0.7;   // m, largest key-point error
   double max_body_error = 0.0;   // m, PHC: any single body beyond this (0: off; the imitator uses 0.25)
+  double mean_body_error = 0.0;  // m, H2O's criterion in training: mean body-position error beyond this (0: off)
   double eval_body_error = 0.5;  // m, H2O: mean body-position error (evaluation mode)
 };
 

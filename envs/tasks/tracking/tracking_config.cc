@@ -94,6 +94,7 @@ TrackingConfig ParseTrackingConfig(const Config& config) {
   tc.root_speed = e.GetDouble("root_speed", tc.root_speed);
   tc.key_body_error = e.GetDouble("key_body_error", tc.key_body_error);
   tc.max_body_error = e.GetDouble("max_body_error", tc.max_body_error);
+  tc.mean_body_error = e.GetDouble("mean_body_error", tc.mean_body_error);
   tc.eval_body_error = e.GetDouble("eval_body_error", tc.eval_body_error);
   if (tc.eval_body_error <= 0) throw Error(e.Where("eval_body_error") + ": expected > 0 (m)");
 
