@@ -10,6 +10,8 @@ namespace mimicpool {
 
 SegmentSampler::SegmentSampler(const std::vector<double>& max_start_s, const SegmentOptions& options)
     : options_(options), max_start_s_(max_start_s) {
+  if (!(options_.first_frame >= 0 && options_.first_frame < 1))
+    throw Error("segment sampler: first_frame must be in [0, 1)");
   if (!options_.enabled()) return;
   if (!(options_.uniform > 0)) throw Error("segment sampler: uniform must be > 0 (every start stays possible)");
   if (!(options_.alpha > 0 && options_.alpha <= 1)) throw Error("segment sampler: alpha must be in (0, 1]");
@@ -47,6 +49,10 @@ void SegmentSampler::RebuildCdf(int clip) {
 }
 
 double SegmentSampler::SampleStart(int clip, double u) const {
+  if (options_.first_frame > 0) {
+    if (u < options_.first_frame) return 0.0;
+    u = (u - options_.first_frame) / (1 - options_.first_frame);
+  }
   const double max_start = max_start_s_[clip];
   if (!options_.enabled() || max_start <= 0) return u * max_start;
   const std::vector<double>& cdf = cdf_[clip];

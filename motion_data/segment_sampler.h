@@ -15,6 +15,9 @@ struct SegmentOptions {
   double alpha = 0.02;        // exponential average rate, per episode of the clip
   int kernel_bins = 1;        // bins before the failure bin that share its weight
   double kernel_decay = 0.8;  // weight of bin b - k: kernel_decay^k (normalised)
+  // Fraction of episodes that start at the clip's first frame, as evaluation does (0 = none, as before);
+  // the rest are drawn as above. Independent of the bins.
+  double first_frame = 0;
   bool enabled() const { return bin_s > 0; }
 };
 
@@ -25,7 +28,8 @@ class SegmentSampler {
   SegmentSampler(const std::vector<double>& max_start_s, const SegmentOptions& options);
 
   // The start time (s) of an episode of `clip`, from one uniform draw u in [0, 1): with the sampler off
-  // u x max_start exactly, so that turning it on changes no other random draw.
+  // u x max_start exactly, so that turning it on changes no other random draw. u < first_frame starts at
+  // 0; the rest of u is rescaled to [0, 1) for the draw above.
   double SampleStart(int clip, double u) const;
   // An episode of `clip` ended: by a failure at `fail_time_s` (s from the clip's start), or, with a negative
   // time, by a time-out or the end of the clip. Not thread-safe (the env pool reports in env order).

@@ -117,6 +117,10 @@ TEST(EnvPool, SegmentSamplingGivesTheSameBatchesOn1And3Threads) {
             std::string::npos);
   EXPECT_NE(ErrorOf([] { TestTaskConfig({"motion.segment_alpha=0"}); }).find("motion.segment_alpha: expected a rate"),
             std::string::npos);
+  EXPECT_NE(ErrorOf([] {
+              TestTaskConfig({"motion.first_frame_starts=1"});
+            }).find("motion.first_frame_starts: expected a fraction in [0, 1)"),
+            std::string::npos);
 }
 
 TEST(EnvPool, RandomActionsNeverPutNaNInAnyBuffer) {

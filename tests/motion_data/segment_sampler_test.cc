@@ -31,6 +31,24 @@ TEST(SegmentSampler, OffOrWithoutFailuresStartsUniformlyInTime) {
   EXPECT_NEAR(on.BinProbability(0, 4), 0.5 / 4.5, 1e-12);
 }
 
+TEST(SegmentSampler, AFractionOfStartsIsTheFirstFrameAndTheRestKeepTheirDistribution) {
+  SegmentOptions o;
+  o.first_frame = 0.25;
+  const SegmentSampler s({8.0}, o);
+  EXPECT_EQ(s.SampleStart(0, 0.0), 0.0);
+  EXPECT_EQ(s.SampleStart(0, 0.2499), 0.0);
+  EXPECT_NEAR(s.SampleStart(0, 0.25), 0.0, 1e-12);
+  EXPECT_NEAR(s.SampleStart(0, 0.625), 4.0, 1e-12);  // the rest of u spans the clip uniformly
+  EXPECT_NEAR(s.SampleStart(0, 0.999999), 8.0, 1e-4);
+  o.bin_s = 1.0;  // with the bins on too
+  SegmentSampler b({8.0}, o);
+  for (int i = 0; i < 300; ++i) b.Report(0, 5.5);
+  EXPECT_EQ(b.SampleStart(0, 0.1), 0.0);
+  EXPECT_GE(b.SampleStart(0, 0.9), 4.0);  // the failure bins still draw most of the rest
+  o.first_frame = 1.0;
+  EXPECT_THROW(SegmentSampler({8.0}, o), Error);
+}
+
 TEST(SegmentSampler, FailuresDrawStartsIntoAndJustBeforeTheirBin) {
   SegmentSampler s({9.0}, On());
   for (int i = 0; i < 300; ++i) s.Report(0, 3.2);  // always falls in bin 3

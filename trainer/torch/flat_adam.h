@@ -25,6 +25,7 @@ class FlatAdam {
   // torch::nn::utils::clip_grad_norm_, with the same 1e-6). Returns the norm before scaling.
   double ClipGradNorm(double max_norm);
   void Step();
+  double learning_rate() const { return lr_; }
   void set_learning_rate(double lr) { lr_ = lr; }
   int64_t steps() const { return step_; }
   int64_t numel() const { return numel_; }

@@ -41,18 +41,12 @@ Ppo::Ppo(ActorCritic model, const PpoConfig& config, Distributed* dist)
       config_(config),
       // Three floats follow the gradients for SyncGradients' all-reduce.
       optimizer_(model->parameters(), config.learning_rate, kSyncExtras),
-      lr_(config.learning_rate),
       dist_(dist) {}
 
 void Ppo::SetMirror(const SignedPermutation& actor, const SignedPermutation& critic, const SignedPermutation& action) {
   actor_mirror_ = TensorMirror(actor);
   critic_mirror_ = TensorMirror(critic);
   action_mirror_ = TensorMirror(action);
-}
-
-void Ppo::set_learning_rate(double lr) {
-  lr_ = lr;
-  optimizer_.set_learning_rate(lr);
 }
 
 UpdateStats Ppo::Update(RolloutStorage& s, const ExtraLoss& extra, double rl_scale) {
@@ -164,7 +158,7 @@ UpdateStats Ppo::Update(RolloutStorage& s, const ExtraLoss& extra, double rl_sca
         if (++consecutive_bad_ > config_.max_bad_updates)
           throw Error("training stopped: " + std::to_string(consecutive_bad_) +
                       " consecutive updates had a NaN or infinite loss or gradient (learning rate " +
-                      std::to_string(lr_) + "); the last checkpoint is intact");
+                      std::to_string(learning_rate()) + "); the last checkpoint is intact");
         continue;
       }
       consecutive_bad_ = 0;
@@ -185,7 +179,7 @@ UpdateStats Ppo::Update(RolloutStorage& s, const ExtraLoss& extra, double rl_sca
   stats.imitation_mse /= good;
   stats.symmetry_loss /= good;
   stats.kl /= std::max(1, stats.minibatches);
-  stats.learning_rate = lr_;  // the rate this update used (the minibatch rule: the last minibatch's)
+  stats.learning_rate = learning_rate();  // the rate this update used (the minibatch rule: the last minibatch's)
   if (adapt && config_.lr_rule == "iteration") {
     // The KL of the whole update (rollout policy against the final one, over all samples) sets the next rate.
     torch::NoGradGuard ng;
@@ -228,9 +222,9 @@ UpdateStats Ppo::Update(RolloutStorage& s, const ExtraLoss& extra, double rl_sca
 
 void Ppo::AdaptRate(double kl) {
   if (kl > 2.0 * config_.desired_kl)
-    set_learning_rate(std::max(config_.lr_min, lr_ / 1.5));
+    set_learning_rate(std::max(config_.lr_min, learning_rate() / 1.5));
   else if (kl < 0.5 * config_.desired_kl && kl > 0.0)
-    set_learning_rate(std::min(config_.lr_max, lr_ * 1.5));
+    set_learning_rate(std::min(config_.lr_max, learning_rate() * 1.5));
 }
 
 torch::Tensor Ppo::NormalizeAdvantagesGlobally(const torch::Tensor& a) {

@@ -56,8 +56,8 @@ class Ppo {
   // The mirrors of the stored (normalised, with mirror-symmetric statistics) actor and critic rows and of
   // the actions, for PpoConfig::symmetry.
   void SetMirror(const SignedPermutation& actor, const SignedPermutation& critic, const SignedPermutation& action);
-  double learning_rate() const { return lr_; }
-  void set_learning_rate(double lr);
+  double learning_rate() const { return optimizer_.learning_rate(); }
+  void set_learning_rate(double lr) { optimizer_.set_learning_rate(lr); }
   FlatAdam& optimizer() { return optimizer_; }
   // Consecutive bad updates so far (the run stops past PpoConfig::max_bad_updates).
   int consecutive_bad() const { return consecutive_bad_; }
@@ -66,7 +66,6 @@ class Ppo {
   ActorCritic model_;
   PpoConfig config_;
   FlatAdam optimizer_;
-  double lr_;
   int consecutive_bad_ = 0;
   Distributed* dist_;
   static constexpr int64_t kSyncExtras = 3;  // the KL, its count, the bad flag (SyncGradients)

@@ -43,6 +43,9 @@ TrackingConfig ParseTrackingConfig(const Config& config) {
   so.alpha = m.GetDouble("segment_alpha", so.alpha);
   so.kernel_bins = m.GetInt("segment_kernel_bins", so.kernel_bins);
   so.kernel_decay = m.GetDouble("segment_kernel_decay", so.kernel_decay);
+  so.first_frame = m.GetDouble("first_frame_starts", so.first_frame);
+  if (!(so.first_frame >= 0 && so.first_frame < 1))
+    throw Error(m.Where("first_frame_starts") + ": expected a fraction in [0, 1)");
   if (!(so.bin_s >= 0)) throw Error(m.Where("segment_bin_s") + ": expected seconds >= 0 (0 = uniform start times)");
   if (!(so.uniform > 0)) throw Error(m.Where("segment_uniform") + ": expected a weight > 0");
   if (!(so.alpha > 0 && so.alpha <= 1)) throw Error(m.Where("segment_alpha") + ": expected a rate in (0, 1]");
