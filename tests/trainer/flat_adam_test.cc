@@ -23,6 +23,18 @@ torch::Tensor Loss(torch::nn::Sequential& net, int step) {
   return (net->forward(x) - torch::randn({32, 3})).pow(2).mean() * 50.0;  // large enough that clipping acts
 }
 
+// One unclipped step of each optimiser on Loss(net, step).
+void StepOn(FlatAdam& opt, torch::nn::Sequential& net, int step) {
+  opt.ZeroGrad();
+  Loss(net, step).backward();
+  opt.Step();
+}
+void StepOn(torch::optim::Adam& opt, torch::nn::Sequential& net, int step) {
+  opt.zero_grad();
+  Loss(net, step).backward();
+  opt.step();
+}
+
 void CopyWeights(torch::nn::Sequential& from, torch::nn::Sequential& to) {
   torch::NoGradGuard ng;
   auto a = from->parameters(), b = to->parameters();
@@ -121,12 +133,8 @@ TEST(FlatAdam, SavedStateContinuesExactlyAndLibTorchAdamStateIsTakenIn) {
   FlatAdam fa(a->parameters(), 2e-3);
   torch::optim::Adam legacy(c->parameters(), torch::optim::AdamOptions(2e-3));
   for (int step = 0; step < 4; ++step) {
-    fa.ZeroGrad();
-    Loss(a, step).backward();
-    fa.Step();
-    legacy.zero_grad();
-    Loss(c, step).backward();
-    legacy.step();
+    StepOn(fa, a, step);
+    StepOn(legacy, c, step);
   }
   // Our own format: b takes a's weights and state and then steps as a does, bit for bit.
   CopyWeights(a, b);
@@ -140,18 +148,10 @@ TEST(FlatAdam, SavedStateContinuesExactlyAndLibTorchAdamStateIsTakenIn) {
   ThroughBytes([&](auto& out) { legacy.save(out); }, [&](auto& in) { fd.Load(in); });
   EXPECT_EQ(fd.steps(), 4);
   for (int step = 4; step < 7; ++step) {
-    for (auto* pair : {&fa, &fb}) {
-      auto& net = pair == &fa ? a : b;
-      pair->ZeroGrad();
-      Loss(net, step).backward();
-      pair->Step();
-    }
-    legacy.zero_grad();
-    Loss(c, step).backward();
-    legacy.step();
-    fd.ZeroGrad();
-    Loss(d, step).backward();
-    fd.Step();
+    StepOn(fa, a, step);
+    StepOn(fb, b, step);
+    StepOn(legacy, c, step);
+    StepOn(fd, d, step);
   }
   EXPECT_EQ(MaxDifference(a, b), 0) << "a resumed optimiser continues exactly";
   EXPECT_LT(MaxDifference(c, d), 1e-5) << "LibTorch's Adam state was taken in";
