@@ -55,7 +55,7 @@ TEST(TrackingRewards, TheTableHasUniqueNamesAndIndexFindsThem) {
     EXPECT_EQ(RewardTable()[RewardTermIndex(t.name)].name, std::string(t.name));
   }
   EXPECT_EQ(RewardTermIndex("no_such_term"), -1);
-  EXPECT_EQ(names.size(), 15u);
+  EXPECT_EQ(names.size(), 16u);
 }
 
 TEST(TrackingRewards, PerfectTrackingGivesTheMaximum) {
@@ -63,7 +63,7 @@ TEST(TrackingRewards, PerfectTrackingGivesTheMaximum) {
   ReferenceState r;
   MakePerfect(&s, &r);
   auto t = Terms(s, r, Params());
-  for (const char* k : {"joint_pos", "joint_vel", "root_pose", "root_vel", "key_body", "root_xy"})
+  for (const char* k : {"joint_pos", "joint_vel", "root_pose", "root_vel", "key_body", "root_xy", "key_body_world"})
     EXPECT_DOUBLE_EQ(t[k], 1.0) << k;
   EXPECT_DOUBLE_EQ(t["joint_limit"], 0.0);
   EXPECT_DOUBLE_EQ(t["action_rate"], 0.0);
@@ -87,6 +87,7 @@ TEST(TrackingRewards, KnownErrorsGiveTheFormulasValues) {
   s.point_rel[4] -= 0.2;
   s.root_pos[0] += 0.2;  // drift in the world: only root_xy sees it
   s.root_pos[1] -= 0.1;
+  s.point_w[3] -= 0.3;  // a key point short of its place in the world: only key_body_world sees it
   s.action = {0.5, 0, 0};
   s.q[2] = 0.99;  // soft limit 0.95: 0.04 beyond
   auto t = Terms(s, r, w);
@@ -96,6 +97,7 @@ TEST(TrackingRewards, KnownErrorsGiveTheFormulasValues) {
   EXPECT_NEAR(t["root_vel"], std::exp(-(0.09 + 0.5 * 1.0)), 1e-12);
   EXPECT_NEAR(t["key_body"], std::exp(-10.0 * (0.01 + 0.04)), 1e-12);
   EXPECT_NEAR(t["root_xy"], std::exp(-10.0 * (0.04 + 0.01)), 1e-12);
+  EXPECT_NEAR(t["key_body_world"], std::exp(-10.0 * 0.09), 1e-12);
   EXPECT_NEAR(t["action_rate"], 0.25, 1e-12);
   EXPECT_NEAR(t["joint_limit"], 0.04, 1e-12);
 }

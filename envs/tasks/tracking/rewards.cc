@@ -45,6 +45,14 @@ double RootXy(const RewardInputs& in) {
   return std::exp(-in.p.root_xy_scale *
                   (Sq(in.s.root_pos[0] - in.r.root_pos[0]) + Sq(in.s.root_pos[1] - in.r.root_pos[1])));
 }
+// The key points (hands, elbows, knees, ankles, head) in the world, as H2O's and PHC's body-position terms:
+// key_body compares them relative to the root, so feet that land short of the reference's footholds cost
+// nothing there as long as the root's own error (root_xy) stays small.
+double KeyBodyWorld(const RewardInputs& in) {
+  double dp = 0;
+  for (size_t k = 0; k < in.s.point_w.size(); ++k) dp += Sq(in.s.point_w[k] - in.r.point_w[k]);
+  return std::exp(-in.p.key_body_world_scale * dp);
+}
 
 // ---- Feet ----
 double FeetSlip(const RewardInputs& in) {
@@ -118,6 +126,7 @@ const std::vector<RewardTermDef> kRewardTable = {
     {"action_rate", ActionRate, -0.01},
     {"feet_air_time", FeetAirTime, 0.0},
     {"root_xy", RootXy, 0.0},
+    {"key_body_world", KeyBodyWorld, 0.0},
 };
 
 }  // namespace

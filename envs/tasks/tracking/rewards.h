@@ -36,6 +36,7 @@ struct RewardParams {
   double root_vel_ang_factor = 0.5;
   double key_body_scale = 10.0;
   double root_xy_scale = 10.0;         // 1/m^2
+  double key_body_world_scale = 10.0;  // 1/m^2, on the sum over key points of the squared distance
   double contact_force_limit = 100.0;  // N
   double soft_limit = 0.95, soft_torque_limit = 0.9;
   double air_time_target = 0.3;       // s

@@ -79,6 +79,7 @@ TrackingConfig ParseTrackingConfig(const Config& config) {
   p.root_vel_ang_factor = r.GetDouble("root_vel_ang_factor", p.root_vel_ang_factor);
   p.key_body_scale = r.GetDouble("key_body_scale", p.key_body_scale);
   p.root_xy_scale = r.GetDouble("root_xy_scale", p.root_xy_scale);
+  p.key_body_world_scale = r.GetDouble("key_body_world_scale", p.key_body_world_scale);
   p.contact_force_limit = r.GetDouble("contact_force_limit", p.contact_force_limit);
   p.soft_limit = r.GetDouble("soft_limit", p.soft_limit);
   p.soft_torque_limit = r.GetDouble("soft_torque_limit", p.soft_torque_limit);
