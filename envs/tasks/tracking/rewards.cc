@@ -9,6 +9,12 @@ namespace mimicpool {
 namespace {
 
 inline double Sq(double x) { return x * x; }
+// Sum of squared differences of two flat point lists (x y z per point).
+double SumSqDiff(const std::vector<double>& a, const std::vector<double>& b) {
+  double e = 0;
+  for (size_t k = 0; k < a.size(); ++k) e += Sq(a[k] - b[k]);
+  return e;
+}
 
 // ---- Tracking (TWIST) ----
 double JointPos(const RewardInputs& in) {
@@ -35,9 +41,7 @@ double RootVel(const RewardInputs& in) {
   return std::exp(-(dv + in.p.root_vel_ang_factor * dw));
 }
 double KeyBody(const RewardInputs& in) {
-  double dp = 0;
-  for (size_t k = 0; k < in.s.point_rel.size(); ++k) dp += Sq(in.s.point_rel[k] - in.r.point_rel[k]);
-  return std::exp(-in.p.key_body_scale * dp);
+  return std::exp(-in.p.key_body_scale * SumSqDiff(in.s.point_rel, in.r.point_rel));
 }
 // The root's x y in the world: TWIST's terms are all local, so a policy that keeps up with the reference's
 // velocity can still drift away from where it is, which H2O's evaluation (world coordinates) fails on.
@@ -49,9 +53,7 @@ double RootXy(const RewardInputs& in) {
 // key_body compares them relative to the root, so feet that land short of the reference's footholds cost
 // nothing there as long as the root's own error (root_xy) stays small.
 double KeyBodyWorld(const RewardInputs& in) {
-  double dp = 0;
-  for (size_t k = 0; k < in.s.point_w.size(); ++k) dp += Sq(in.s.point_w[k] - in.r.point_w[k]);
-  return std::exp(-in.p.key_body_world_scale * dp);
+  return std::exp(-in.p.key_body_world_scale * SumSqDiff(in.s.point_w, in.r.point_w));
 }
 
 // ---- Feet ----
