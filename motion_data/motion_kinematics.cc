@@ -47,9 +47,10 @@ void Append(std::vector<float>* out, const double* v, int n) {
 }  // namespace
 
 size_t ClipKinematics::bytes() const {
-  return sizeof(float) * (root_pos.size() + root_quat.size() + root_lin_vel_w.size() + root_ang_vel_w.size() +
-                          root_lin_vel_b.size() + root_ang_vel_b.size() + joint_pos.size() + joint_vel.size() +
-                          body_pos_w.size() + body_quat_w.size() + body_lin_vel_w.size() + point_pos_w.size());
+  return sizeof(float) *
+         (root_pos.size() + root_quat.size() + root_lin_vel_w.size() + root_ang_vel_w.size() + root_lin_vel_b.size() +
+          root_ang_vel_b.size() + joint_pos.size() + joint_vel.size() + body_pos_w.size() + body_quat_w.size() +
+          body_lin_vel_w.size() + point_pos_w.size() + foot_lowest_z.size());
 }
 
 MotionClip ResampleClip(const MotionClip& clip, double fps) {
@@ -132,6 +133,8 @@ ClipKinematics DeriveKinematics(const Robot& robot, const MotionClip& raw, const
       const mjtNum* x = Robot::PointPos(d, p);
       point_pos.insert(point_pos.end(), x, x + 3);
     }
+    for (size_t foot = 0; foot < robot.feet().size(); ++foot)
+      k.foot_lowest_z.push_back(static_cast<float>(robot.FootLowestZ(d, static_cast<int>(foot))));
     const int rq = RootQposAdr(robot);
     Append(&k.root_pos, d->qpos + rq, 3);
     Append(&k.root_quat, d->qpos + rq + 3, 4);

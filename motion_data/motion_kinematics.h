@@ -35,6 +35,7 @@ struct ClipKinematics {
   std::vector<float> body_quat_w;     // (N, B, 4)
   std::vector<float> body_lin_vel_w;  // (N, B, 3)
   std::vector<float> point_pos_w;     // (N, K, 3)
+  std::vector<float> foot_lowest_z;   // (N, F) m, world z of each foot's lowest collision point (the sole)
   double duration() const { return num_frames > 1 ? (num_frames - 1) / fps : 0.0; }
   size_t bytes() const;
 };

@@ -99,6 +99,7 @@ MotionFrame MotionLibrary::MakeFrame() const {
   f.body_quat_w.assign(4 * nb, 0);
   f.body_lin_vel_w.assign(3 * nb, 0);
   f.point_pos_w.assign(3 * np, 0);
+  f.foot_lowest_z.assign(robot_->feet().size(), 0);
   return f;
 }
 
@@ -127,8 +128,11 @@ void MotionLibrary::Query(int clip, double t, MotionFrame* out, unsigned fields)
       SlerpF(&k.body_quat_w[4 * (nb * i0 + b)], &k.body_quat_w[4 * (nb * i1 + b)], s, &out->body_quat_w[4 * b]);
   }
   const int np = k.num_points;
-  if (fields & kPoints)
+  if (fields & kPoints) {
     Lerp(&k.point_pos_w[3 * np * i0], &k.point_pos_w[3 * np * i1], s, 3 * np, out->point_pos_w.data());
+    const int nf = static_cast<int>(out->foot_lowest_z.size());
+    Lerp(&k.foot_lowest_z[nf * i0], &k.foot_lowest_z[nf * i1], s, nf, out->foot_lowest_z.data());
+  }
 }
 
 void MotionLibrary::QueryBatch(const int* clips, const double* times, int n, MotionFrame* out, unsigned fields) const {

@@ -38,6 +38,7 @@ struct MotionFrame {
   std::vector<double> body_quat_w;           // (B, 4)
   std::vector<double> body_lin_vel_w;        // (B, 3)
   std::vector<double> point_pos_w;           // (K, 3)
+  std::vector<double> foot_lowest_z;         // (F) m, world z of each foot's sole (lowest collision point)
 };
 
 // Which parts of a MotionFrame a query fills (the rest is left as it was): queries for future frames
@@ -46,7 +47,7 @@ enum MotionFields : unsigned {
   kRoot = 1,    // root pos, quat, lin/ang velocity
   kJoints = 2,  // joint pos and vel
   kBodies = 4,  // body pos, quat, lin vel
-  kPoints = 8,  // key-point positions
+  kPoints = 8,  // key-point positions and the feet's lowest points
   kAllFields = 15,
 };
 

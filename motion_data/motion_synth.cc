@@ -37,7 +37,8 @@
 // 1.2 m/s), is resampled from the same random stream with amplitudes shrunk by 0.8, deterministically.
 //
 // Infeasible set (label "infeasible", tagged with the defect): levitation (a normal clip with the root
-// 0.3-0.5 m up), too_fast (arms and legs at 1 rad amplitude, 5-8 Hz), lean (the rigid body pivoting
+// 0.6-0.9 m up: above H2O's 0.5 m criterion, which a robot that tracks the rest from the floor stays under
+// for any lift below it), too_fast (arms and legs at 1 rad amplitude, 5-8 Hz), lean (the rigid body pivoting
 // 0.8-1.2 rad about a foot edge without stepping), flip (a full root turn about x in 1-2 s, in the air),
 // teleport (a normal clip whose root jumps 0.5-1 m horizontally at one frame).
 #include "motion_data/motion_synth.h"
@@ -296,7 +297,7 @@ MotionDataset SynthesizeDataset(const Robot& robot, const SynthOptions& options)
         if (defect == "levitation") {
           const int base = KindIndex(lifted_bases[UniInt(rng, 0, 6)]);
           clip = GenerateFeasible(c, &solver, base, rng, options.fps);
-          const double height = Uni(rng, 0.3, 0.5);
+          const double height = Uni(rng, 0.6, 0.9);
           for (int f = 0; f < clip.num_frames(); ++f) clip.root_pos[3 * f + 2] += height;
         } else if (defect == "too_fast") {
           clip = MakeTooFast(c, rng, options.fps);

@@ -253,10 +253,13 @@ TEST(TrackingEnv, FixedJointsIgnoreTheirActions) {
 TEST(TrackingEnv, ResidualActionsPlayTheReferenceWithAZeroAction) {
   // Clip 1 raises joint 16 by 0.6 sin^2(0.05 f) rad over the default pose (0.6 rad at frame 30). A zero
   // residual action drives the robot exactly as the default-pose action that encodes the clip's next frame.
-  std::vector<double> q[3];
-  for (int run = 0; run < 3; ++run) {  // 0: default base, zero; 1: default base, the clip; 2: residual, zero
+  // With task.action_lead_s the frame is taken that much later: 0.04 s is two control steps.
+  std::vector<double> q[5];
+  for (int run = 0; run < 5; ++run) {  // 0: default base, zero; 1: default base, the clip; 2: residual, zero;
+                                       // 3: default base, the clip 2 frames on; 4: residual, zero, 0.04 s lead
     std::vector<std::string> o = kQuiet;
-    if (run == 2) o.push_back("task.action_base=\"reference\"");
+    if (run == 2 || run == 4) o.push_back("task.action_base=\"reference\"");
+    if (run == 4) o.push_back("task.action_lead_s=0.04");
     auto shared = TestShared(o);
     TrackingEnv env(shared, 1, 0);
     SlotBuffers s(shared->spec);
@@ -264,11 +267,11 @@ TEST(TrackingEnv, ResidualActionsPlayTheReferenceWithAZeroAction) {
     env.Reset(s.slot);
     std::vector<float> act(29, 0.f);
     for (int k = 0; k < 30; ++k) {
-      const double x = std::sin((k + 1) * 0.05);
-      if (run == 1) act[16] = static_cast<float>(0.6 * x * x / shared->config.robot.action_scale);
+      const double x = std::sin((k + 1 + (run == 3 ? 2 : 0)) * 0.05);
+      if (run == 1 || run == 3) act[16] = static_cast<float>(0.6 * x * x / shared->config.robot.action_scale);
       env.Step(act.data(), s.slot);
       // The observed last action is the policy's, not the reference folded into the PD target.
-      if (run == 2) {
+      if (run == 2 || run == 4) {
         for (int j = 0; j < 29; ++j) ASSERT_EQ(env.state().action[j], 0.0) << j;
       }
     }
@@ -278,9 +281,19 @@ TEST(TrackingEnv, ResidualActionsPlayTheReferenceWithAZeroAction) {
   EXPECT_LT(std::abs(q[0][16]), 0.1) << "a zero action holds the default pose";
   EXPECT_GT(q[2][16], 0.3) << "a zero residual action follows the reference";
   for (int j = 0; j < 29; ++j) EXPECT_NEAR(q[2][j], q[1][j], 1e-4) << "joint " << j;
+  for (int j = 0; j < 29; ++j) EXPECT_NEAR(q[4][j], q[3][j], 1e-4) << "joint " << j << " (lead)";
+  EXPECT_GT(q[4][16] - q[2][16], 0.01) << "the lead moves the target ahead";
   EXPECT_NE(ErrorOf([] {
               TestTaskConfig({"task.action_base=\"ref\""});
             }).find("task.action_base: expected \"default\" or \"reference\", got \"ref\""),
+            std::string::npos);
+  EXPECT_NE(ErrorOf([] {
+              TestTaskConfig({"task.action_lead_s=0.04"});
+            }).find("task.action_lead_s: a lead needs action_base = \"reference\""),
+            std::string::npos);
+  EXPECT_NE(ErrorOf([] {
+              TestTaskConfig({"task.action_base=\"reference\"", "task.action_lead_s=-0.1"});
+            }).find("task.action_lead_s: expected seconds in [0, 1]"),
             std::string::npos);
 }
 

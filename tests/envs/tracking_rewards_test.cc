@@ -26,6 +26,7 @@ void MakePerfect(TrackedState* s, ReferenceState* r) {
   s->point_w = r->point_w = s->point_rel = r->point_rel = std::vector<double>(3 * kK, 0.2);
   s->body_w = r->body_w = std::vector<double>(3 * kB, 0.5);
   s->foot_contact = {1, 1};
+  r->foot_lowest_z = {0.0, 0.01};  // both reference soles on the floor (below contact_height)
   s->foot_force_n = {150, 50};
   s->foot_force_t = {1, 1};
   s->foot_speed_xy = {0, 0};
@@ -55,7 +56,7 @@ TEST(TrackingRewards, TheTableHasUniqueNamesAndIndexFindsThem) {
     EXPECT_EQ(RewardTable()[RewardTermIndex(t.name)].name, std::string(t.name));
   }
   EXPECT_EQ(RewardTermIndex("no_such_term"), -1);
-  EXPECT_EQ(names.size(), 16u);
+  EXPECT_EQ(names.size(), 17u);
 }
 
 TEST(TrackingRewards, PerfectTrackingGivesTheMaximum) {
@@ -63,7 +64,8 @@ TEST(TrackingRewards, PerfectTrackingGivesTheMaximum) {
   ReferenceState r;
   MakePerfect(&s, &r);
   auto t = Terms(s, r, Params());
-  for (const char* k : {"joint_pos", "joint_vel", "root_pose", "root_vel", "key_body", "root_xy", "key_body_world"})
+  for (const char* k : {"joint_pos", "joint_vel", "root_pose", "root_vel", "key_body", "root_xy", "key_body_world",
+                        "feet_contact_match"})
     EXPECT_DOUBLE_EQ(t[k], 1.0) << k;
   EXPECT_DOUBLE_EQ(t["joint_limit"], 0.0);
   EXPECT_DOUBLE_EQ(t["action_rate"], 0.0);
@@ -100,6 +102,24 @@ TEST(TrackingRewards, KnownErrorsGiveTheFormulasValues) {
   EXPECT_NEAR(t["key_body_world"], std::exp(-10.0 * 0.09), 1e-12);
   EXPECT_NEAR(t["action_rate"], 0.25, 1e-12);
   EXPECT_NEAR(t["joint_limit"], 0.04, 1e-12);
+  RewardParams sharp = w;
+  sharp.root_vel_scale = 4.0;  // scales the linear part only
+  EXPECT_NEAR(Terms(s, r, sharp)["root_vel"], std::exp(-(4.0 * 0.09 + 0.5 * 1.0)), 1e-12);
+}
+
+TEST(TrackingRewards, FeetContactMatchCountsTheFeetOnTheFloorWhereTheReferencesAre) {
+  TrackedState s;
+  ReferenceState r;
+  MakePerfect(&s, &r);
+  const RewardParams w = Params();
+  r.foot_lowest_z = {0.08, 0.0};                                // the reference lifts its left foot
+  EXPECT_DOUBLE_EQ(Terms(s, r, w)["feet_contact_match"], 0.5);  // the robot slides it instead
+  s.foot_contact = {0, 1};
+  EXPECT_DOUBLE_EQ(Terms(s, r, w)["feet_contact_match"], 1.0);
+  s.foot_contact = {1, 0};
+  EXPECT_DOUBLE_EQ(Terms(s, r, w)["feet_contact_match"], 0.0);
+  r.foot_lowest_z = {w.contact_height - 1e-3, w.contact_height + 1e-3};  // the threshold is contact_height
+  EXPECT_DOUBLE_EQ(Terms(s, r, w)["feet_contact_match"], 1.0);
 }
 
 TEST(TrackingRewards, PenaltiesOnConstructedStates) {

@@ -1,17 +1,19 @@
 // Kinematics, resampling, interpolation and sampling of the motion library; G1 CSV import.
+#include "motion_data/motion_kinematics.h"
+
+#include <gtest/gtest.h>
+
 #include <cmath>
 #include <fstream>
 #include <random>
 #include <sstream>
 
-#include <gtest/gtest.h>
-
 #include "envs/common/error.h"
+#include "envs/mujoco/mj_util.h"
 #include "envs/mujoco/quat.h"
 #include "envs/robot/robot_checks.h"
 #include "motion_data/g1_csv.h"
 #include "motion_data/motion_dataset.h"
-#include "motion_data/motion_kinematics.h"
 #include "motion_data/motion_library.h"
 #include "test_util.h"
 
@@ -217,6 +219,31 @@ MotionDataset OneClipDataset(const MotionClip& c) {
   ds.joint_names = G1()->config().joint_names;
   ds.clips.push_back(c);
   return ds;
+}
+
+TEST(MotionKinematics, FootSolesAreTheFeetsLowestPointsAndFollowTheRoot) {
+  const MotionClip c = TestClip(26, 50.0);
+  MotionClip lifted = c;
+  for (int f = 0; f < c.num_frames(); ++f) lifted.root_pos[3 * f + 2] += 0.1;
+  const ClipKinematics k = DeriveKinematics(*G1(), c, KinematicsOptions{});
+  const ClipKinematics up = DeriveKinematics(*G1(), lifted, KinematicsOptions{});
+  const int nf = static_cast<int>(G1()->feet().size());
+  ASSERT_EQ(nf, 2);
+  ASSERT_EQ(k.foot_lowest_z.size(), static_cast<size_t>(nf * k.num_frames));
+  DataPtr d = MakeData(G1()->model());
+  for (int f : {0, 12, 25}) {
+    SetClipPose(*G1(), c, f, d.get());
+    mj_kinematics(G1()->model(), d.get());
+    for (int foot = 0; foot < nf; ++foot) {
+      EXPECT_NEAR(k.foot_lowest_z[nf * f + foot], G1()->FootLowestZ(d.get(), foot), 1e-6);
+      EXPECT_NEAR(up.foot_lowest_z[nf * f + foot] - k.foot_lowest_z[nf * f + foot], 0.1, 1e-6);
+    }
+  }
+  // The library answers it with the key points, interpolated between frames.
+  MotionLibrary lib(G1(), {OneClipDataset(lifted)}, MotionLibraryOptions{});
+  MotionFrame q = lib.MakeFrame();
+  lib.Query(0, 0.25, &q, kPoints);
+  EXPECT_NEAR(q.foot_lowest_z[1], 0.5 * (up.foot_lowest_z[nf * 12 + 1] + up.foot_lowest_z[nf * 13 + 1]), 1e-6);
 }
 
 TEST(MotionLibrary, QueriesAreExactAtFrameTimesAndContinuousBetween) {

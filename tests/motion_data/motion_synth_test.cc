@@ -334,7 +334,7 @@ TEST_F(SynthTest, InfeasibleClipsHaveTheirDefect) {
     const ClipStats s = Measure(*robot_, *clip);
     const std::string& defect = clip->tags[0];
     if (defect == "levitation") {
-      EXPECT_GT(s.min_lowest, 0.25);
+      EXPECT_GT(s.min_lowest, 0.55);  // above H2O's 0.5 m: the filter's criterion can see it
     }
     if (defect == "too_fast") {
       EXPECT_GT(s.max_joint_speed, 25.0);

@@ -176,6 +176,14 @@ TEST_F(Deploy, RuntimeRefusesTeachersDamagedModulesAndBadInputs) {
   WriteTextAtomically(root_ + "/teacher_like.json", j.dump());
   EXPECT_NE(ErrorOf([&] { PolicyRuntime::Load(teacher); }).find("'future_reference' of group 'student' is not one"),
             std::string::npos);
+  // A lead on the action base (task.action_lead_s): the runtime has one frame per step and refuses it.
+  nlohmann::json lead = nlohmann::json::parse(ReadText(json));
+  lead["action_base"] = "reference";
+  lead["action_lead_s"] = 0.04;
+  const std::string led = root_ + "/led.pt";
+  fs::copy_file(pt, led, fs::copy_options::overwrite_existing);
+  WriteTextAtomically(root_ + "/led.json", lead.dump());
+  EXPECT_NE(ErrorOf([&] { PolicyRuntime::Load(led); }).find("led.json: action_lead_s is 0.04"), std::string::npos);
   // A module that is not the one described.
   std::string bytes = ReadText(pt);
   bytes[bytes.size() / 2] ^= 1;

@@ -38,6 +38,8 @@ TEST(PolicySpec, ReadsWhatExportWritesAndOlderExports) {
   nlohmann::json residual = Small();
   residual["action_base"] = "reference";
   EXPECT_EQ(ParsePolicySpec(residual.dump(), "r.json").action_base, "reference");
+  residual["action_lead_s"] = 0.04;  // eval reads it; the runtime refuses it (deploy_test)
+  EXPECT_DOUBLE_EQ(ParsePolicySpec(residual.dump(), "r.json").action_lead_s, 0.04);
 }
 
 TEST(PolicySpec, BadFieldsAreNamedWithWhatWasExpected) {
@@ -60,6 +62,7 @@ TEST(PolicySpec, BadFieldsAreNamedWithWhatWasExpected) {
       {[](nlohmann::json& j) { j["policy_pt_fnv1a64"] = "xyz"; }, "must be 16 hexadecimal digits"},
       {[](nlohmann::json& j) { j["action_base"] = "ref"; },
        "p.json: field 'action_base' must be \"default\" or \"reference\", got \"ref\""},
+      {[](nlohmann::json& j) { j["action_lead_s"] = -0.04; }, "p.json: field 'action_lead_s' must be seconds >= 0"},
   };
   for (const Case& c : cases) {
     nlohmann::json j = Small();

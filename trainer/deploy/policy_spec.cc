@@ -96,6 +96,10 @@ PolicySpec ParsePolicySpec(const std::string& text, const std::string& source) {
     if (s.action_base != "default" && s.action_base != "reference")
       throw Error(source + ": field 'action_base' must be \"default\" or \"reference\", got \"" + s.action_base + "\"");
   }
+  if (j.contains("action_lead_s")) {
+    s.action_lead_s = Number(j, "action_lead_s", source, false);
+    if (s.action_lead_s < 0) throw Error(source + ": field 'action_lead_s' must be seconds >= 0");
+  }
   if (j.contains("fixed_joints")) {
     const json& fixed = Field(j, "fixed_joints", json::value_t::array, "an array of joint names", source);
     for (size_t i = 0; i < fixed.size(); ++i) {

@@ -23,6 +23,7 @@ struct PolicySpec {
   // "default": q* = default_pose + action_scale * action; "reference": q* = the fed reference frame's joint
   // angles + action_scale * action (files of older exports have no field: "default").
   std::string action_base = "default";
+  double action_lead_s = 0;  // s: the reference frame of the action base is this much after the step's end
   double action_clip = 0;                    // actions are clipped to +-action_clip (policy units); 0 = no clip
   std::vector<std::string> fixed_joints;     // held at the default pose: their actions are zeroed
   std::vector<double> kp, kd, torque_limit;  // N m/rad, N m s/rad, N m; one per joint

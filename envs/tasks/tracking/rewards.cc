@@ -38,7 +38,7 @@ double RootVel(const RewardInputs& in) {
     dv += Sq(in.s.lin_vel_b[k] - in.r.lin_vel_b[k]);
     dw += Sq(in.s.ang_vel_b[k] - in.r.ang_vel_b[k]);
   }
-  return std::exp(-(dv + in.p.root_vel_ang_factor * dw));
+  return std::exp(-(in.p.root_vel_scale * dv + in.p.root_vel_ang_factor * dw));
 }
 double KeyBody(const RewardInputs& in) {
   return std::exp(-in.p.key_body_scale * SumSqDiff(in.s.point_rel, in.r.point_rel));
@@ -77,6 +77,18 @@ double FeetAirTime(const RewardInputs& in) {
   double v = 0;
   for (double t : in.s.foot_air_time_at_touchdown) v += t > 0 ? t - in.p.air_time_target : 0.0;
   return v;
+}
+
+// The fraction of feet whose contact (on the floor or not) is the reference's: the tracking terms pay for
+// poses, so a policy can shuffle a walk, sliding a foot the reference lifts, and still earn most of them.
+double FeetContactMatch(const RewardInputs& in) {
+  const size_t n = in.s.foot_contact.size();
+  double v = 0;
+  for (size_t f = 0; f < n; ++f) {
+    const bool ref_down = in.r.foot_lowest_z[f] < in.p.contact_height;
+    v += (in.s.foot_contact[f] > 0.5) == ref_down ? 1.0 : 0.0;
+  }
+  return n ? v / n : 1.0;
 }
 
 // ---- Joints and actions ----
@@ -129,6 +141,7 @@ const std::vector<RewardTermDef> kRewardTable = {
     {"feet_air_time", FeetAirTime, 0.0},
     {"root_xy", RootXy, 0.0},
     {"key_body_world", KeyBodyWorld, 0.0},
+    {"feet_contact_match", FeetContactMatch, 0.0},
 };
 
 }  // namespace

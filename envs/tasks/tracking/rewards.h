@@ -26,6 +26,7 @@ struct ReferenceState {
   std::vector<double> q, qd;
   std::vector<double> point_w, point_rel;
   std::vector<double> body_w;
+  std::vector<double> foot_lowest_z;  // m, per foot: world z of the sole (lowest collision point)
 };
 
 // Parameters of the terms (weights are separate: RewardWeights).
@@ -33,6 +34,7 @@ struct RewardParams {
   // Tracking terms (TWIST): exp(-scale x error).
   double joint_pos_scale = 0.15, joint_vel_scale = 0.01;
   double root_pose_scale = 5.0, root_pose_angle_factor = 0.1;
+  double root_vel_scale = 1.0;  // (m/s)^-2, on the linear part (TWIST's 1: 0.3 m/s behind still earns 91%)
   double root_vel_ang_factor = 0.5;
   double key_body_scale = 10.0;
   double root_xy_scale = 10.0;         // 1/m^2
@@ -40,6 +42,7 @@ struct RewardParams {
   double contact_force_limit = 100.0;  // N
   double soft_limit = 0.95, soft_torque_limit = 0.9;
   double air_time_target = 0.3;       // s
+  double contact_height = 0.03;       // m: a reference foot whose sole is below this is on the floor
   std::vector<double> joint_weights;  // per joint, for joint_pos / joint_vel (robot data: tracking_joint_weights)
 };
 

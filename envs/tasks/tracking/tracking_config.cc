@@ -24,6 +24,11 @@ TrackingConfig ParseTrackingConfig(const Config& config) {
   c.action_base = t.GetString("action_base", c.action_base);
   if (c.action_base != "default" && c.action_base != "reference")
     throw Error(t.Where("action_base") + ": expected \"default\" or \"reference\", got \"" + c.action_base + "\"");
+  c.action_lead_s = t.GetDouble("action_lead_s", c.action_lead_s);
+  if (!(c.action_lead_s >= 0 && c.action_lead_s <= 1))
+    throw Error(t.Where("action_lead_s") + ": expected seconds in [0, 1]");
+  if (c.action_lead_s > 0 && !c.residual_actions())
+    throw Error(t.Where("action_lead_s") + ": a lead needs action_base = \"reference\"");
   if (t.Has("fixed_joints")) c.fixed_joints = t.GetStrings("fixed_joints");
   for (const auto& j : c.fixed_joints)
     if (std::find(c.robot.joint_names.begin(), c.robot.joint_names.end(), j) == c.robot.joint_names.end())
@@ -76,6 +81,7 @@ TrackingConfig ParseTrackingConfig(const Config& config) {
   p.joint_vel_scale = r.GetDouble("joint_vel_scale", p.joint_vel_scale);
   p.root_pose_scale = r.GetDouble("root_pose_scale", p.root_pose_scale);
   p.root_pose_angle_factor = r.GetDouble("root_pose_angle_factor", p.root_pose_angle_factor);
+  p.root_vel_scale = r.GetDouble("root_vel_scale", p.root_vel_scale);
   p.root_vel_ang_factor = r.GetDouble("root_vel_ang_factor", p.root_vel_ang_factor);
   p.key_body_scale = r.GetDouble("key_body_scale", p.key_body_scale);
   p.root_xy_scale = r.GetDouble("root_xy_scale", p.root_xy_scale);
@@ -84,6 +90,7 @@ TrackingConfig ParseTrackingConfig(const Config& config) {
   p.soft_limit = r.GetDouble("soft_limit", p.soft_limit);
   p.soft_torque_limit = r.GetDouble("soft_torque_limit", p.soft_torque_limit);
   p.air_time_target = r.GetDouble("air_time_target", p.air_time_target);
+  p.contact_height = r.GetDouble("contact_height", p.contact_height);
   // The robot's joint weights (robot.tracking_joint_weights) unless the task sets its own.
   p.joint_weights = r.GetDoubles("joint_weights", c.robot.tracking_joint_weights);
   if (static_cast<int>(p.joint_weights.size()) != nj)

@@ -36,6 +36,9 @@ struct TrackingConfig {
   // (a feed-forward reference: q* = the reference joint angles of the frame the step ends at + action_scale x
   // action, so that a zero action already plays the clip open loop).
   std::string action_base = "default";
+  // With action_base "reference": the reference frame is taken this much later than the step's end (s), a
+  // lead against the PD servo's lag (Kd/Kp is 0.02-0.03 s for the G1's legs).
+  double action_lead_s = 0.0;
   std::vector<std::string> fixed_joints;  // held at the default pose (TWIST fixes the 6 wrist joints)
   // Motion data.
   std::vector<std::string> datasets;

@@ -194,6 +194,7 @@ const ReferenceState& TrackingEnv::ReadReference(double t, ReferenceState* r, un
   if (fields & kPoints) {
     r->point_w = frame_.point_pos_w;
     RelativeToHeading(r->root_pos, r->root_quat, r->point_w, &r->point_rel);
+    r->foot_lowest_z = frame_.foot_lowest_z;
   }
   if (fields & kBodies) r->body_w = frame_.body_pos_w;
   return *r;
@@ -306,7 +307,7 @@ void TrackingEnv::Step(const float* action, const StepSlot& slot) {
   if (cfg_.residual_actions()) {
     // The same PD target in the simulator's default-pose form: the reference frame this step ends at is
     // folded into the action, so the control delay holds back the whole target.
-    const ReferenceState& next = ReadReference(time_ + dt, &scratch_ref_, kJoints);
+    const ReferenceState& next = ReadReference(time_ + dt + cfg_.action_lead_s, &scratch_ref_, kJoints);
     for (int j = 0; j < nj; ++j)
       if (!sim_.fixed(j)) action_[j] += (next.q[j] - cfg_.robot.default_pose[j]) / cfg_.robot.action_scale;
   }

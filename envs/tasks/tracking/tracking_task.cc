@@ -24,6 +24,7 @@ std::string TrackingTask::DeploymentJson(const std::string& group) const {
       "each action to +-action_clip and zeroes fixed_joints before use, and last_action in the "
       "observation is that processed action (zeros on the first frame of an episode)";
   j["action_base"] = c.action_base;
+  j["action_lead_s"] = c.action_lead_s;
   j["action_clip"] = c.action_clip;
   j["fixed_joints"] = c.fixed_joints;
   j["observation"] = nlohmann::json::parse(layout_.GroupJson(group));
