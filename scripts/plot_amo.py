@@ -7,7 +7,6 @@ Top left: train and held-out MSE (rad^2, log scale) per epoch. The other panels:
 left hip pitch, knee, ankle pitch and the waist pitch while one command (height, torso yaw, pitch, roll) is swept
 and the other inputs stay at their training means; the training range is shaded.
 """
-import csv
 import sys
 
 import matplotlib
@@ -15,20 +14,11 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
+from csv_read import read_rows as read  # noqa: E402
+
 JOINTS = ["left_hip_pitch_joint", "left_knee_joint", "left_ankle_pitch_joint", "waist_pitch_joint"]
 COMMANDS = [("height_m", "base height command (m)"), ("torso_yaw", "torso yaw (rad)"),
             ("torso_pitch", "torso pitch (rad)"), ("torso_roll", "torso roll (rad)")]
-
-
-def read(path):
-    try:
-        with open(path) as f:
-            rows = list(csv.DictReader(f))
-    except OSError as e:
-        sys.exit(f"{path}: {e.strerror}")
-    if not rows:
-        sys.exit(f"{path}: no rows")
-    return rows
 
 
 def main():

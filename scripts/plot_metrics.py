@@ -5,7 +5,6 @@ usage: scripts/plot_metrics.py RUN_DIR [OUT.png] [--label NAME]
        scripts/plot_metrics.py --compare OUT.png [--metrics COL,COL,...] RUN_DIR RUN_DIR...
            (runs against wall-clock minutes; default columns mean_episode_length,mean_reward)
 """
-import csv
 import math
 import sys
 
@@ -14,16 +13,11 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
+from csv_read import read_rows as read_csv_rows  # noqa: E402
+
 
 def read_rows(run):
-    try:
-        with open(run + "/metrics.csv") as f:
-            rows = list(csv.DictReader(f))
-    except OSError as e:
-        sys.exit(f"{run}/metrics.csv: {e.strerror}")
-    if not rows:
-        sys.exit(f"{run}/metrics.csv: no rows yet")
-    return rows
+    return read_csv_rows(run + "/metrics.csv")
 
 
 def compare(out, runs, names=("mean_episode_length", "mean_reward")):

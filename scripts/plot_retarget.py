@@ -6,7 +6,6 @@ usage: scripts/plot_retarget.py CLEANED.csv PLAIN.csv OUT.png [--foot 0|1] [--po
 Panels: the foot's lowest point (m) with the stance phases shaded, the foot's horizontal speed (m/s)
 against the scaled human's, and human vs G1 key points (height, m) after the cleanup.
 """
-import csv
 import math
 import sys
 
@@ -15,16 +14,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
-
-def read(path):
-    try:
-        with open(path) as f:
-            rows = list(csv.DictReader(f))
-    except OSError as e:
-        sys.exit(f"{path}: {e.strerror}")
-    if not rows:
-        sys.exit(f"{path}: no rows")
-    return {k: [float(r[k]) for r in rows] for k in rows[0]}
+from csv_read import read_columns as read  # noqa: E402
 
 
 def speed(xs, ys, t):

@@ -59,6 +59,7 @@ struct PlayOptions {
   double fps = 50;                                        // video rate: every round(control rate / fps)-th control step
   std::string sheet;                                      // out.png: frames evenly over the rollout, tiled; "" = none
   int frames = 0;                                         // frames of the sheet (0: 6)
+  std::string trace;                                      // out.csv: per control step, roots and soles; "" = none
   double distance = 3.0, azimuth = 135, elevation = -15;  // the following camera (m, deg, deg)
   std::string robot_config;                               // run on this robot instead of the trained one (sim2sim)
 };

@@ -7,6 +7,7 @@
 
 #include "envs/common/random.h"
 #include "envs/core/env_pool.h"
+#include "envs/tasks/tracking/tracking_task.h"
 #include "tracking_fixture.h"
 
 namespace mimicpool {
@@ -283,6 +284,13 @@ TEST(TrackingEnv, ResidualActionsPlayTheReferenceWithAZeroAction) {
   for (int j = 0; j < 29; ++j) EXPECT_NEAR(q[2][j], q[1][j], 1e-4) << "joint " << j;
   for (int j = 0; j < 29; ++j) EXPECT_NEAR(q[4][j], q[3][j], 1e-4) << "joint " << j << " (lead)";
   EXPECT_GT(q[4][16] - q[2][16], 0.01) << "the lead moves the target ahead";
+  // policy.json's action text names the frame the action is added to.
+  const auto json = [](const std::vector<std::string>& o) {
+    return TrackingTask(TestShared(o)).DeploymentJson("teacher");
+  };
+  EXPECT_NE(json({"task.action_base=\"reference\"", "task.action_lead_s=0.04"}).find("0.04 s after the step's end"),
+            std::string::npos);
+  EXPECT_NE(json({"task.action_base=\"reference\""}).find("of the frame fed (the step's end)"), std::string::npos);
   EXPECT_NE(ErrorOf([] {
               TestTaskConfig({"task.action_base=\"ref\""});
             }).find("task.action_base: expected \"default\" or \"reference\", got \"ref\""),

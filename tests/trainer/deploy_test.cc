@@ -183,7 +183,7 @@ TEST_F(Deploy, RuntimeRefusesTeachersDamagedModulesAndBadInputs) {
   const std::string led = root_ + "/led.pt";
   fs::copy_file(pt, led, fs::copy_options::overwrite_existing);
   WriteTextAtomically(root_ + "/led.json", lead.dump());
-  EXPECT_NE(ErrorOf([&] { PolicyRuntime::Load(led); }).find("led.json: action_lead_s is 0.04"), std::string::npos);
+  EXPECT_NE(ErrorOf([&] { PolicyRuntime::Load(led); }).find("led.json: action_lead_s is 0.04 s:"), std::string::npos);
   // A module that is not the one described.
   std::string bytes = ReadText(pt);
   bytes[bytes.size() / 2] ^= 1;

@@ -2,8 +2,10 @@
 // MP4, the same figures as `eval` for that clip, and errors that name what is wrong.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <filesystem>
 #include <regex>
+#include <sstream>
 
 #include "envs/common/files.h"
 #include "test_util.h"
@@ -93,6 +95,50 @@ TEST_F(PlayCli, WritesAContactSheetAndAVideoWithEvalsFigures) {
   }
   ASSERT_GT(cells.size(), 8u) << csv;
   EXPECT_NEAR(std::stod(m[1]), std::stod(cells[8]), 0.051) << out << "\n" << csv;
+}
+
+TEST_F(PlayCli, WritesAPerStepTraceWithoutRendering) {
+  std::string out;
+  const std::string trace = root_ + "/trace/stand.csv";
+  fs::create_directories(root_ + "/trace");
+  ASSERT_EQ(RunCommand(Play() + " --clip stand_001 --trace " + trace, &out), 0) << out;
+  std::smatch m;
+  ASSERT_TRUE(std::regex_search(out, m, std::regex("play stand_001: (\\d+) steps"))) << out;
+  const int steps = std::stoi(m[1]);
+  EXPECT_EQ(out.find("rendered "), std::string::npos) << "a trace alone draws nothing: " << out;
+  EXPECT_NE(out.find("trace: " + trace + " (" + std::to_string(steps) + " steps)"), std::string::npos) << out;
+  std::istringstream csv(ReadFile(trace));
+  std::string line;
+  ASSERT_TRUE(std::getline(csv, line));
+  const std::string header =
+      "time_s,body_error_m,robot_x_m,robot_y_m,robot_z_m,robot_yaw_rad,ref_x_m,ref_y_m,ref_z_m,ref_yaw_rad,"
+      "lag_forward_m,lag_left_m,robot_sole_z_m:left_ankle_roll_link,robot_sole_z_m:right_ankle_roll_link,"
+      "ref_sole_z_m:left_ankle_roll_link,ref_sole_z_m:right_ankle_roll_link";
+  ASSERT_EQ(line, header);
+  int rows = 0;
+  while (std::getline(csv, line)) {
+    std::vector<double> v;
+    std::istringstream cells(line);
+    for (std::string c; std::getline(cells, c, ',');) v.push_back(std::stod(c));
+    ASSERT_EQ(v.size(), 16u) << line;
+    EXPECT_NEAR(v[0], rows * 0.02, 1e-4) << "one row per 50 Hz control step";
+    for (double x : v) ASSERT_TRUE(std::isfinite(x)) << line;
+    // The reference stands: its soles on the floor, its root where the lead is measured from.
+    EXPECT_LT(std::abs(v[14]), 0.01) << line;
+    EXPECT_LT(std::abs(v[15]), 0.01) << line;
+    const double dx = v[6] - v[2], dy = v[7] - v[3];
+    EXPECT_NEAR(v[10] * v[10] + v[11] * v[11], dx * dx + dy * dy, 1e-3) << "the lead is the root offset, rotated";
+    if (rows == 0) {
+      EXPECT_EQ(v[1], 0.0) << "the first frame starts on the reference";
+      EXPECT_NEAR(v[2], v[6], 1e-3);
+      EXPECT_NEAR(v[3], v[7], 1e-3);
+    }
+    ++rows;
+  }
+  EXPECT_EQ(rows, steps);
+  // A path that cannot be written (its parent is a file) is an error naming it.
+  EXPECT_EQ(RunCommand(Play() + " --clip stand_001 --trace " + data_ + "/t.csv", &out), 1) << out;
+  EXPECT_NE(out.find(data_ + "/t.csv: cannot open for writing"), std::string::npos) << out;
 }
 
 TEST_F(PlayCli, ABadClipOrOptionIsAnErrorNamingIt) {

@@ -83,7 +83,7 @@ void AddTrainerCommands(CLI::App& app, CLI::App& bench, Commands& commands) {
   auto play_dr = std::make_shared<std::string>("off");
   c = app.add_subcommand("play",
                          "play one clip as eval does (or a command task's commands) and render it offscreen: "
-                         "MP4 video and/or contact sheet");
+                         "MP4 video, contact sheet and/or a per-step CSV trace");
   c->add_option("--policy", play->policy, "a run directory or an exported policy.pt")->required();
   c->add_option("--motions", play->motions, "motion datasets (.h5): the clips (tracking) or arm motions (amo)");
   c->add_option("--clip", play->clip, "the clip's name (`motion info` lists them); tracking tasks");
@@ -96,6 +96,9 @@ void AddTrainerCommands(CLI::App& app, CLI::App& bench, Commands& commands) {
       ->capture_default_str();
   c->add_option("--sheet", play->sheet, "write a PNG contact sheet here: --frames frames tiled");
   c->add_option("--frames", play->frames, "frames of the contact sheet, evenly over the rollout (default 6)");
+  c->add_option("--trace", play->trace,
+                "write a CSV here: per control step the robot's and the reference's root (m, yaw rad), the "
+                "reference's lead over the robot in its heading frame, and each foot's sole height (m)");
   c->add_option("--distance", play->distance, "camera distance (m)")->capture_default_str();
   c->add_option("--azimuth", play->azimuth, "camera azimuth (deg)")->capture_default_str();
   c->add_option("--elevation", play->elevation, "camera elevation (deg, negative looks down)")->capture_default_str();

@@ -61,10 +61,13 @@ std::unique_ptr<PolicyRuntime> PolicyRuntime::Load(const std::string& policy_pt,
   r->spec_ = ReadPolicySpec(json_path);
   const PolicySpec& s = r->spec_;
   // One reference frame per step feeds the observation and the action base alike.
-  if (s.action_lead_s != 0)
-    throw Error(json_path + ": action_lead_s is " + std::to_string(s.action_lead_s) +
+  if (s.action_lead_s != 0) {
+    std::ostringstream lead;  // shortest form: 0.04, not std::to_string's 0.040000
+    lead << s.action_lead_s;
+    throw Error(json_path + ": action_lead_s is " + lead.str() +
                 " s: the runtime adds the action to the fed frame itself and cannot lead it; deploy a policy "
                 "trained with task.action_lead_s = 0");
+  }
   const std::string bytes = ReadText(policy_pt);
   if (!s.module_checksum.empty() && ChecksumHex(bytes.data(), bytes.size()) != s.module_checksum)
     throw Error(policy_pt + ": damaged, or not the module " + json_path + " describes (its checksum differs)");

@@ -4,7 +4,9 @@
 //
 // Two passes: the rollout records the robot's and the reference's poses per control step (a few hundred KB),
 // then the frames are rendered from the record. So the sheet's frames can be spread over what was actually
-// played (a clip that fails ends early) and the rollout's physics never waits on the renderer.
+// played (a clip that fails ends early) and the rollout's physics never waits on the renderer. The same
+// record gives --trace, a CSV per control step (where the robot is against the reference, and its soles), to
+// read off when and how a clip's tracking goes wrong.
 #include <torch/torch.h>
 
 #include <algorithm>
@@ -15,7 +17,9 @@
 #include <vector>
 
 #include "envs/common/error.h"
+#include "envs/common/files.h"
 #include "envs/common/progress.h"
+#include "envs/mujoco/quat.h"
 #include "envs/render/image_io.h"
 #include "envs/render/offscreen_renderer.h"
 #include "envs/render/video_writer.h"
@@ -149,11 +153,70 @@ std::string Format(const char* fmt, double a, double b = 0) {
   return buf;
 }
 
+// --trace: one row per recorded control step. For clips, the mean body-position error H2O's criterion reads
+// (m; 0 on the first frame, which starts on the reference). Root position (m) and yaw (rad, from MuJoCo's
+// w-first quaternion) of the robot and, for clips, of the reference; the reference's lead over the robot in the
+// reference's heading frame (forward, left; m: positive forward = the robot is behind); each foot's lowest
+// collision point (m above the floor). Heights come from mj_kinematics of the recorded qpos.
+std::string TraceCsv(const Rollout& r, const Robot& robot, double dt) {
+  const mjModel* m = robot.model();
+  const bool clips = !r.ref_qpos.empty();
+  std::vector<std::string> feet;
+  for (int b : robot.feet()) feet.push_back(mj_id2name(m, mjOBJ_BODY, b) ? mj_id2name(m, mjOBJ_BODY, b) : "foot");
+  std::string csv = clips ? "time_s,body_error_m" : "time_s";
+  csv += ",robot_x_m,robot_y_m,robot_z_m,robot_yaw_rad";
+  if (clips) csv += ",ref_x_m,ref_y_m,ref_z_m,ref_yaw_rad,lag_forward_m,lag_left_m";
+  for (const std::string& f : feet) csv += ",robot_sole_z_m:" + f;
+  if (clips)
+    for (const std::string& f : feet) csv += ",ref_sole_z_m:" + f;
+  csv += "\n";
+  DataPtr d = MakeData(m);
+  char cell[64];
+  auto put = [&](double v) {
+    std::snprintf(cell, sizeof cell, ",%.4f", v);
+    csv += cell;
+  };
+  // Root (m) and yaw of one recorded qpos; kept for the lead.
+  double yaw[2] = {0, 0}, xy[2][2] = {};
+  auto pose = [&](const double* qpos, int which) {
+    double rpy[3];
+    quat::ToRollPitchYaw(qpos + 3, rpy);
+    for (int k = 0; k < 3; ++k) put(qpos[k]);
+    put(rpy[2]);
+    yaw[which] = rpy[2];
+    xy[which][0] = qpos[0];
+    xy[which][1] = qpos[1];
+  };
+  auto soles = [&](const double* qpos) {
+    std::copy_n(qpos, m->nq, d->qpos);
+    mj_kinematics(m, d.get());
+    for (size_t f = 0; f < feet.size(); ++f) put(robot.FootLowestZ(d.get(), static_cast<int>(f)));
+  };
+  for (int f = 0; f < r.frames(); ++f) {
+    const double* robot_q = r.robot_qpos.data() + static_cast<size_t>(f) * r.nq;
+    const double* ref_q = clips ? r.ref_qpos.data() + static_cast<size_t>(f) * r.nq : nullptr;
+    std::snprintf(cell, sizeof cell, "%.4f", f * dt);
+    csv += cell;
+    if (clips) put(r.body_error_m[f]);
+    pose(robot_q, 0);
+    if (clips) {
+      pose(ref_q, 1);
+      const double dx = xy[1][0] - xy[0][0], dy = xy[1][1] - xy[0][1];
+      put(dx * std::cos(yaw[1]) + dy * std::sin(yaw[1]));
+      put(-dx * std::sin(yaw[1]) + dy * std::cos(yaw[1]));
+    }
+    soles(robot_q);
+    if (clips) soles(ref_q);
+    csv += "\n";
+  }
+  return csv;
+}
+
 }  // namespace
 
 int Play(const PlayOptions& o) {
-  if (o.video.empty() && o.sheet.empty())
-    throw Error("play: nothing to write; give --video OUT.mp4 and/or --sheet OUT.png");
+  if (o.video.empty() && o.sheet.empty() && o.trace.empty())
+    throw Error("play: nothing to write; give --video OUT.mp4, --sheet OUT.png and/or --trace OUT.csv");
   if (o.frames < 0 || (o.frames > 0 && o.sheet.empty()))
     throw Error("play: --frames N needs --sheet OUT.png (N > 0 frames of the clip tiled into one image)");
   if (!(o.fps > 0)) throw Error("play --fps: must be positive, got " + std::to_string(o.fps));
@@ -180,15 +243,18 @@ int Play(const PlayOptions& o) {
   }
   const double dt = task->robot().config().control_dt();
 
-  // The renderer first: a missing OSMesa or a bad size fails before the rollout.
-  RenderOptions ro;
-  ro.width = o.width;
-  ro.height = o.height;
-  ro.camera.distance = o.distance;
-  ro.camera.azimuth = o.azimuth;
-  ro.camera.elevation = o.elevation;
-  ro.camera.body = task->robot().root_body();
-  OffscreenRenderer renderer(task->robot().model(), ro);
+  // The renderer first: a missing OSMesa or a bad size fails before the rollout. A trace alone draws nothing.
+  std::unique_ptr<OffscreenRenderer> renderer;
+  if (!o.video.empty() || !o.sheet.empty()) {
+    RenderOptions ro;
+    ro.width = o.width;
+    ro.height = o.height;
+    ro.camera.distance = o.distance;
+    ro.camera.azimuth = o.azimuth;
+    ro.camera.elevation = o.elevation;
+    ro.camera.body = task->robot().root_body();
+    renderer = std::make_unique<OffscreenRenderer>(task->robot().model(), ro);
+  }
 
   const double t_rollout = Seconds();
   Rollout r;
@@ -199,6 +265,7 @@ int Play(const PlayOptions& o) {
     throw Error(o.policy + ": " + e.what());
   }
   const double rollout_s = Seconds() - t_rollout;
+  if (!o.trace.empty()) WriteTextAtomically(o.trace, TraceCsv(r, task->robot(), dt));
   const ClipMetrics& cm = r.metrics;
   const bool failed = clips ? !cm.success : r.fell_s >= 0;
   const std::string failed_text =
@@ -246,7 +313,7 @@ int Play(const PlayOptions& o) {
     }
     f.caption = info.name + " (" + info.split + "), DR " + dr_text;
     f.alert = s.alert ? failed_text : "";
-    renderer.Render(f, out);
+    renderer->Render(f, out);
   };
 
   double render_s = 0;
@@ -293,15 +360,17 @@ int Play(const PlayOptions& o) {
   else
     std::printf("success, ");
   if (clips) std::printf("E_mpjpe %.1f mm, E_g-mpjpe %.1f mm\n", cm.e_mpjpe_mm, cm.e_g_mpjpe_mm);
-  std::printf("rendered %ld frames at %dx%d in %.1f s (%.1f frames/s)", rendered, o.width, o.height, draw_s,
-              render_s > 0 ? rendered / render_s : 0.0);
+  if (rendered > 0)
+    std::printf("rendered %ld frames at %dx%d in %.1f s (%.1f frames/s)", rendered, o.width, o.height, draw_s,
+                render_s > 0 ? rendered / render_s : 0.0);
   if (video_frames > 0)
     std::printf("; encoded %ld frames at %g fps: ffmpeg %.1f CPU s (%.1f frames/s per CPU s), %.1f s waited on",
                 video_frames, fps, encoder_cpu_s, encoder_cpu_s > 0 ? video_frames / encoder_cpu_s : 0.0,
                 encoder_wait_s);
-  std::printf("\n");
+  if (rendered > 0) std::printf("\n");
   if (!o.video.empty()) std::printf("video: %s\n", o.video.c_str());
   if (!o.sheet.empty()) std::printf("contact sheet: %s (%d frames)\n", o.sheet.c_str(), sheet_frames);
+  if (!o.trace.empty()) std::printf("trace: %s (%d steps)\n", o.trace.c_str(), r.frames());
   return 0;
 }
 

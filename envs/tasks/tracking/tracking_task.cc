@@ -1,6 +1,7 @@
 #include "envs/tasks/tracking/tracking_task.h"
 
 #include <nlohmann/json.hpp>
+#include <sstream>
 
 namespace mimicpool {
 
@@ -17,12 +18,19 @@ std::unique_ptr<TaskEnv> TrackingTask::MakeEnv(uint64_t seed, int env_index) con
 std::string TrackingTask::DeploymentJson(const std::string& group) const {
   const TrackingConfig& c = shared_->config;
   nlohmann::json j;
-  j["action"] =
-      std::string("joint targets q* = ") +
-      (c.residual_actions() ? "the reference joint angles q of the frame fed (the step's end)" : "default_pose") +
-      " + action_scale * action, robot joint order (fixed joints: default_pose); the trainer clips "
-      "each action to +-action_clip and zeroes fixed_joints before use, and last_action in the "
-      "observation is that processed action (zeros on the first frame of an episode)";
+  std::string base = "default_pose";
+  if (c.residual_actions()) {
+    std::ostringstream when;  // the frame whose joint angles the action is added to
+    if (c.action_lead_s > 0)
+      when << c.action_lead_s << " s after the step's end (action_lead_s; not the frame fed)";
+    else
+      when << "fed (the step's end)";
+    base = "the reference joint angles q of the frame " + when.str();
+  }
+  j["action"] = "joint targets q* = " + base +
+                " + action_scale * action, robot joint order (fixed joints: default_pose); the trainer clips "
+                "each action to +-action_clip and zeroes fixed_joints before use, and last_action in the "
+                "observation is that processed action (zeros on the first frame of an episode)";
   j["action_base"] = c.action_base;
   j["action_lead_s"] = c.action_lead_s;
   j["action_clip"] = c.action_clip;
