@@ -176,16 +176,13 @@ std::string TraceCsv(const Rollout& r, const Robot& robot, double dt) {
     std::snprintf(cell, sizeof cell, ",%.4f", v);
     csv += cell;
   };
-  // Root (m) and yaw of one recorded qpos; kept for the lead.
-  double yaw[2] = {0, 0}, xy[2][2] = {};
-  auto pose = [&](const double* qpos, int which) {
+  // Root (m) and yaw of one recorded qpos; returns the yaw.
+  auto pose = [&](const double* qpos) {
     double rpy[3];
     quat::ToRollPitchYaw(qpos + 3, rpy);
     for (int k = 0; k < 3; ++k) put(qpos[k]);
     put(rpy[2]);
-    yaw[which] = rpy[2];
-    xy[which][0] = qpos[0];
-    xy[which][1] = qpos[1];
+    return rpy[2];
   };
   auto soles = [&](const double* qpos) {
     std::copy_n(qpos, m->nq, d->qpos);
@@ -198,12 +195,11 @@ std::string TraceCsv(const Rollout& r, const Robot& robot, double dt) {
     std::snprintf(cell, sizeof cell, "%.4f", f * dt);
     csv += cell;
     if (clips) put(r.body_error_m[f]);
-    pose(robot_q, 0);
+    pose(robot_q);
     if (clips) {
-      pose(ref_q, 1);
-      const double dx = xy[1][0] - xy[0][0], dy = xy[1][1] - xy[0][1];
-      put(dx * std::cos(yaw[1]) + dy * std::sin(yaw[1]));
-      put(-dx * std::sin(yaw[1]) + dy * std::cos(yaw[1]));
+      const double yaw = pose(ref_q), dx = ref_q[0] - robot_q[0], dy = ref_q[1] - robot_q[1];
+      put(dx * std::cos(yaw) + dy * std::sin(yaw));
+      put(-dx * std::sin(yaw) + dy * std::cos(yaw));
     }
     soles(robot_q);
     if (clips) soles(ref_q);
