@@ -4,7 +4,8 @@ add_library(mimicpool_common
   common/files.cc
   common/threads.cc
   common/stop_signal.cc
-  common/progress.cc)
+  common/progress.cc
+  common/linear_schedule.cc)
 target_link_libraries(mimicpool_common
   PUBLIC tomlplusplus::tomlplusplus TBB::tbb
   PRIVATE mimicpool_warnings ${CMAKE_DL_LIBS})
@@ -47,6 +48,7 @@ add_library(mimicpool_tasks
   tasks/tracking/tracking_config.cc
   tasks/tracking/observations.cc
   tasks/tracking/rewards.cc
+  tasks/tracking/root_assist.cc
   tasks/tracking/tracking_env.cc
   tasks/tracking/tracking_env_state.cc
   tasks/tracking/tracking_task.cc

@@ -317,6 +317,9 @@ TEST(TrackingEnv, PerfectTrackingAtResetScoresHigh) {
   // The five tracking terms sum to 4.4 x dt at best; one step from an exact start is close to it.
   EXPECT_GT(s.reward, 0.9 * 4.4 * dt);
   EXPECT_FALSE(s.terminated);
+  // The soles' heights the feet_height term compares: both feet on the floor, as the reference's.
+  ASSERT_EQ(env.state().foot_lowest_z.size(), 2u);
+  for (double z : env.state().foot_lowest_z) EXPECT_LT(std::abs(z), 0.01);
 }
 
 TEST(DomainRandomization, SamplesStayInRangeAndChangeTheDynamics) {

@@ -31,6 +31,7 @@ void MakePerfect(TrackedState* s, ReferenceState* r) {
   s->foot_force_t = {1, 1};
   s->foot_speed_xy = {0, 0};
   s->foot_air_time_at_touchdown = {0, 0};
+  s->foot_lowest_z = r->foot_lowest_z;
 }
 
 RewardParams Params() {
@@ -56,7 +57,7 @@ TEST(TrackingRewards, TheTableHasUniqueNamesAndIndexFindsThem) {
     EXPECT_EQ(RewardTable()[RewardTermIndex(t.name)].name, std::string(t.name));
   }
   EXPECT_EQ(RewardTermIndex("no_such_term"), -1);
-  EXPECT_EQ(names.size(), 17u);
+  EXPECT_EQ(names.size(), 18u);
 }
 
 TEST(TrackingRewards, PerfectTrackingGivesTheMaximum) {
@@ -65,7 +66,7 @@ TEST(TrackingRewards, PerfectTrackingGivesTheMaximum) {
   MakePerfect(&s, &r);
   auto t = Terms(s, r, Params());
   for (const char* k : {"joint_pos", "joint_vel", "root_pose", "root_vel", "key_body", "root_xy", "key_body_world",
-                        "feet_contact_match"})
+                        "feet_contact_match", "feet_height"})
     EXPECT_DOUBLE_EQ(t[k], 1.0) << k;
   EXPECT_DOUBLE_EQ(t["joint_limit"], 0.0);
   EXPECT_DOUBLE_EQ(t["action_rate"], 0.0);
@@ -120,6 +121,20 @@ TEST(TrackingRewards, FeetContactMatchCountsTheFeetOnTheFloorWhereTheReferencesA
   EXPECT_DOUBLE_EQ(Terms(s, r, w)["feet_contact_match"], 0.0);
   r.foot_lowest_z = {w.contact_height - 1e-3, w.contact_height + 1e-3};  // the threshold is contact_height
   EXPECT_DOUBLE_EQ(Terms(s, r, w)["feet_contact_match"], 1.0);
+}
+
+TEST(TrackingRewards, FeetHeightComparesTheSolesWithTheReferences) {
+  TrackedState s;
+  ReferenceState r;
+  MakePerfect(&s, &r);
+  RewardParams w = Params();
+  r.foot_lowest_z = {0.08, 0.0};   // the reference lifts its left sole 8 cm
+  s.foot_lowest_z = {0.015, 0.0};  // the robot drags it 1.5 cm up
+  EXPECT_NEAR(Terms(s, r, w)["feet_height"], std::exp(-400.0 * 0.065 * 0.065), 1e-12);
+  s.foot_lowest_z = {0.08, 0.03};  // both feet count
+  EXPECT_NEAR(Terms(s, r, w)["feet_height"], std::exp(-400.0 * 0.03 * 0.03), 1e-12);
+  w.feet_height_scale = 100.0;
+  EXPECT_NEAR(Terms(s, r, w)["feet_height"], std::exp(-100.0 * 0.03 * 0.03), 1e-12);
 }
 
 TEST(TrackingRewards, PenaltiesOnConstructedStates) {

@@ -7,12 +7,6 @@
 
 namespace mimicpool {
 
-double LinearSchedule::At(long step) const {
-  if (step <= from || to <= from) return step < to ? start : end;
-  if (step >= to) return end;
-  return start + (end - start) * static_cast<double>(step - from) / static_cast<double>(to - from);
-}
-
 namespace {
 
 void GetRange(const ConfigSection& s, const char* key, double out[2]) {
@@ -23,14 +17,6 @@ void GetRange(const ConfigSection& s, const char* key, double out[2]) {
                 std::to_string(v[1]) + "]");
   out[0] = v[0];
   out[1] = v[1];
-}
-
-LinearSchedule GetSchedule(const ConfigSection& s, const char* key, LinearSchedule fallback) {
-  const std::vector<double> v =
-      s.GetDoubles(key, std::vector<double>{fallback.start, fallback.end, double(fallback.from), double(fallback.to)});
-  if (v.size() != 4 || v[2] < 0 || v[3] < v[2])
-    throw Error(s.Where(key) + ": expected [START, END, FROM_STEP, TO_STEP] with 0 <= FROM_STEP <= TO_STEP");
-  return {v[0], v[1], static_cast<long>(v[2]), static_cast<long>(v[3])};
 }
 
 }  // namespace

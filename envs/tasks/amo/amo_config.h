@@ -8,17 +8,11 @@
 #include <vector>
 
 #include "envs/common/config.h"
+#include "envs/common/linear_schedule.h"
 #include "envs/randomization/randomizer.h"
 #include "envs/robot/robot_config.h"
 
 namespace mimicpool {
-
-// A value that moves linearly from `start` to `end` between env steps `from` and `to` (AMO Table VI).
-struct LinearSchedule {
-  double start = 0, end = 0;
-  long from = 0, to = 0;
-  double At(long step) const;
-};
 
 struct AmoTaskConfig {
   RobotConfig robot;

@@ -91,6 +91,15 @@ double FeetContactMatch(const RewardInputs& in) {
   return n ? v / n : 1.0;
 }
 
+// The soles' heights against the reference's: the feet are key points, but key_body's scale over 9 points
+// leaves 96% of that term to a swing foot 6.5 cm too low, and a walk tracked with the feet dragging falls
+// behind (docs/results.md, issue 11, "Walking: what a per-step trace shows").
+double FeetHeight(const RewardInputs& in) {
+  double e = 0;
+  for (size_t f = 0; f < in.s.foot_lowest_z.size(); ++f) e += Sq(in.s.foot_lowest_z[f] - in.r.foot_lowest_z[f]);
+  return std::exp(-in.p.feet_height_scale * e);
+}
+
 // ---- Joints and actions ----
 double JointLimit(const RewardInputs& in) {
   double v = 0;
@@ -142,6 +151,7 @@ const std::vector<RewardTermDef> kRewardTable = {
     {"root_xy", RootXy, 0.0},
     {"key_body_world", KeyBodyWorld, 0.0},
     {"feet_contact_match", FeetContactMatch, 0.0},
+    {"feet_height", FeetHeight, 0.0},
 };
 
 }  // namespace

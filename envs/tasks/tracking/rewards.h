@@ -17,6 +17,7 @@ struct TrackedState : RobotState {
   std::vector<double> action, action_prev;                        // as applied (policy units)
   std::vector<double> point_rel;                                  // key points relative to the root, heading frame
   std::vector<double> foot_speed_xy, foot_air_time_at_touchdown;  // per foot: m/s; s (on the touchdown step)
+  std::vector<double> foot_lowest_z;                              // per foot: m, world z of the sole
 };
 
 // The reference at the same time.
@@ -43,6 +44,7 @@ struct RewardParams {
   double soft_limit = 0.95, soft_torque_limit = 0.9;
   double air_time_target = 0.3;       // s
   double contact_height = 0.03;       // m: a reference foot whose sole is below this is on the floor
+  double feet_height_scale = 400.0;   // 1/m^2, on the sum over the feet of the squared sole-height error
   std::vector<double> joint_weights;  // per joint, for joint_pos / joint_vel (robot data: tracking_joint_weights)
 };
 

@@ -91,6 +91,7 @@ TrackingConfig ParseTrackingConfig(const Config& config) {
   p.soft_torque_limit = r.GetDouble("soft_torque_limit", p.soft_torque_limit);
   p.air_time_target = r.GetDouble("air_time_target", p.air_time_target);
   p.contact_height = r.GetDouble("contact_height", p.contact_height);
+  p.feet_height_scale = r.GetDouble("feet_height_scale", p.feet_height_scale);
   // The robot's joint weights (robot.tracking_joint_weights) unless the task sets its own.
   p.joint_weights = r.GetDoubles("joint_weights", c.robot.tracking_joint_weights);
   if (static_cast<int>(p.joint_weights.size()) != nj)
@@ -109,6 +110,7 @@ TrackingConfig ParseTrackingConfig(const Config& config) {
   tc.eval_body_error = e.GetDouble("eval_body_error", tc.eval_body_error);
   if (tc.eval_body_error <= 0) throw Error(e.Where("eval_body_error") + ": expected > 0 (m)");
 
+  c.assist = ParseRootAssist(config.Section("assist"));
   c.dr = ParseDrConfig(config.Section("domain_randomization"));
   return c;
 }

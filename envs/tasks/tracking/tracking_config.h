@@ -1,6 +1,6 @@
 // The motion-tracking task's settings (`[task] name = "tracking"`), read from a task config (configs/tasks/*.toml),
 // which includes the robot config through `base = ...`. Sections: [robot] [physics] [task] [motion] [observations]
-// [rewards] [termination] [domain_randomization].
+// [rewards] [termination] [assist] [domain_randomization].
 #pragma once
 
 #include <string>
@@ -10,6 +10,7 @@
 #include "envs/randomization/randomizer.h"
 #include "envs/robot/robot_config.h"
 #include "envs/tasks/tracking/rewards.h"
+#include "envs/tasks/tracking/root_assist.h"
 #include "motion_data/segment_sampler.h"
 
 namespace mimicpool {
@@ -51,6 +52,7 @@ struct TrackingConfig {
   RewardParams rewards;
   std::vector<double> reward_weights;  // indexed like RewardTable()
   TerminationConfig termination;
+  RootAssistConfig assist;  // training only
   DrConfig dr;
 
   bool eval_mode() const { return mode == "eval"; }

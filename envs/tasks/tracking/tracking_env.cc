@@ -147,6 +147,7 @@ TrackingEnv::TrackingEnv(std::shared_ptr<TrackingShared> shared, uint64_t seed, 
   state_.action_prev.assign(nj, 0);
   state_.foot_speed_xy.assign(nf, 0);
   state_.foot_air_time_at_touchdown.assign(nf, 0);
+  state_.foot_lowest_z.assign(nf, 0);
   episode_terms_.assign(RewardTable().size(), 0.0);
   history_.assign(static_cast<size_t>(cfg_.obs.history) * shared_->obs.proprio_dim, 0.0);
   prev_foot_xy_.assign(2 * nf, 0);
@@ -288,6 +289,22 @@ void TrackingEnv::WriteObservations(const StepSlot& slot) {
   }
 }
 
+// Held over the step's physics: toward the reference root at the step's end, from the state at its start.
+void TrackingEnv::ApplyRootAssist(double dt) {
+  const double scale = cfg_.assist.scale.At(train_steps_++);
+  double* wrench = sim_.data()->xfrc_applied + 6 * robot_.root_body();
+  if (scale <= 0) {
+    std::fill(wrench, wrench + 6, 0.0);
+    return;
+  }
+  ReadReference(time_ + dt, &scratch_ref_, kRoot);  // frame_ keeps the world-frame velocities
+  double ang_vel_w[3];
+  mju_rotVecQuat(ang_vel_w, state_.ang_vel_b, state_.root_quat);
+  const RootMotion robot{state_.root_pos, state_.root_quat, state_.lin_vel_w, ang_vel_w};
+  const RootMotion reference{frame_.root_pos, frame_.root_quat, frame_.root_lin_vel_w, frame_.root_ang_vel_w};
+  RootAssistWrench(cfg_.assist, scale, robot, reference, wrench);
+}
+
 void TrackingEnv::Reset(const StepSlot& slot) {
   StartEpisode();
   *slot.reward = 0;
@@ -316,6 +333,7 @@ void TrackingEnv::Step(const float* action, const StepSlot& slot) {
   mjData* d = sim_.data();
   shared_->randomizer->StepPushes(rng_, dt, sim_.root_dof(), d, &pushes_);
   const bool hand_pushed = pushes_.hand_active();  // the force acts during this step's physics
+  if (cfg_.assist.enabled() && !cfg_.eval_mode()) ApplyRootAssist(dt);
 
   bool ok;
   {
@@ -347,6 +365,7 @@ void TrackingEnv::Step(const float* action, const StepSlot& slot) {
       state_.foot_speed_xy[f] = std::hypot(p[0] - prev_foot_xy_[2 * f], p[1] - prev_foot_xy_[2 * f + 1]) / dt;
       prev_foot_xy_[2 * f] = p[0];
       prev_foot_xy_[2 * f + 1] = p[1];
+      state_.foot_lowest_z[f] = robot_.FootLowestZ(d, static_cast<int>(f));
       // Air time, reported once at touchdown.
       state_.foot_air_time_at_touchdown[f] = 0;
       if (state_.foot_contact[f] > 0) {

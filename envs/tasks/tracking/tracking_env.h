@@ -76,6 +76,7 @@ class TrackingEnv : public TaskEnv {
   const ReferenceState& ReadReference(double t, ReferenceState* ref, unsigned fields) const;
   void WriteObservations(const StepSlot& slot);
   void WriteGroup(int group, float* row);
+  void ApplyRootAssist(double dt);
   double Noise(double amplitude);
 
   std::shared_ptr<TrackingShared> shared_;
@@ -91,6 +92,7 @@ class TrackingEnv : public TaskEnv {
   double queued_time_ = 0;
   double time_ = 0, start_time_ = 0;
   int steps_ = 0;
+  long train_steps_ = 0;  // env steps since the env was made (the root assist's clock; saved when it is on)
   double episode_return_ = 0;
   std::vector<double> episode_terms_;  // per reward term (RewardTable order)
   std::vector<double> action_;         // this step's action as applied
