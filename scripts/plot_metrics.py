@@ -2,8 +2,9 @@
 """Learning curves of a mimicpool run: metrics.csv -> PNG (Debian's python3-matplotlib).
 
 usage: scripts/plot_metrics.py RUN_DIR [OUT.png] [--label NAME]
-       scripts/plot_metrics.py --compare OUT.png [--metrics COL,COL,...] RUN_DIR RUN_DIR...
-           (runs against wall-clock minutes; default columns mean_episode_length,mean_reward)
+       scripts/plot_metrics.py --compare OUT.png [--metrics COL,COL,...] [--x steps] RUN_DIR RUN_DIR...
+           (runs against wall-clock minutes, or with --x steps against env steps, for runs that shared the
+           cores or ran on another day; default columns mean_episode_length,mean_reward)
 """
 import math
 import sys
@@ -20,8 +21,9 @@ def read_rows(run):
     return read_csv_rows(run + "/metrics.csv")
 
 
-def compare(out, runs, names=("mean_episode_length", "mean_reward")):
-    """Learning at equal wall-clock time: each run's curves against its training minutes (collect + learn)."""
+def compare(out, runs, names=("mean_episode_length", "mean_reward"), x="minutes"):
+    """Learning at equal wall-clock time: each run's curves against its training minutes (collect + learn), or
+    against its env steps (x = "steps")."""
     titles = {"mean_episode_length": "mean episode length (steps, last 200 episodes)",
               "mean_reward": "mean reward per step",
               "learning_rate": "PPO learning rate (the rate the update used)",
@@ -35,7 +37,7 @@ def compare(out, runs, names=("mean_episode_length", "mean_reward")):
         minutes, t = [], 0.0
         for r in rows:
             t += float(r["collect_s"]) + float(r["learn_s"])
-            minutes.append(t / 60)
+            minutes.append(float(r["env_steps"]) / 1e6 if x == "steps" else t / 60)
         for ax, name in zip(axes, names):
             if name not in rows[0]:
                 sys.exit(f"{run}/metrics.csv: no column {name}")
@@ -44,7 +46,7 @@ def compare(out, runs, names=("mean_episode_length", "mean_reward")):
         ax.set_title(titles.get(name, name), fontsize=10)
         if name in ("learning_rate", "kl"):
             ax.set_yscale("log")  # these span decades
-        ax.set_xlabel("training wall-clock minutes")
+        ax.set_xlabel("env steps (M)" if x == "steps" else "training wall-clock minutes")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
     fig.tight_layout()
@@ -54,9 +56,18 @@ def compare(out, runs, names=("mean_episode_length", "mean_reward")):
 
 def main():
     if len(sys.argv) > 3 and sys.argv[1] == "--compare":
-        if sys.argv[3] == "--metrics" and len(sys.argv) > 5:
-            return compare(sys.argv[2], sys.argv[5:], sys.argv[4].split(","))
-        return compare(sys.argv[2], sys.argv[3:])
+        out, rest, names, x = sys.argv[2], sys.argv[3:], ("mean_episode_length", "mean_reward"), "minutes"
+        while len(rest) > 1 and rest[0] in ("--metrics", "--x"):
+            if rest[0] == "--metrics":
+                names = rest[1].split(",")
+            elif rest[1] in ("minutes", "steps"):
+                x = rest[1]
+            else:
+                sys.exit("--x: expected minutes or steps, got " + rest[1])
+            rest = rest[2:]
+        if not rest:
+            sys.exit(__doc__)
+        return compare(out, rest, names, x)
     args = [a for a in sys.argv[1:] if not a.startswith("--")]
     if not args:
         sys.exit(__doc__)
