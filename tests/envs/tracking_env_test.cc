@@ -16,6 +16,7 @@ namespace {
 using ::mimicpool::testing::ErrorOf;
 using ::mimicpool::testing::kQuiet;
 using ::mimicpool::testing::MakeTrackingPool;
+using ::mimicpool::testing::RunWithOptionalReload;
 using ::mimicpool::testing::SlotBuffers;
 using ::mimicpool::testing::TestShared;
 using ::mimicpool::testing::TestTaskConfig;
@@ -493,24 +494,7 @@ TEST(TrackingEnv, RewardTermsAreWeightedByNameAndZeroWeightsSkipped) {
 }
 
 TEST(EnvPool, SaveAndLoadStateContinuesExactly) {
-  auto run = [](bool reload) {
-    auto shared = TestShared();
-    auto pool = MakeTrackingPool(shared, 4, 2, 21);
-    pool->Reset();
-    std::vector<float> act(4 * 29, 0.1f);
-    for (int s = 0; s < 30; ++s) pool->Step(act.data());
-    if (reload) {
-      const std::string state = pool->SaveState();
-      auto shared2 = TestShared();
-      auto pool2 = MakeTrackingPool(shared2, 4, 1, 999);  // another seed: everything must come from the state
-      pool2->LoadState(state);
-      shared2->motions->set_difficulty(shared->motions->difficulty());
-      pool = std::move(pool2);
-    }
-    for (int s = 0; s < 40; ++s) pool->Step(act.data());
-    const BatchView v = pool->view();
-    return std::vector<float>(v.obs[0], v.obs[0] + 4 * v.obs_dim[0]);
-  };
+  auto run = [&](bool reload) { return RunWithOptionalReload({}, reload); };
   const auto straight = run(false), resumed = run(true);
   ASSERT_EQ(straight.size(), resumed.size());
   EXPECT_EQ(std::memcmp(straight.data(), resumed.data(), straight.size() * sizeof(float)), 0);

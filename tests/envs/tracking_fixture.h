@@ -3,7 +3,10 @@
 
 #include <cmath>
 #include <memory>
+#include <string>
+#include <vector>
 
+#include "envs/core/env_pool.h"
 #include "envs/robot/robot_checks.h"
 #include "envs/tasks/tracking/tracking_env.h"
 #include "envs/tasks/tracking/tracking_task.h"
@@ -70,6 +73,27 @@ inline std::shared_ptr<TrackingShared> TestShared(const std::vector<std::string>
 inline std::unique_ptr<EnvPool> MakeTrackingPool(std::shared_ptr<TrackingShared> shared, int num_envs, int threads,
                                                  uint64_t seed) {
   return MakeTaskPool(std::make_shared<TrackingTask>(std::move(shared)), num_envs, threads, seed).pool;
+}
+
+// 4 envs, a constant action for 30 steps, then (reload: the state saved and loaded into a fresh pool of another
+// seed and thread count) 40 more; returns the teacher observations at the end.
+inline std::vector<float> RunWithOptionalReload(const std::vector<std::string>& overrides, bool reload) {
+  auto shared = TestShared(overrides);
+  auto pool = MakeTrackingPool(shared, 4, 2, 21);
+  pool->Reset();
+  std::vector<float> act(4 * 29, 0.1f);
+  for (int s = 0; s < 30; ++s) pool->Step(act.data());
+  if (reload) {
+    const std::string state = pool->SaveState();
+    auto shared2 = TestShared(overrides);
+    auto pool2 = MakeTrackingPool(shared2, 4, 1, 999);  // another seed: everything must come from the state
+    pool2->LoadState(state);
+    shared2->motions->set_difficulty(shared->motions->difficulty());
+    pool = std::move(pool2);
+  }
+  for (int s = 0; s < 40; ++s) pool->Step(act.data());
+  const BatchView v = pool->view();
+  return std::vector<float>(v.obs[0], v.obs[0] + 4 * v.obs_dim[0]);
 }
 
 // Slot over caller-owned buffers, for driving one env directly.
