@@ -20,4 +20,11 @@ LinearSchedule GetSchedule(const ConfigSection& s, const char* key, LinearSchedu
   return {v[0], v[1], static_cast<long>(v[2]), static_cast<long>(v[3])};
 }
 
+LinearSchedule GetShareSchedule(const ConfigSection& s, const char* key, LinearSchedule fallback) {
+  const LinearSchedule l = GetSchedule(s, key, fallback);
+  for (double v : {l.start, l.end})
+    if (!(v >= 0 && v <= 1)) throw Error(s.Where(key) + ": expected START and END in [0, 1]");
+  return l;
+}
+
 }  // namespace mimicpool

@@ -15,5 +15,7 @@ struct LinearSchedule {
 
 // Reads `key = [START, END, FROM_STEP, TO_STEP]`; `fallback` when the key is absent. Errors name the key.
 LinearSchedule GetSchedule(const ConfigSection& s, const char* key, LinearSchedule fallback);
+// The same for a share (of a wrench, of the randomisation): START and END must lie in [0, 1].
+LinearSchedule GetShareSchedule(const ConfigSection& s, const char* key, LinearSchedule fallback);
 
 }  // namespace mimicpool

@@ -12,6 +12,11 @@ namespace {
 
 inline double Draw(const RangeTerm& t, std::mt19937_64& rng) { return UniformRange(rng, t.low, t.high); }
 
+// `share` of v's deviation from nominal; v itself at share 1 (bit for bit, as before the curriculum).
+inline double Shrink(double v, double nominal, double share) {
+  return share == 1.0 ? v : nominal + share * (v - nominal);
+}
+
 RangeTerm ParseTerm(const ConfigSection& s, const std::string& name, const RangeTerm& fallback) {
   const ConfigSection t = s.Sub(name);
   RangeTerm r;
@@ -46,6 +51,7 @@ DrConfig ParseDrConfig(const ConfigSection& s) {
   // One switch for the end-effector pushes: the interval term's.
   c.hand_push_force.enabled = c.hand_push_duration.enabled = c.hand_push_interval.enabled;
   if (s.Has("hand_bodies")) c.hand_bodies = s.GetStrings("hand_bodies");
+  c.scale = GetShareSchedule(s, "scale", c.scale);
   return c;
 }
 
@@ -84,7 +90,7 @@ Randomizer::Randomizer(const DrConfig& config, const Robot& robot) : config_(con
     if (m->geom_contype[g] || m->geom_conaffinity[g]) friction_geoms_.push_back(g);
 }
 
-DrSample Randomizer::Sample(std::mt19937_64& rng) const {
+DrSample Randomizer::Sample(std::mt19937_64& rng, double share) const {
   const int n = robot_.num_joints();
   DrSample s;
   s.kp_scale.assign(n, 1.0);
@@ -99,19 +105,20 @@ DrSample Randomizer::Sample(std::mt19937_64& rng) const {
   for (double& v : com) v = Draw(config_.base_com, rng);
   for (double& v : grav) v = Draw(config_.gravity, rng);
   const double delay = Draw(config_.control_delay, rng);
-  if (config_.friction.enabled) s.friction = friction;
-  if (config_.base_mass.enabled) s.base_mass = base_mass;
-  if (config_.link_mass.enabled) s.link_mass = link_mass;
+  if (config_.friction.enabled) s.friction = Shrink(friction, 1.0, share);
+  if (config_.base_mass.enabled) s.base_mass = Shrink(base_mass, 0.0, share);
+  if (config_.link_mass.enabled) s.link_mass = Shrink(link_mass, 1.0, share);
   for (int k = 0; k < 3; ++k) {
-    if (config_.base_com.enabled) s.base_com[k] = com[k];
-    if (config_.gravity.enabled) s.gravity[k] = grav[k];
+    if (config_.base_com.enabled) s.base_com[k] = Shrink(com[k], 0.0, share);
+    if (config_.gravity.enabled) s.gravity[k] = Shrink(grav[k], 0.0, share);
   }
-  if (config_.control_delay.enabled) s.delay_substeps = static_cast<int>(std::lround(delay / robot_.config().timestep));
+  if (config_.control_delay.enabled)
+    s.delay_substeps = static_cast<int>(std::lround(Shrink(delay, 0.0, share) / robot_.config().timestep));
   for (int j = 0; j < n; ++j) {
     const double kp = Draw(config_.kp, rng), kd = Draw(config_.kd, rng), st = Draw(config_.motor_strength, rng);
-    if (config_.kp.enabled) s.kp_scale[j] = kp;
-    if (config_.kd.enabled) s.kd_scale[j] = kd;
-    if (config_.motor_strength.enabled) s.strength[j] = st;
+    if (config_.kp.enabled) s.kp_scale[j] = Shrink(kp, 1.0, share);
+    if (config_.kd.enabled) s.kd_scale[j] = Shrink(kd, 1.0, share);
+    if (config_.motor_strength.enabled) s.strength[j] = Shrink(st, 1.0, share);
   }
   return s;
 }
@@ -179,11 +186,12 @@ void Randomizer::InitPushes(std::mt19937_64& rng, double dt, PushState* p) const
       static_cast<int>(UniformRange(rng, config_.hand_push_interval.low, config_.hand_push_interval.high) / dt);
 }
 
-void Randomizer::StepPushes(std::mt19937_64& rng, double dt, int root_dof, mjData* d, PushState* p) const {
+void Randomizer::StepPushes(std::mt19937_64& rng, double dt, int root_dof, mjData* d, PushState* p,
+                            double share) const {
   const DrConfig& c = config_;
   if (c.push_interval.enabled && --p->base_countdown <= 0) {
-    d->qvel[root_dof] += UniformNoise(rng, c.push_max_velocity);
-    d->qvel[root_dof + 1] += UniformNoise(rng, c.push_max_velocity);
+    d->qvel[root_dof] += Shrink(UniformNoise(rng, c.push_max_velocity), 0.0, share);
+    d->qvel[root_dof + 1] += Shrink(UniformNoise(rng, c.push_max_velocity), 0.0, share);
     p->base_countdown = static_cast<int>(UniformRange(rng, c.push_interval.low, c.push_interval.high) / dt);
   }
   if (c.hand_push_interval.enabled && p->hand_left <= 0 && --p->hand_countdown <= 0) {
@@ -197,7 +205,7 @@ void Randomizer::StepPushes(std::mt19937_64& rng, double dt, int root_dof, mjDat
         for (double& x : v) x = 2 * Uniform01(rng) - 1;
         norm = std::sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
       } while (norm > 1 || norm < 1e-3);
-      const double f = UniformRange(rng, c.hand_push_force.low, c.hand_push_force.high);
+      const double f = Shrink(UniformRange(rng, c.hand_push_force.low, c.hand_push_force.high), 0.0, share);
       for (int k = 0; k < 3; ++k) p->hand_force[3 * h + k] = f * v[k] / norm;
     }
     p->hand_countdown = static_cast<int>(UniformRange(rng, c.hand_push_interval.low, c.hand_push_interval.high) / dt);

@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "envs/common/config.h"
+#include "envs/common/linear_schedule.h"
 #include "envs/robot/pd_controller.h"
 #include "envs/robot/robot.h"
 
@@ -38,6 +39,11 @@ struct DrConfig {
   RangeTerm hand_push_force{false, 0.0, 20.0};
   RangeTerm hand_push_duration{false, 1.0, 3.0};
   std::vector<std::string> hand_bodies;  // empty: the robot's hands (robot.hands)
+  // A curriculum: the share of every drawn deviation from nominal that is applied, by the env's training
+  // steps (`scale = [START, END, FROM_STEP, TO_STEP]`; evaluation takes END). Nominal: friction 1, masses and
+  // gains as modelled, no CoM offset, gravity, delay or torque noise; pushes scale their velocity and force.
+  LinearSchedule scale{1.0, 1.0, 0, 0};
+  bool scheduled() const { return scale.start != 1.0 || scale.end != 1.0; }
 
   // Terms that write model fields need an env-owned mjModel copy: motor strength widens the actuators'
   // ctrlrange (else MuJoCo would clip a stronger motor back to the nominal limit), and Kd lives in the
@@ -88,15 +94,18 @@ class Randomizer {
  public:
   Randomizer(const DrConfig& config, const Robot& robot);
   const DrConfig& config() const { return config_; }
-  // Draws a new sample for one env.
-  DrSample Sample(std::mt19937_64& rng) const;
+  // Draws a new sample for one env, `share` of each drawn deviation from nominal applied (DrConfig::scale;
+  // the same draws at any share, so the random stream does not depend on it).
+  DrSample Sample(std::mt19937_64& rng, double share = 1.0) const;
   // Writes the sample into `model` (the env's own copy; nullptr when no model term is on) and `gains`.
   void Apply(const DrSample& s, mjModel* model, PdGains* gains) const;
   // Sizes `p` and draws the first push times (per env, so that pushes do not hit every env on one step).
   void InitPushes(std::mt19937_64& rng, double control_dt, PushState* p) const;
   // Before a control step: a base push due now changes the root velocity (qvel[root_dof], [root_dof + 1]);
-  // a hand push due now draws its force and duration. Then the hand forces are applied (ApplyHandForces).
-  void StepPushes(std::mt19937_64& rng, double control_dt, int root_dof, mjData* d, PushState* p) const;
+  // a hand push due now draws its force and duration, both kicks and forces scaled by `share`. Then the hand
+  // forces are applied (ApplyHandForces).
+  void StepPushes(std::mt19937_64& rng, double control_dt, int root_dof, mjData* d, PushState* p,
+                  double share = 1.0) const;
   // Writes the active hand forces (or zeros) into d->xfrc_applied.
   void ApplyHandForces(const PushState& p, mjData* d) const;
   // After the control step's physics.

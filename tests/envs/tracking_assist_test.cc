@@ -2,7 +2,6 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
-#include <cstring>
 
 #include "envs/common/random.h"
 #include "envs/core/env_pool.h"
@@ -15,7 +14,7 @@ namespace {
 using ::mimicpool::testing::ErrorOf;
 using ::mimicpool::testing::kQuiet;
 using ::mimicpool::testing::MakeTrackingPool;
-using ::mimicpool::testing::RunWithOptionalReload;
+using ::mimicpool::testing::ResumesExactly;
 using ::mimicpool::testing::SlotBuffers;
 using ::mimicpool::testing::TestShared;
 using ::mimicpool::testing::TestTaskConfig;
@@ -123,11 +122,7 @@ TEST(TrackingEnv, RootAssistKeepsRandomActionsUp) {
 
 // The assist's clock is part of the saved state: a run resumed in the middle of the fade continues exactly.
 TEST(EnvPool, SaveAndLoadStateContinuesExactlyWithTheRootAssist) {
-  const std::vector<std::string> o = Assisted({}, "[1.0, 0.0, 10, 60]");
-  auto run = [&](bool reload) { return RunWithOptionalReload(o, reload); };
-  const auto straight = run(false), resumed = run(true);
-  ASSERT_EQ(straight.size(), resumed.size());
-  EXPECT_EQ(std::memcmp(straight.data(), resumed.data(), straight.size() * sizeof(float)), 0);
+  EXPECT_TRUE(ResumesExactly(Assisted({}, "[1.0, 0.0, 10, 60]")));
 }
 
 }  // namespace

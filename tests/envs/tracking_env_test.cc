@@ -16,7 +16,7 @@ namespace {
 using ::mimicpool::testing::ErrorOf;
 using ::mimicpool::testing::kQuiet;
 using ::mimicpool::testing::MakeTrackingPool;
-using ::mimicpool::testing::RunWithOptionalReload;
+using ::mimicpool::testing::ResumesExactly;
 using ::mimicpool::testing::SlotBuffers;
 using ::mimicpool::testing::TestShared;
 using ::mimicpool::testing::TestTaskConfig;
@@ -493,12 +493,7 @@ TEST(TrackingEnv, RewardTermsAreWeightedByNameAndZeroWeightsSkipped) {
   EXPECT_NEAR(no_key_total, base_total - base[key] + base[pose], 1e-4);
 }
 
-TEST(EnvPool, SaveAndLoadStateContinuesExactly) {
-  auto run = [&](bool reload) { return RunWithOptionalReload({}, reload); };
-  const auto straight = run(false), resumed = run(true);
-  ASSERT_EQ(straight.size(), resumed.size());
-  EXPECT_EQ(std::memcmp(straight.data(), resumed.data(), straight.size() * sizeof(float)), 0);
-}
+TEST(EnvPool, SaveAndLoadStateContinuesExactly) { EXPECT_TRUE(ResumesExactly({})); }
 
 // Like the trainer's resume: a fresh pool, reset, then the saved state loaded; many envs and episodes with
 // every DR term and push, random actions. The restored model and physics state equal the saved ones, and

@@ -2,6 +2,7 @@
 #pragma once
 
 #include <cmath>
+#include <cstring>
 #include <memory>
 #include <string>
 #include <vector>
@@ -94,6 +95,15 @@ inline std::vector<float> RunWithOptionalReload(const std::vector<std::string>& 
   for (int s = 0; s < 40; ++s) pool->Step(act.data());
   const BatchView v = pool->view();
   return std::vector<float>(v.obs[0], v.obs[0] + 4 * v.obs_dim[0]);
+}
+
+// A run resumed from its saved state after 30 steps ends with the observations of the run straight through.
+inline ::testing::AssertionResult ResumesExactly(const std::vector<std::string>& overrides) {
+  const auto straight = RunWithOptionalReload(overrides, false), resumed = RunWithOptionalReload(overrides, true);
+  if (straight.size() != resumed.size()) return ::testing::AssertionFailure() << "observation sizes differ";
+  if (std::memcmp(straight.data(), resumed.data(), straight.size() * sizeof(float)) != 0)
+    return ::testing::AssertionFailure() << "the resumed run's observations differ";
+  return ::testing::AssertionSuccess();
 }
 
 // Slot over caller-owned buffers, for driving one env directly.

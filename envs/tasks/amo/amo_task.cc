@@ -164,7 +164,7 @@ class AmoEnv : public TaskEnv {
     sim_.ProcessAction(raw_.data(), &action_);
     for (size_t j = 0; j < action_.size(); ++j)
       targets_[j] = cfg_.robot.default_pose[j] + cfg_.robot.action_scale * action_[j];
-    shared_->randomizer->StepPushes(rng_, dt, sim_.root_dof(), sim_.data(), &pushes_);
+    shared_->randomizer->StepPushes(rng_, dt, sim_.root_dof(), sim_.data(), &pushes_, DrShare());
     const bool ok = sim_.Step(action_, nullptr, nullptr);
     Randomizer::EndPushStep(&pushes_);
     ++book_.steps;
@@ -207,9 +207,11 @@ class AmoEnv : public TaskEnv {
     bool height, torso, arms;
     double gait_frequency, stance_rate;
   };
-  // The curriculum at this env's step count (evaluation: its end).
+  // The curricula at this env's step count (evaluation: their ends).
+  long Clock() const { return shared_->evaluation ? LONG_MAX / 2 : global_steps_; }
+  double DrShare() const { return cfg_.dr.scale.At(Clock()); }
   StageValues Stage() const {
-    const long s = shared_->evaluation ? LONG_MAX / 2 : global_steps_;
+    const long s = Clock();
     return {s >= cfg_.height_from, s >= cfg_.torso_from, s >= cfg_.arms_from, cfg_.gait_frequency.At(s),
             cfg_.stance_rate.At(s)};
   }
@@ -335,7 +337,7 @@ class AmoEnv : public TaskEnv {
   }
 
   void StartEpisode() {
-    dr_ = shared_->randomizer->Sample(rng_);
+    dr_ = shared_->randomizer->Sample(rng_, DrShare());
     shared_->randomizer->Apply(dr_, sim_.own_model(), &sim_.gains());
     sim_.set_delay_substeps(dr_.delay_substeps);
     mjData* d = sim_.data();

@@ -46,6 +46,9 @@ StandConfig ParseStandConfig(const Config& config) {
   c.action_rate = r.GetDouble("action_rate", c.action_rate);
   c.min_height = config.Section("termination").GetDouble("min_height", c.min_height);
   c.dr = ParseDrConfig(config.Section("domain_randomization"));
+  if (c.dr.scheduled())
+    throw Error(config.Section("domain_randomization").Where("scale") +
+                ": the stand task has no training clock for a randomisation curriculum; expected [1, 1, 0, 0]");
   return c;
 }
 

@@ -14,9 +14,7 @@ RootAssistConfig ParseRootAssist(const ConfigSection& s) {
     *value = s.GetDouble(key, *value);
     if (!(std::isfinite(*value) && *value >= 0)) throw Error(s.Where(key) + ": expected a gain >= 0");
   }
-  c.scale = GetSchedule(s, "scale", c.scale);
-  for (double v : {c.scale.start, c.scale.end})
-    if (!(v >= 0 && v <= 1)) throw Error(s.Where("scale") + ": expected START and END in [0, 1]");
+  c.scale = GetShareSchedule(s, "scale", c.scale);
   return c;
 }
 

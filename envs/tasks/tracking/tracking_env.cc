@@ -228,7 +228,7 @@ void TrackingEnv::StartEpisode() {
   episode_return_ = 0;
   std::fill(episode_terms_.begin(), episode_terms_.end(), 0.0);
 
-  dr_ = shared_->randomizer->Sample(rng_);
+  dr_ = shared_->randomizer->Sample(rng_, DrShare());
   shared_->randomizer->Apply(dr_, sim_.own_model(), &sim_.gains());
   sim_.set_delay_substeps(dr_.delay_substeps);
 
@@ -291,7 +291,7 @@ void TrackingEnv::WriteObservations(const StepSlot& slot) {
 
 // Held over the step's physics: toward the reference root at the step's end, from the state at its start.
 void TrackingEnv::ApplyRootAssist(double dt) {
-  const double scale = cfg_.assist.scale.At(train_steps_++);
+  const double scale = cfg_.assist.scale.At(train_steps_);
   double* wrench = sim_.data()->xfrc_applied + 6 * robot_.root_body();
   if (scale <= 0) {
     std::fill(wrench, wrench + 6, 0.0);
@@ -304,6 +304,9 @@ void TrackingEnv::ApplyRootAssist(double dt) {
   const RootMotion reference{frame_.root_pos, frame_.root_quat, frame_.root_lin_vel_w, frame_.root_ang_vel_w};
   RootAssistWrench(cfg_.assist, scale, robot, reference, wrench);
 }
+
+// The randomisation curriculum's share: by the env's training steps; evaluation takes the schedule's end.
+double TrackingEnv::DrShare() const { return cfg_.eval_mode() ? cfg_.dr.scale.end : cfg_.dr.scale.At(train_steps_); }
 
 void TrackingEnv::Reset(const StepSlot& slot) {
   StartEpisode();
@@ -331,16 +334,19 @@ void TrackingEnv::Step(const float* action, const StepSlot& slot) {
 
   // Pushes: the base gets a velocity kick; the hands get a force held over a sampled duration.
   mjData* d = sim_.data();
-  shared_->randomizer->StepPushes(rng_, dt, sim_.root_dof(), d, &pushes_);
+  const double share = DrShare();
+  shared_->randomizer->StepPushes(rng_, dt, sim_.root_dof(), d, &pushes_, share);
   const bool hand_pushed = pushes_.hand_active();  // the force acts during this step's physics
   if (cfg_.assist.enabled() && !cfg_.eval_mode()) ApplyRootAssist(dt);
+  if (!cfg_.eval_mode()) ++train_steps_;
 
   bool ok;
   {
     PartTimer timer(shared_->time_parts, &times_.physics);
     const bool noise = cfg_.dr.torque_noise.enabled;
     if (noise)
-      for (int j = 0; j < nj; ++j) torque_noise_[j] = Noise(cfg_.dr.torque_noise.high * sim_.gains().torque_limit[j]);
+      for (int j = 0; j < nj; ++j)
+        torque_noise_[j] = Noise(share * cfg_.dr.torque_noise.high * sim_.gains().torque_limit[j]);
     ok = sim_.Step(action_, noise ? torque_noise_.data() : nullptr, shared_->time_parts ? &times_.mj_step : nullptr);
   }
   Randomizer::EndPushStep(&pushes_);

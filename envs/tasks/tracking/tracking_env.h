@@ -77,6 +77,7 @@ class TrackingEnv : public TaskEnv {
   void WriteObservations(const StepSlot& slot);
   void WriteGroup(int group, float* row);
   void ApplyRootAssist(double dt);
+  double DrShare() const;
   double Noise(double amplitude);
 
   std::shared_ptr<TrackingShared> shared_;
@@ -92,7 +93,9 @@ class TrackingEnv : public TaskEnv {
   double queued_time_ = 0;
   double time_ = 0, start_time_ = 0;
   int steps_ = 0;
-  long train_steps_ = 0;  // env steps since the env was made (the root assist's clock; saved when it is on)
+  // Training env steps since the env was made: the clock of the root assist and of the randomisation
+  // curriculum (saved when either is on).
+  long train_steps_ = 0;
   double episode_return_ = 0;
   std::vector<double> episode_terms_;  // per reward term (RewardTable order)
   std::vector<double> action_;         // this step's action as applied
