@@ -1,5 +1,7 @@
 #include "trainer/train_config.h"
 
+#include <cmath>
+
 #include "envs/common/error.h"
 
 namespace mimicpool {
@@ -56,6 +58,9 @@ TrainConfig ParseTrainConfig(const Config& config) {
   c.run.seed = static_cast<uint64_t>(r.GetInt("seed", static_cast<int>(c.run.seed)));
   c.run.threads = r.GetInt("threads", c.run.threads);
   c.run.checkpoint_every = r.GetInt("checkpoint_every", c.run.checkpoint_every);
+  c.run.max_minutes = r.GetDouble("max_minutes", c.run.max_minutes);
+  if (!(c.run.max_minutes >= 0) || !std::isfinite(c.run.max_minutes))
+    throw Error(r.Where("max_minutes") + ": expected minutes >= 0 (0: no time budget)");
   c.run.deterministic = r.GetBool("deterministic", c.run.deterministic);
   c.run.actor_group = r.GetString("actor_group", c.run.actor_group);
   c.run.critic_group = r.GetString("critic_group", c.run.critic_group);

@@ -54,6 +54,9 @@ struct RunConfig {
   uint64_t seed = 1;
   int threads = 0;                  // 0: mimicpool --threads
   int checkpoint_every = 50;        // iterations
+  // Wall-clock budget of one train (or resume) invocation, minutes; 0: none. The run stops after the iteration
+  // that reaches it, with a checkpoint, as on Ctrl-C: equal-time comparisons and "at most 30 minutes" jobs.
+  double max_minutes = 0.0;
   bool deterministic = true;        // fixed seeds and thread count give identical numbers
   std::string actor_group = "teacher";
   std::string critic_group = "teacher";

@@ -203,6 +203,21 @@ TEST_F(TrainE2E, SignalSavesACheckpointAndTheRunResumes) {
   EXPECT_EQ(DeterministicRows(root_ + "/interrupted/metrics.csv").size(), rows.size() + 2);
 }
 
+TEST_F(TrainE2E, ATimeBudgetStopsAfterTheIterationThatSpendsItWithACheckpoint) {
+  std::string out;
+  // 6 ms: spent within the first iteration, so the run stops after exactly one, as on Ctrl-C.
+  ASSERT_EQ(RunCommand(Bin() + " -j2 train --config " + Config() + " --runs-root " + root_ + " --run budget " +
+                           Common() + " run.iterations=100000 run.max_minutes=0.0001",
+                       &out),
+            0)
+      << out;
+  EXPECT_NE(out.find("time budget reached (run.max_minutes=0.0001) at iteration 1,"), std::string::npos) << out;
+  EXPECT_TRUE(fs::exists(root_ + "/budget/checkpoint.pt"));
+  EXPECT_EQ(DeterministicRows(root_ + "/budget/metrics.csv").size(), 2u);  // header + 1 iteration
+  // Its one iteration is the first of the uninterrupted run.
+  EXPECT_EQ(DeterministicRows(root_ + "/budget/metrics.csv")[1], DeterministicRows(root_ + "/full/metrics.csv")[1]);
+}
+
 TEST_F(TrainE2E, EvalWithDomainRandomizationSaysSoAndDiffersFromWithout) {
   std::string out;
   ASSERT_EQ(RunCommand(Bin() + " -j2 eval --policy " + root_ + "/full --motions " + dataset_ +
@@ -229,6 +244,9 @@ TEST_F(TrainE2E, BadArgumentsGiveClearErrors) {
   EXPECT_NE(out.find("policy not found"), std::string::npos) << out;
   EXPECT_EQ(RunCommand(Bin() + " train --config " + Config() + " --runs-root " + root_ + " ppo.num_envz=3", &out), 1);
   EXPECT_NE(out.find("unknown key 'ppo.num_envz'"), std::string::npos) << out;
+  EXPECT_EQ(RunCommand(Bin() + " train --config " + Config() + " --runs-root " + root_ + " run.max_minutes=-1", &out),
+            1);
+  EXPECT_NE(out.find("max_minutes: expected minutes >= 0"), std::string::npos) << out;
   EXPECT_EQ(
       RunCommand(Bin() + " train --config " + Config() + " --runs-root " + root_ + " --run full " + Common(), &out), 1);
   EXPECT_NE(out.find("already holds a run"), std::string::npos) << out;

@@ -322,8 +322,11 @@ int Runner::Run(bool resume) {
     const UpdateStats us = ppo_->Update(*storage_, extra, rl_scale);
     const double learn_s = Seconds(t1);
     ++it;
-    // A stop asked of any rank stops every rank after this iteration, with one checkpoint.
-    stop = StopRequested();
+    // A stop asked of any rank (Ctrl-C, or its time budget spent) stops every rank after this iteration,
+    // with one checkpoint.
+    const bool interrupted = StopRequested();
+    const bool out_of_time = tc.run.max_minutes > 0 && Seconds(run_start) >= 60 * tc.run.max_minutes;
+    stop = interrupted || out_of_time;
     if (dist_) {
       stop = AggregateOverRanks(&st, stop);
     } else {
@@ -362,6 +365,8 @@ int Runner::Run(bool resume) {
 
     const double elapsed = Seconds(run_start);
     const double per_it = elapsed / (it - start);
+    double eta_s = per_it * (tc.run.iterations - it);
+    if (tc.run.max_minutes > 0) eta_s = std::max(0.0, std::min(eta_s, 60 * tc.run.max_minutes - elapsed));
     std::string distill_text;
     if (distill_)
       distill_text = " | teacher kl " + FormatMetric(us.teacher_kl) + " mse " + FormatMetric(us.imitation_mse) +
@@ -373,7 +378,7 @@ int Runner::Run(bool resume) {
                   it, tc.run.iterations, samples / (collect_s + learn_s), collect_s, learn_s,
                   st.reward_sum / std::max(1L, st.reward_count), st.recent_length, st.recent_return, us.kl,
                   us.learning_rate, action_std, distill_text.c_str(), us.bad_updates ? " | SKIPPED bad updates" : "",
-                  FormatDuration(per_it * (tc.run.iterations - it)).c_str());
+                  FormatDuration(eta_s).c_str());
     Log(line);
     if (us.bad_updates)
       Log("warning: " + std::to_string(us.bad_updates) + " minibatch updates skipped (NaN/inf loss or gradient)");
@@ -383,7 +388,11 @@ int Runner::Run(bool resume) {
   // Ctrl-C means "stop" again for whatever the process does next (clean's evaluation pass, for example).
   std::signal(SIGINT, SIG_DFL);
   std::signal(SIGTERM, SIG_DFL);
-  if (stop && it < tc.run.iterations) {
+  if (stop && it < tc.run.iterations && !StopRequested()) {
+    Log("time budget reached (run.max_minutes=" + FormatMetric(tc.run.max_minutes) + ") at iteration " +
+        std::to_string(it) + ", " + std::to_string(env_steps_) + " env steps in " + FormatDuration(Seconds(run_start)) +
+        ": checkpoint saved; continue with --resume " + run_dir_);
+  } else if (stop && it < tc.run.iterations) {
     Log("interrupted at iteration " + std::to_string(it) + ": checkpoint saved; continue with --resume " + run_dir_);
   } else {
     Log("done: " + std::to_string(it) + " iterations, " + std::to_string(env_steps_) + " env steps in " +
