@@ -474,6 +474,26 @@ TEST_F(DistributedRuns, SigintToTheLocalLauncherStopsItsRanksWithOneCheckpoint) 
   EXPECT_NE(ReadText(run + "/train.log").find("interrupted at iteration " + std::to_string(rows)), std::string::npos);
 }
 
+TEST_F(DistributedRuns, ATimeBudgetStopsEveryRankAtOneIterationWithOneCheckpoint) {
+  const std::string run = root_ + "/budget";
+  std::string out;
+  // 0.6 s: spent within the first few iterations of each rank; both stop after the same one.
+  ASSERT_EQ(
+      RunCommand(Train("budget", "--processes 2 run.iterations=100000 run.checkpoint_every=1000 run.max_minutes=0.01"),
+                 &out),
+      0)
+      << out;
+  const int rows = CountLines(run + "/metrics.csv") - 1;
+  ASSERT_GT(rows, 0);
+  EXPECT_LT(rows, 100000);
+  const std::string log = ReadText(run + "/train.log");
+  EXPECT_NE(log.find("time budget reached (run.max_minutes=0.01) at iteration " + std::to_string(rows) + ","),
+            std::string::npos)
+      << log;
+  EXPECT_NE(log.find("iteration " + std::to_string(rows) + ": parameters identical"), std::string::npos) << log;
+  EXPECT_TRUE(fs::exists(run + "/checkpoint.pt"));
+}
+
 TEST_F(DistributedRuns, DistillationAndCleanRunOverRanks) {
   std::string out;
   ASSERT_EQ(RunCommand(Train("teacher", "run.iterations=3"), &out), 0) << out;

@@ -388,7 +388,10 @@ int Runner::Run(bool resume) {
   // Ctrl-C means "stop" again for whatever the process does next (clean's evaluation pass, for example).
   std::signal(SIGINT, SIG_DFL);
   std::signal(SIGTERM, SIG_DFL);
-  if (stop && it < tc.run.iterations && !StopRequested()) {
+  // A stop this rank did not ask for by Ctrl-C is the time budget when the budget is spent here too (the ranks
+  // start together), and otherwise a Ctrl-C another rank received.
+  const bool budget_spent = tc.run.max_minutes > 0 && Seconds(run_start) >= 60 * tc.run.max_minutes;
+  if (stop && it < tc.run.iterations && !StopRequested() && budget_spent) {
     Log("time budget reached (run.max_minutes=" + FormatMetric(tc.run.max_minutes) + ") at iteration " +
         std::to_string(it) + ", " + std::to_string(env_steps_) + " env steps in " + FormatDuration(Seconds(run_start)) +
         ": checkpoint saved; continue with --resume " + run_dir_);
