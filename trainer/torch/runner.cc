@@ -309,6 +309,7 @@ int Runner::Run(bool resume) {
   int it = start;
   long physics_total = 0;
   bool stop = false;
+  const auto budget_spent = [&] { return tc.run.max_minutes > 0 && Seconds(run_start) >= 60 * tc.run.max_minutes; };
   while (it < tc.run.iterations && !stop) {
     update_normalizer_ = it < tc.network.normalizer_freeze_iterations;
     EpisodeStats st(info_);
@@ -324,9 +325,7 @@ int Runner::Run(bool resume) {
     ++it;
     // A stop asked of any rank (Ctrl-C, or its time budget spent) stops every rank after this iteration,
     // with one checkpoint.
-    const bool interrupted = StopRequested();
-    const bool out_of_time = tc.run.max_minutes > 0 && Seconds(run_start) >= 60 * tc.run.max_minutes;
-    stop = interrupted || out_of_time;
+    stop = StopRequested() || budget_spent();
     if (dist_) {
       stop = AggregateOverRanks(&st, stop);
     } else {
@@ -390,8 +389,7 @@ int Runner::Run(bool resume) {
   std::signal(SIGTERM, SIG_DFL);
   // A stop this rank did not ask for by Ctrl-C is the time budget when the budget is spent here too (the ranks
   // start together), and otherwise a Ctrl-C another rank received.
-  const bool budget_spent = tc.run.max_minutes > 0 && Seconds(run_start) >= 60 * tc.run.max_minutes;
-  if (stop && it < tc.run.iterations && !StopRequested() && budget_spent) {
+  if (stop && it < tc.run.iterations && !StopRequested() && budget_spent()) {
     Log("time budget reached (run.max_minutes=" + FormatMetric(tc.run.max_minutes) + ") at iteration " +
         std::to_string(it) + ", " + std::to_string(env_steps_) + " env steps in " + FormatDuration(Seconds(run_start)) +
         ": checkpoint saved; continue with --resume " + run_dir_);
