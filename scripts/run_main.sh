@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The main job on the embedded defaults: install, build, generate the default motion dataset, train the
-# privileged teacher with the quick-start config (20-26 minutes on 2 cores, 2 processes, at most 30), export it for deployment,
+# privileged teacher with the quick-start config (26-28 minutes on 2 cores, 2 processes, at most 30), export it for deployment,
 # and evaluate it on the held-out clips (H2O's metrics, printed as a table).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -10,7 +10,7 @@ BIN=./build/trainer/mimicpool
 RUN="${RUN:-teacher_quickstart}"
 # ITERATIONS=N changes the training's length (e.g. 5 to try the whole pipeline in a minute); MAX_MINUTES=M
 # caps its wall-clock time (the issue's budget: 30), which only a machine slower than ours reaches.
-EXTRA="run.iterations=${ITERATIONS:-1000} run.max_minutes=${MAX_MINUTES:-30}"
+EXTRA="run.iterations=${ITERATIONS:-1300} run.max_minutes=${MAX_MINUTES:-30}"
 DATA=runs/data/g1_default.h5
 mkdir -p runs/data
 [ -f "$DATA" ] || "$BIN" motion synth --no-infeasible --out "$DATA"
