@@ -1,7 +1,7 @@
 // Data-parallel training over processes (c10d + Gloo over loopback): the launcher variables, the
 // collectives and the normaliser merge in-process (one thread per rank), then whole runs through the binary:
 // exact reproduction and resume, learning, distillation, clean's shards, a killed, a hung and an
-// interrupted rank, and bad launches.
+// interrupted rank, a killed launcher, and bad launches.
 #include <arpa/inet.h>
 #include <netinet/in.h>
 #include <signal.h>
@@ -472,6 +472,36 @@ TEST_F(DistributedRuns, SigintToTheLocalLauncherStopsItsRanksWithOneCheckpoint) 
   const int rows = CountLines(run + "/metrics.csv") - 1;
   EXPECT_LT(rows, 400);
   EXPECT_NE(ReadText(run + "/train.log").find("interrupted at iteration " + std::to_string(rows)), std::string::npos);
+}
+
+TEST_F(DistributedRuns, AKilledLauncherStopsItsRanksWithOneCheckpoint) {
+  const std::string run = root_ + "/orphaned";
+  Child launcher(Train("orphaned", "--processes 2 run.iterations=400 run.checkpoint_every=1000") + " > " + root_ +
+                 "/orphaned.txt 2>&1");
+  ASSERT_TRUE(WaitForLines(run + "/metrics.csv", 3, 120, launcher));
+  kill(launcher.pid, SIGKILL);  // nothing to forward a signal: the ranks must notice on their own
+  EXPECT_EQ(launcher.Wait(10), 128 + SIGKILL);
+  const auto t0 = Clock::now();
+  std::string log;
+  while (std::chrono::duration<double>(Clock::now() - t0).count() < 60) {
+    log = ReadText(run + "/train.log");
+    if (log.find("interrupted at iteration") != std::string::npos) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  }
+  std::this_thread::sleep_for(std::chrono::seconds(3));
+  const int rows = CountLines(run + "/metrics.csv") - 1;
+  EXPECT_LT(rows, 400);
+  log = ReadText(run + "/train.log");
+  EXPECT_NE(log.find("interrupted at iteration " + std::to_string(rows)), std::string::npos) << log;
+  std::this_thread::sleep_for(std::chrono::seconds(2));
+  EXPECT_EQ(CountLines(run + "/metrics.csv") - 1, rows) << "a rank trained on after its launcher died";
+  std::string out;
+  ASSERT_EQ(
+      RunCommand(Bin() + " -j2 train --processes 2 --resume " + run + " run.iterations=" + std::to_string(rows + 2),
+                 &out),
+      0)
+      << out;
+  EXPECT_NE(out.find("resumed " + run + " at iteration " + std::to_string(rows)), std::string::npos) << out;
 }
 
 TEST_F(DistributedRuns, ATimeBudgetStopsEveryRankAtOneIterationWithOneCheckpoint) {

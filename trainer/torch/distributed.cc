@@ -3,6 +3,7 @@
 #include <arpa/inet.h>
 #include <netinet/in.h>
 #include <signal.h>
+#include <sys/prctl.h>
 #include <sys/socket.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -11,7 +12,6 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
-
 #include <torch/csrc/distributed/c10d/PrefixStore.hpp>
 #include <torch/csrc/distributed/c10d/ProcessGroupGloo.hpp>
 #include <torch/csrc/distributed/c10d/TCPStore.hpp>
@@ -348,12 +348,17 @@ int LaunchLocalRanks(int processes, int threads_per_rank, const std::vector<std:
   sigaction(SIGINT, &sa, &old_int);
   sigaction(SIGTERM, &sa, &old_term);
   g_num_children = 0;
+  const pid_t launcher = getpid();
   for (int r = 0; r < processes; ++r) {
     const pid_t pid = fork();
     if (pid < 0) throw Error(std::string("--processes: fork failed: ") + std::strerror(errno));
     if (pid == 0) {
       signal(SIGINT, SIG_DFL);
       signal(SIGTERM, SIG_DFL);
+      // A launcher killed outright (SIGKILL) forwards nothing; the kernel then sends its ranks SIGTERM, which
+      // they take as Ctrl-C (checkpoint, stop) instead of training on into the run directory unwatched.
+      prctl(PR_SET_PDEATHSIG, SIGTERM);
+      if (getppid() != launcher) _exit(1);  // it died before the line above
       setenv("RANK", std::to_string(r).c_str(), 1);
       setenv("LOCAL_RANK", std::to_string(r).c_str(), 1);
       setenv("WORLD_SIZE", std::to_string(processes).c_str(), 1);
