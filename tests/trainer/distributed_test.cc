@@ -327,6 +327,16 @@ class DistributedRuns : public ::testing::Test {
   static std::string Rank(int r, int port) {
     return "RANK=" + std::to_string(r) + " WORLD_SIZE=2 MASTER_ADDR=127.0.0.1 MASTER_PORT=" + std::to_string(port) + " ";
   }
+  // A stopped run resumes on 2 ranks at the iteration it stopped after, and trains 2 more.
+  static void ExpectResumesOnTwoRanksAt(const std::string& run, int rows) {
+    std::string out;
+    ASSERT_EQ(
+        RunCommand(Bin() + " -j2 train --processes 2 --resume " + run + " run.iterations=" + std::to_string(rows + 2),
+                   &out),
+        0)
+        << out;
+    EXPECT_NE(out.find("resumed " + run + " at iteration " + std::to_string(rows)), std::string::npos) << out;
+  }
   static std::string root_, data_;
 };
 std::string DistributedRuns::root_, DistributedRuns::data_;
@@ -456,10 +466,7 @@ TEST_F(DistributedRuns, SigintToOneRankStopsEveryRankWithOneCheckpoint) {
   const std::string log = ReadText(run + "/train.log");
   EXPECT_NE(log.find("interrupted at iteration " + std::to_string(rows)), std::string::npos) << log;
   EXPECT_NE(log.find("iteration " + std::to_string(rows) + ": parameters identical"), std::string::npos) << log;
-  std::string out;
-  ASSERT_EQ(RunCommand(Bin() + " -j2 train --processes 2 --resume " + run + " run.iterations=" + std::to_string(rows + 2), &out), 0)
-      << out;
-  EXPECT_NE(out.find("resumed " + run + " at iteration " + std::to_string(rows)), std::string::npos) << out;
+  ExpectResumesOnTwoRanksAt(run, rows);
 }
 
 TEST_F(DistributedRuns, SigintToTheLocalLauncherStopsItsRanksWithOneCheckpoint) {
@@ -495,13 +502,7 @@ TEST_F(DistributedRuns, AKilledLauncherStopsItsRanksWithOneCheckpoint) {
   EXPECT_NE(log.find("interrupted at iteration " + std::to_string(rows)), std::string::npos) << log;
   std::this_thread::sleep_for(std::chrono::seconds(2));
   EXPECT_EQ(CountLines(run + "/metrics.csv") - 1, rows) << "a rank trained on after its launcher died";
-  std::string out;
-  ASSERT_EQ(
-      RunCommand(Bin() + " -j2 train --processes 2 --resume " + run + " run.iterations=" + std::to_string(rows + 2),
-                 &out),
-      0)
-      << out;
-  EXPECT_NE(out.find("resumed " + run + " at iteration " + std::to_string(rows)), std::string::npos) << out;
+  ExpectResumesOnTwoRanksAt(run, rows);
 }
 
 TEST_F(DistributedRuns, ATimeBudgetStopsEveryRankAtOneIterationWithOneCheckpoint) {
