@@ -32,7 +32,7 @@ if [ "${1:-}" = "--sanitize" ]; then
   # The fuzz targets' replays over their corpus and regressions (tests/fuzz), under the same sanitizers.
   FUZZ="g1_csv config dataset policy_json bvh twist_mimic"
   TESTS="envs_tests motion_io_tests motion_tests motion_check_tests motion_synth_tests retarget_tests tracking_tests
-         amo_task_tests"
+         amo_task_tests wire_tests"
   [ "$SAN" = thread ] && TESTS="tracking_tests motion_tests"  # the programs whose code runs threads
   if [ $TORCH = 1 ]; then
     TESTS="fault_tests cli_tests" FUZZ=""

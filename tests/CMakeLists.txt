@@ -58,6 +58,10 @@ mimicpool_test(amo_tests trainer/amo_fit_test.cc)
 target_include_directories(amo_tests SYSTEM PRIVATE ${TORCH_INCLUDE_DIRS})
 target_link_libraries(amo_tests PRIVATE mimicpool_trainer mimicpool_amo_module mimicpool_motion ${TORCH_LIBRARIES})
 
+# TWIST's and TWIST2's wire forms, the reference guard and the state keys: torch-free.
+mimicpool_test(wire_tests trainer/twist_wire_test.cc)
+target_link_libraries(wire_tests PRIVATE mimicpool_deploy mimicpool_robot)
+
 mimicpool_test(serve_tests trainer/serve_test.cc)
 target_link_libraries(serve_tests PRIVATE mimicpool_common nlohmann_json::nlohmann_json)
 

@@ -7,7 +7,8 @@ find_path(GLOO_INCLUDE_DIR gloo/algorithm.h REQUIRED)
 
 # trainer/deploy: torch-free reading of what an exported policy expects (policy.json).
 # and TWIST's reference format.
-add_library(mimicpool_deploy deploy/policy_spec.cc deploy/twist_mimic.cc)
+add_library(mimicpool_deploy deploy/policy_spec.cc deploy/twist_mimic.cc deploy/reference_guard.cc
+  deploy/state_publisher.cc)
 target_link_libraries(mimicpool_deploy PUBLIC mimicpool_common mujoco_lib PRIVATE nlohmann_json::nlohmann_json mimicpool_warnings)
 
 # trainer/deploy: the deployment runtime (an exported student as a controller: TorchScript + MuJoCo's math,
@@ -19,7 +20,7 @@ target_include_directories(mimicpool_runtime SYSTEM PRIVATE ${TORCH_INCLUDE_DIRS
 # `serve` and `stream`: the runtime on MuJoCo behind Redis (hiredis, Debian libhiredis-dev).
 find_library(HIREDIS_LIBRARY hiredis REQUIRED)
 find_path(HIREDIS_INCLUDE_DIR hiredis/hiredis.h REQUIRED)
-add_library(mimicpool_serve deploy/serve.cc deploy/redis_link.cc deploy/bench_deploy.cc)
+add_library(mimicpool_serve deploy/serve.cc deploy/redis_link.cc deploy/reference_stream.cc deploy/bench_deploy.cc)
 target_include_directories(mimicpool_serve PRIVATE ${HIREDIS_INCLUDE_DIR})
 target_link_libraries(mimicpool_serve
   PUBLIC mimicpool_runtime mimicpool_tasks mimicpool_motion

@@ -1,5 +1,5 @@
 // Fuzz target: the teleoperation reference read from Redis 50 times a second (trainer/deploy/twist_mimic.h):
-// the flat-array reader and the mapping to a reference frame.
+// the flat-array reader and the mapping to a reference frame (TWIST's forms, or TWIST2's for odd-sized inputs).
 #include <cmath>
 #include <cstdint>
 
@@ -16,10 +16,9 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
         const std::vector<double> v = ParseMimicJson(text, "redis key action_mimic_g1");
         for (double x : v) fuzz::Expect(std::isfinite(x), "an accepted reference holds a non-finite value");
         ReferenceFrame f;
-        codec.ToFrame(v, "redis key action_mimic_g1", &f);
+        const MimicForm form = codec.ToFrame(v, size % 2 == 1, "redis key action_mimic_g1", &f);
         fuzz::Expect(f.q.size() == names.size(), "a decoded frame has another joint count");
-        fuzz::Expect(codec.FromFrame(f, true).size() == static_cast<size_t>(codec.full_size()),
-                     "a frame encodes to another size");
+        fuzz::Expect(codec.FromFrame(f, form).size() == v.size(), "a frame encodes to another size");
       },
       "redis key action_mimic_g1");
   return 0;

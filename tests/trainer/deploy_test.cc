@@ -153,6 +153,19 @@ TEST_F(Deploy, RuntimeFollowsTheLayoutWithProjectedGravityAndAnotherHistory) {
   ExpectRuntimeReproducesTrainer(task, pt, 60);
 }
 
+// TWIST's yaw rate (the root frame's z): the trainer's observation and the runtime's agree, and policy.json says so.
+TEST_F(Deploy, RuntimeFeedsTheRootFramesYawRateWhereThePolicyWasTrainedOnIt) {
+  const std::string pt = root_ + "/student_yaw_root.pt";
+  const std::shared_ptr<Task> task = ExportStudent(pt, {"observations.yaw_rate_frame=\"root\""});
+  ASSERT_EQ(ReadPolicySpec(root_ + "/student_yaw_root.json").yaw_rate_frame, "root");
+  ExpectRuntimeReproducesTrainer(task, pt, 100);
+  ExportStudent(root_ + "/student_yaw_world.pt");
+  EXPECT_EQ(ReadPolicySpec(root_ + "/student_yaw_world.json").yaw_rate_frame, "world");
+  EXPECT_NE(ErrorOf([&] { ExportStudent(root_ + "/bad.pt", {"observations.yaw_rate_frame=\"body\""}); })
+                .find("yaw_rate_frame: expected \"root\" (TWIST's: the root frame's z) or \"world\", got \"body\""),
+            std::string::npos);
+}
+
 TEST_F(Deploy, RuntimeRefusesTeachersDamagedModulesAndBadInputs) {
   const std::string pt = root_ + "/refuse.pt";
   ExportStudent(pt);
@@ -215,44 +228,6 @@ TEST(TwistMimic, ParsesFlatArraysAndNamesWhatIsWrong) {
   std::string many = "[0";
   for (int i = 0; i < 1100; ++i) many += ",0";
   EXPECT_NE(ErrorOf([&] { ParseMimicJson(many + "]", "k"); }).find("more than 1024"), std::string::npos);
-}
-
-TEST(TwistMimic, MapsTwistsTwentyFiveJointsAndTheFullFormToThePolicysJoints) {
-  const RobotConfig rc = LoadRobotConfig(kDefaultRobotConfig);
-  MimicCodec codec(rc.joint_names, rc.default_pose);
-  ReferenceFrame f;
-  f.root_height = 0.7;
-  f.rpy[0] = 0.1;
-  f.rpy[1] = -0.2;
-  f.rpy[2] = 3.0;
-  f.lin_vel_b[0] = 0.5;
-  f.yaw_rate = -0.3;
-  for (int j = 0; j < rc.num_joints(); ++j) f.q.push_back(0.01 * j);
-  const std::vector<double> twist = codec.FromFrame(f, false), full = codec.FromFrame(f, true);
-  ASSERT_EQ(twist.size(), 33u);
-  ASSERT_EQ(full.size(), 37u);
-  // TWIST's order: 12 legs, 3 waist, left shoulder pitch/roll/yaw, elbow, wrist roll, then the right arm.
-  EXPECT_DOUBLE_EQ(twist[8 + 19], f.q[19]);  // left_wrist_roll_joint
-  EXPECT_DOUBLE_EQ(twist[8 + 20], f.q[22]);  // right_shoulder_pitch_joint
-  ReferenceFrame back;
-  codec.ToFrame(twist, "k", &back);
-  for (int j = 0; j < rc.num_joints(); ++j) {
-    const bool sent = rc.joint_names[j].find("wrist_pitch") == std::string::npos &&
-                      rc.joint_names[j].find("wrist_yaw") == std::string::npos;
-    EXPECT_DOUBLE_EQ(back.q[j], sent ? f.q[j] : rc.default_pose[j]) << rc.joint_names[j];
-  }
-  EXPECT_DOUBLE_EQ(back.rpy[2], 3.0);
-  EXPECT_DOUBLE_EQ(back.yaw_rate, -0.3);
-  codec.ToFrame(full, "k", &back);
-  EXPECT_EQ(back.q, f.q);
-  EXPECT_NE(ErrorOf([&] {
-              codec.ToFrame(std::vector<double>(32, 0.0), "redis key action_mimic_g1", &back);
-            }).find("redis key action_mimic_g1: 32 values, expected 33 (TWIST's action_mimic_g1) or 37"),
-            std::string::npos);
-  std::vector<std::string> names = rc.joint_names;
-  names.erase(names.begin() + 3);
-  EXPECT_NE(ErrorOf([&] { MimicCodec(names, std::vector<double>(names.size(), 0.0)); }).find("'left_knee_joint'"),
-            std::string::npos);
 }
 
 TEST(RobotCompare, PrintsWhatDiffersAndRefusesOtherJoints) {

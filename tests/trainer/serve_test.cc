@@ -181,6 +181,194 @@ TEST_F(Serve, BadValuesAndAStoppedStreamGiveWarningsAndTheDefaultPoseNeverACrash
   EXPECT_NE(out.find("--redis 127.0.0.1:1: cannot connect"), std::string::npos) << out;
 }
 
+// 8 root values (height 0.75 m, level, at rest) and `joints` zeros: a standing frame in TWIST's layout.
+// `knee`: TWIST's joint 3 (the left knee), rad.
+std::string StandingFrame(int joints, double height = 0.75, double knee = 0) {
+  std::string v = "[" + std::to_string(height) + ",0,0,0,0,0,0,0";
+  for (int i = 0; i < joints; ++i) v += i == 3 ? "," + std::to_string(knee) : ",0";
+  return v + "]";
+}
+
+TEST_F(Serve, HoldsAnUnchangedValueAsAPoseReadsTwistsThirtyOneFloatsAndPublishesStateBodyG1) {
+  std::string out;
+  ASSERT_EQ(RunCommand(Cli() + " del action_mimic_g1 state_body_g1 && " + Cli() + " set action_mimic_g1 '" +
+                           StandingFrame(23) + "'",
+                       &out),
+            0)
+      << out;
+  // TWIST's publishers hold a pose by resending the same value: by default it is tracked for as long as it
+  // stands, never taken for a stopped stream.
+  const std::string summary = root_ + "/held.json";
+  ASSERT_EQ(RunCommand(Bin() + " serve --policy " + Student() + " --redis " + Redis() + " --duration 1.5 --summary " +
+                           summary + " 2>&1",
+                       &out),
+            0)
+      << out;
+  nlohmann::json s = Summary(summary);
+  EXPECT_EQ(s["frames_received"].get<int>(), 1) << out;
+  EXPECT_EQ(s["bad_frames"].get<int>(), 0) << out;
+  EXPECT_EQ(s["stream_stops"].get<int>(), 0) << out;
+  EXPECT_EQ(s["default_pose_steps"].get<int>(), 0) << out;
+  EXPECT_GT(s["hold_steps"].get<int>(), 50) << out;
+  // TWIST's state list, entry by entry against the state serve published in the same MSET.
+  ASSERT_EQ(RunCommand(Cli() + " --raw get state_body_g1", &out), 0);
+  const nlohmann::json body = nlohmann::json::parse(out);
+  ASSERT_EQ(RunCommand(Cli() + " --raw get state_mimicpool_g1", &out), 0);
+  const nlohmann::json state = nlohmann::json::parse(out);
+  const nlohmann::json spec = nlohmann::json::parse(ReadText(root_ + "/student/policy.json"));
+  const std::vector<std::string> names = spec["joint_names"];
+  const std::vector<double> def = spec["default_pose"];
+  const size_t nj = names.size();
+  ASSERT_EQ(body.size(), 5 + 3 * nj) << body;
+  for (int k = 0; k < 3; ++k) EXPECT_NEAR(body[k].get<double>(), 0.25 * state["ang_vel_b"][k].get<double>(), 1e-12);
+  EXPECT_NEAR(body[3].get<double>(), state["rpy"][0].get<double>(), 1e-12);
+  EXPECT_NEAR(body[4].get<double>(), state["rpy"][1].get<double>(), 1e-12);
+  for (size_t j = 0; j < nj; ++j) {
+    EXPECT_NEAR(body[5 + j].get<double>(), state["q"][j].get<double>() - def[j], 1e-12) << names[j];
+    const double qd = names[j].find("ankle") != std::string::npos ? 0.0 : 0.05 * state["qd"][j].get<double>();
+    EXPECT_NEAR(body[5 + nj + j].get<double>(), qd, 1e-12) << names[j];
+  }
+  // With an unchanged timeout, a value that stands longer is a stopped stream: the default pose.
+  ASSERT_EQ(RunCommand(Bin() + " serve --policy " + Student() + " --redis " + Redis() +
+                           " --duration 1.5 --unchanged-timeout 0.3 --summary " + summary + " 2>&1",
+                       &out),
+            0)
+      << out;
+  s = Summary(summary);
+  EXPECT_EQ(s["stream_stops"].get<int>(), 1) << out;
+  EXPECT_GT(s["default_pose_steps"].get<int>(), 30) << out;
+  EXPECT_NE(out.find("has not changed for"), std::string::npos) << out;
+}
+
+TEST_F(Serve, ReadsTwist2sBodyStreamWithItsTimeStampsHandsAndStartAndExitSignals) {
+  std::string out;
+  const std::string sfx = "unitree_g1_with_hands";
+  ASSERT_EQ(RunCommand(Cli() + " del action_body_" + sfx + " t_action motion_start_signal motion_exit_signal && " +
+                           Cli() + " set action_hand_left_" + sfx + " '[0.1,0.2,0.3,0.4,0.5,0.6,0.7]'",
+                       &out),
+            0)
+      << out;
+  // TWIST2's high level waits for the low level's start signal, sends 100 frames (2 s) and stops: its
+  // t_action stops with it, which serve takes for a stopped stream although the body value stays in Redis.
+  const std::string stream = Bin() + " stream --motions " + dataset_ + " --clip " + clip_ + " --redis " + Redis() +
+                             " --format twist2 --wait-start-signal --frames 100 > " + root_ + "/stream2.log 2>&1 &";
+  ASSERT_EQ(RunCommand(stream, &out), 0) << out;
+  const std::string summary = root_ + "/twist2.json";
+  ASSERT_EQ(RunCommand(Bin() + " serve --policy " + Student() + " --redis " + Redis() +
+                           " --wire twist2 --duration 4 --summary " + summary + " 2>&1",
+                       &out),
+            0)
+      << out;
+  const nlohmann::json s = Summary(summary);
+  EXPECT_GE(s["frames_received"].get<int>(), 80) << out;
+  EXPECT_LE(s["frames_received"].get<int>(), 100) << out;
+  EXPECT_EQ(s["bad_frames"].get<int>(), 0) << out;
+  EXPECT_EQ(s["refused_frames"].get<int>(), 0) << out;
+  EXPECT_GT(s["tracking_steps"].get<int>(), 70) << out;
+  EXPECT_EQ(s["stream_stops"].get<int>(), 1) << out;
+  EXPECT_GT(s["default_pose_steps"].get<int>(), 20) << out;
+  ASSERT_EQ(RunCommand(Cli() + " --raw get state_body_" + sfx, &out), 0);
+  EXPECT_EQ(nlohmann::json::parse(out).size(), 34u) << out;
+  ASSERT_EQ(RunCommand(Cli() + " --raw get state_hand_left_" + sfx, &out), 0);
+  EXPECT_EQ(nlohmann::json::parse(out), nlohmann::json::parse("[0.1,0.2,0.3,0.4,0.5,0.6,0.7]")) << out;
+  ASSERT_EQ(RunCommand(Cli() + " --raw get state_neck_" + sfx, &out), 0);
+  EXPECT_EQ(nlohmann::json::parse(out).size(), 2u) << out;
+  ASSERT_EQ(RunCommand(Cli() + " --raw get t_state", &out), 0);
+  EXPECT_GT(std::stod(out), 1.7e12) << out;
+  ASSERT_EQ(RunCommand(Cli() + " --raw mget motion_start_signal motion_exit_signal", &out), 0);
+  EXPECT_EQ(out, "0\n1\n") << out;
+  RunCommand("sleep 0.3", &out);
+  EXPECT_NE(ReadText(root_ + "/stream2.log").find("stream: 100 frames"), std::string::npos)
+      << ReadText(root_ + "/stream2.log");
+}
+
+TEST_F(Serve, RefusesFramesOutsideTheRobotsRangesOrJumpingAndKeepsTheLastGoodOne) {
+  std::string out;
+  std::string script = "until [ \"$(" + Cli() + " exists status_mimicpool_g1)\" = 1 ]; do sleep 0.05; done; ";
+  const auto set = [&](const std::string& v) { script += Cli() + " set action_mimic_g1 '" + v + "' >/dev/null; sleep 0.03; "; };
+  for (int i = 0; i < 15; ++i) set(StandingFrame(25, 0.75 + 0.0001 * i));
+  set(StandingFrame(25, 3.0));  // out of range
+  set(StandingFrame(25, 0.7514, 2.0));  // the left knee jumps by 2 rad
+  for (int i = 0; i < 15; ++i) set(StandingFrame(25, 0.76 + 0.0001 * i));
+  ASSERT_EQ(RunCommand(Cli() + " del action_mimic_g1 status_mimicpool_g1", &out), 0) << out;
+  const std::string writer = root_ + "/jumps.sh";
+  std::ofstream(writer) << script << "\n";
+  const std::string summary = root_ + "/jumps.json";
+  ASSERT_EQ(RunCommand("(bash " + writer + " &) ; " + Bin() + " serve --policy " + Student() + " --redis " + Redis() +
+                           " --duration 2.5 --summary " + summary + " 2>&1",
+                       &out),
+            0)
+      << out;
+  const nlohmann::json s = Summary(summary);
+  EXPECT_EQ(s["refused_frames"].get<int>(), 2) << out;
+  EXPECT_EQ(s["bad_frames"].get<int>(), 0) << out;
+  EXPECT_EQ(s["stream_stops"].get<int>(), 0) << out;
+  EXPECT_GE(s["frames_received"].get<int>(), 25) << out;
+  EXPECT_NE(out.find("root height 3.000 m is outside [0.20, 1.50] m (keeping the last good frame)"), std::string::npos)
+      << out;
+  EXPECT_NE(out.find("joint left_knee_joint jumps 2.000 rad"), std::string::npos) << out;
+}
+
+TEST_F(Serve, LogsIntoAServerWithAPasswordFromTheEnvironmentOrAFileAndNamesARefusal) {
+  std::string out;
+  const int port = port_ + 1;
+  const std::string cli = "redis-cli -p " + std::to_string(port) + " -a s3cret --no-auth-warning";
+  ASSERT_EQ(RunCommand("redis-server --port " + std::to_string(port) +
+                           " --bind 127.0.0.1 --save '' --appendonly no --daemonize yes --requirepass s3cret --dir " +
+                           root_ + " --pidfile " + root_ + "/redis2.pid --logfile " + root_ + "/redis2.log",
+                       &out),
+            0)
+      << out;
+  for (int i = 0; i < 100 && RunCommand(cli + " ping", &out) != 0; ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  const std::string serve = Bin() + " serve --policy " + Student() + " --redis 127.0.0.1:" + std::to_string(port) +
+                            " --duration 0.3";
+  EXPECT_EQ(RunCommand("MIMICPOOL_REDIS_PASSWORD=s3cret " + serve + " 2>&1", &out), 0) << out;
+  std::ofstream(root_ + "/auth") << "default s3cret\n";
+  EXPECT_EQ(RunCommand(serve + " --redis-auth-file " + root_ + "/auth 2>&1", &out), 0) << out;
+  EXPECT_NE(RunCommand("MIMICPOOL_REDIS_PASSWORD=wrong " + serve + " 2>&1", &out), 0);
+  EXPECT_NE(out.find(": the server refused the credentials from MIMICPOOL_REDIS_PASSWORD (WRONGPASS"),
+            std::string::npos)
+      << out;
+  EXPECT_NE(RunCommand("env -u REDISCLI_AUTH " + serve + " 2>&1", &out), 0);
+  EXPECT_NE(out.find("the server asks for a password (NOAUTH"), std::string::npos) << out;
+  EXPECT_NE(RunCommand(serve + " --redis-auth-file " + root_ + "/absent 2>&1", &out), 0);
+  EXPECT_NE(out.find(root_ + "/absent: cannot read the Redis credentials"), std::string::npos) << out;
+  // The publisher logs in the same way.
+  EXPECT_EQ(RunCommand("REDISCLI_AUTH=s3cret " + Bin() + " stream --motions " + dataset_ + " --clip " + clip_ +
+                           " --redis 127.0.0.1:" + std::to_string(port) + " --frames 2 2>&1",
+                       &out),
+            0)
+      << out;
+  RunCommand(cli + " shutdown nosave", &out);
+}
+
+TEST_F(Serve, StreamPublishesOneStepAhead) {
+  std::string out;
+  ASSERT_EQ(RunCommand(Cli() + " del action_mimic_g1 && " + Bin() + " stream --motions " + dataset_ + " --clip " +
+                           clip_ + " --redis " + Redis() + " --format full --frames 1",
+                       &out),
+            0)
+      << out;
+  ASSERT_EQ(RunCommand(Cli() + " --raw get action_mimic_g1", &out), 0);
+  const nlohmann::json sent = nlohmann::json::parse(out);
+  // The dataset's rows at 50 frames/s, read by a second reader (h5py): the first frame published is row 1.
+  ASSERT_EQ(RunCommand("/usr/bin/python3 -c \"import h5py, json; c = h5py.File('" + dataset_ + "')['clips']['" +
+                           clip_ + "']; print(json.dumps([c['joint_pos'][0].tolist(), c['joint_pos'][1].tolist()]))\"",
+                       &out),
+            0)
+      << out;
+  const nlohmann::json rows = nlohmann::json::parse(out);
+  ASSERT_EQ(sent.size(), 8 + rows[1].size());
+  double d0 = 0, d1 = 0;
+  for (size_t j = 0; j < rows[1].size(); ++j) {
+    d1 = std::max(d1, std::abs(sent[8 + j].get<double>() - rows[1][j].get<double>()));
+    d0 = std::max(d0, std::abs(sent[8 + j].get<double>() - rows[0][j].get<double>()));
+  }
+  EXPECT_LT(d1, 1e-6);  // the library's resampling at 50 frames/s rounds
+  EXPECT_GT(d0, 1e-4);  // frame 0 is another frame
+}
+
 TEST_F(Serve, RefusesATeacherAndARobotWithOtherJoints) {
   std::string out;
   EXPECT_NE(

@@ -16,8 +16,16 @@ void AddDeployCommands(CLI::App& app, CLI::App& bench, Commands& commands) {
   c->add_option("--policy", s->policy, "exported student policy.pt (policy.json beside it)")->required();
   c->add_option("--robot", s->robot_config, "robot config to run on instead of the trained one (sim2sim)");
   c->add_option("--redis", s->redis, "HOST:PORT of the Redis server the reference stream is written to");
-  c->add_option("--key", s->key_in, "Redis key of the reference (TWIST's 33 floats, or 8 + all joints)")
+  c->add_option("--redis-auth-file", s->redis_auth_file,
+                "file whose first line is the Redis PASSWORD or USER PASSWORD (else MIMICPOOL_REDIS_PASSWORD / "
+                "MIMICPOOL_REDIS_USER or REDISCLI_AUTH from the environment; never on the command line)");
+  c->add_option("--wire", s->wire,
+                "the stack served: twist (reads action_mimic_g1: 33, 31 or 8 + all joints; publishes "
+                "state_body_g1) or twist2 (reads action_body_<robot> (35) with t_action, hands and neck; "
+                "publishes state_body_<robot>, state_hand_*, state_neck_*, t_state, motion_start/exit_signal)")
       ->capture_default_str();
+  c->add_option("--key", s->key_in, "Redis key of the reference (default: the wire's)");
+  c->add_option("--twist2-robot", s->twist2_robot, "the suffix of TWIST2's keys")->capture_default_str();
   c->add_option("--publish-prefix", s->key_prefix,
                 "published keys: state_<prefix> (JSON), targets_<prefix> (joint targets, rad), status_<prefix>")
       ->capture_default_str();
@@ -25,10 +33,24 @@ void AddDeployCommands(CLI::App& app, CLI::App& bench, Commands& commands) {
   c->add_option("--clip", s->clip, "clip name (file mode)");
   c->add_flag("--no-realtime", *no_realtime, "step as fast as possible instead of every 20 ms");
   c->add_option("--duration", s->duration_s, "s to run (0: until Ctrl-C, or the clip's end)")->capture_default_str();
-  c->add_option("--hold", s->hold_s, "s a stopped stream's last frame is kept before the default pose")
+  c->add_option("--hold", s->hold_s,
+                "s without an acceptable frame (key missing, bad or refused values, server lost, or a TWIST2 "
+                "t_action that stopped) before the default pose")
+      ->capture_default_str();
+  c->add_option("--unchanged-timeout", s->unchanged_timeout_s,
+                "s an unchanged value stands as a held pose before the default pose (0: for as long as it stands, "
+                "as TWIST's publishers hold a pose by resending it)")
       ->capture_default_str();
   c->add_flag("--no-yaw-align", *no_align, "take the stream's yaw as the robot's (default: heading from frame 1)");
-  c->add_option("--trace", s->trace, "per-step CSV (status, joint and height error, policy time)");
+  c->add_option("--joint-margin", s->joint_margin, "rad a reference joint may lie outside the robot's range")
+      ->capture_default_str();
+  c->add_option("--max-joint-speed", s->max_joint_speed,
+                "rad/s a reference joint may move between two frames; a faster jump is refused (0: no check)")
+      ->capture_default_str();
+  c->add_option("--max-target-step", s->max_target_step,
+                "rad a joint target may change per control step (0: no bound)")
+      ->capture_default_str();
+  c->add_option("--trace", s->trace, "per-step CSV (status, joint and height error, policy and step time)");
   c->add_option("--summary", s->summary, "summary JSON");
   commands.push_back({c, [s, no_realtime, no_align] {
                         s->realtime = !*no_realtime;
@@ -37,15 +59,28 @@ void AddDeployCommands(CLI::App& app, CLI::App& bench, Commands& commands) {
                       }});
 
   auto st = std::make_shared<StreamOptions>();
-  c = app.add_subcommand("stream", "publish a clip to Redis every 20 ms in TWIST's format (its high-level server)");
+  auto all_joints = std::make_shared<bool>(false);
+  c = app.add_subcommand("stream",
+                         "publish a clip to Redis every 20 ms, one step ahead, as TWIST's or TWIST2's high level does");
   c->add_option("--motions", st->motions, "dataset (.h5)")->required();
   c->add_option("--clip", st->clip, "clip name")->required();
   c->add_option("--redis", st->redis, "HOST:PORT")->required();
-  c->add_option("--key", st->key, "Redis key")->capture_default_str();
-  c->add_flag("--all-joints", st->all_joints, "8 + all 29 joints instead of TWIST's 33 values");
+  c->add_option("--redis-auth-file", st->redis_auth_file, "Redis credentials (as serve's)");
+  c->add_option("--format", st->form,
+                "twist (33 values), twist-no-wrist-roll (31), twist2 (35, with t_action) or full (8 + all joints)")
+      ->capture_default_str();
+  c->add_option("--key", st->key, "Redis key (default: the format's)");
+  c->add_option("--twist2-robot", st->twist2_robot, "the suffix of TWIST2's keys")->capture_default_str();
+  c->add_flag("--all-joints", *all_joints, "the same as --format full");
   c->add_flag("--loop", st->loop, "start the clip again at its end (until Ctrl-C)");
+  c->add_option("--frames", st->frames, "publish at most this many frames (0: all)")->capture_default_str();
   c->add_option("--delay", st->start_delay_s, "s to wait before the first frame")->capture_default_str();
-  commands.push_back({c, [st] { return Stream(*st); }});
+  c->add_flag("--wait-start-signal", st->wait_start_signal,
+              "publish once motion_start_signal is 1, stop when motion_exit_signal is 1 (TWIST2's gating)");
+  commands.push_back({c, [st, all_joints] {
+                        if (*all_joints) st->form = "full";
+                        return Stream(*st);
+                      }});
 
   auto policy = std::make_shared<std::string>();
   auto steps = std::make_shared<int>(5000);

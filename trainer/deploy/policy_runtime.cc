@@ -144,7 +144,7 @@ void PolicyRuntime::WriteObservation(const Proprioception& p, const ReferenceFra
     ObsOut out{scratch_.data(), t.size};
     switch (term) {
       case Term::kNextReference:
-        PutReferenceFrame(ref, rpy[2], out);
+        PutReferenceFrame(ref, rpy[2], spec_.yaw_rate_frame == "root", out);
         break;
       case Term::kAngVel:
         for (double v : p.ang_vel_b) out.Put(v);
@@ -186,7 +186,7 @@ const std::vector<double>& PolicyRuntime::Act(const Proprioception& p, const Ref
   CheckFinite(ref.q, nj, "reference q");
   for (double v : {p.root_quat[0], p.root_quat[1], p.root_quat[2], p.root_quat[3], p.ang_vel_b[0], p.ang_vel_b[1],
                    p.ang_vel_b[2], ref.root_height, ref.rpy[0], ref.rpy[1], ref.rpy[2], ref.lin_vel_b[0],
-                   ref.lin_vel_b[1], ref.lin_vel_b[2], ref.yaw_rate})
+                   ref.lin_vel_b[1], ref.lin_vel_b[2], ref.yaw_rate_b, ref.yaw_rate_w})
     if (!std::isfinite(v)) throw Error("proprioception or reference root value is not finite");
   WriteObservation(p, ref);
   torch::NoGradGuard ng;

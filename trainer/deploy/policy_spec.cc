@@ -96,6 +96,11 @@ PolicySpec ParsePolicySpec(const std::string& text, const std::string& source) {
     if (s.action_base != "default" && s.action_base != "reference")
       throw Error(source + ": field 'action_base' must be \"default\" or \"reference\", got \"" + s.action_base + "\"");
   }
+  if (j.contains("yaw_rate_frame")) {
+    s.yaw_rate_frame = Text(j, "yaw_rate_frame", source);
+    if (s.yaw_rate_frame != "root" && s.yaw_rate_frame != "world")
+      throw Error(source + ": field 'yaw_rate_frame' must be \"root\" or \"world\", got \"" + s.yaw_rate_frame + "\"");
+  }
   if (j.contains("action_lead_s")) {
     s.action_lead_s = Number(j, "action_lead_s", source, false);
     if (s.action_lead_s < 0) throw Error(source + ": field 'action_lead_s' must be seconds >= 0");

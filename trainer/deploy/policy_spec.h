@@ -23,6 +23,9 @@ struct PolicySpec {
   // "default": q* = default_pose + action_scale * action; "reference": q* = the fed reference frame's joint
   // angles + action_scale * action (files of older exports have no field: "default").
   std::string action_base = "default";
+  // The reference yaw rate the policy was trained on: "root" (the root frame's z, TWIST's) or "world" (files
+  // of older exports have no field: "world").
+  std::string yaw_rate_frame = "world";
   double action_lead_s = 0;  // s: the reference frame of the action base is this much after the step's end
   double action_clip = 0;                    // actions are clipped to +-action_clip (policy units); 0 = no clip
   std::vector<std::string> fixed_joints;     // held at the default pose: their actions are zeroed

@@ -4,6 +4,9 @@
 
 #include <chrono>
 #include <cmath>
+#include <cstdlib>
+#include <fstream>
+#include <sstream>
 
 #include "envs/common/error.h"
 
@@ -19,9 +22,47 @@ timeval Timeval(double s) {
   return tv;
 }
 
+std::string Env(const char* name) {
+  const char* v = std::getenv(name);
+  return v ? v : "";
+}
+
 }  // namespace
 
-RedisLink::RedisLink(const std::string& address, double timeout_s) : address_(address), timeout_s_(timeout_s) {
+RedisAuth ReadRedisAuth(const std::string& auth_file) {
+  RedisAuth a;
+  if (!auth_file.empty()) {
+    std::ifstream in(auth_file);
+    std::string line;
+    if (!in || !std::getline(in, line))
+      throw Error(auth_file + ": cannot read the Redis credentials (expected a line 'PASSWORD' or 'USER PASSWORD')");
+    std::istringstream words(line);
+    std::string first, second, extra;
+    words >> first >> second >> extra;
+    if (first.empty() || !extra.empty())
+      throw Error(auth_file + ": line 1: expected 'PASSWORD' or 'USER PASSWORD'");
+    if (second.empty()) {
+      a.password = first;
+    } else {
+      a.user = first;
+      a.password = second;
+    }
+    a.source = auth_file;
+    return a;
+  }
+  if (!Env("MIMICPOOL_REDIS_PASSWORD").empty()) {
+    a.password = Env("MIMICPOOL_REDIS_PASSWORD");
+    a.user = Env("MIMICPOOL_REDIS_USER");
+    a.source = "MIMICPOOL_REDIS_PASSWORD";
+  } else if (!Env("REDISCLI_AUTH").empty()) {
+    a.password = Env("REDISCLI_AUTH");
+    a.source = "REDISCLI_AUTH";
+  }
+  return a;
+}
+
+RedisLink::RedisLink(const std::string& address, const RedisAuth& auth, double timeout_s)
+    : address_(address), auth_(auth), timeout_s_(timeout_s) {
   const size_t colon = address.rfind(':');
   host_ = address.substr(0, colon);
   if (colon != std::string::npos) {
@@ -33,7 +74,10 @@ RedisLink::RedisLink(const std::string& address, double timeout_s) : address_(ad
     port_ = static_cast<int>(p);
   }
   if (host_.empty()) throw Error("--redis " + address + ": expected HOST:PORT");
-  if (!Connected()) throw Error("--redis " + address + ": cannot connect (" + error_ + ")");
+  if (!Connected()) {
+    if (ctx_ == nullptr && error_.rfind("auth:", 0) == 0) throw Error("--redis " + address + ": " + error_.substr(6));
+    throw Error("--redis " + address + ": cannot connect (" + error_ + ")");
+  }
 }
 
 RedisLink::~RedisLink() {
@@ -57,7 +101,47 @@ bool RedisLink::Connected() {
     return false;
   }
   redisSetTimeout(ctx_, Timeval(timeout_s_));
+  if (!LogIn()) {
+    redisFree(ctx_);
+    ctx_ = nullptr;
+    return false;
+  }
   return true;
+}
+
+bool RedisLink::LogIn() {
+  std::vector<const char*> argv;
+  std::vector<size_t> lens;
+  const auto arg = [&](const std::string& s) {
+    argv.push_back(s.c_str());
+    lens.push_back(s.size());
+  };
+  const std::string auth = "AUTH", ping = "PING";
+  if (auth_.password.empty()) {
+    arg(ping);
+  } else {
+    arg(auth);
+    if (!auth_.user.empty()) arg(auth_.user);
+    arg(auth_.password);
+  }
+  redisReply* r =
+      static_cast<redisReply*>(redisCommandArgv(ctx_, static_cast<int>(argv.size()), argv.data(), lens.data()));
+  if (!r) {
+    error_ = ctx_->errstr;
+    return false;
+  }
+  bool ok = r->type != REDIS_REPLY_ERROR;
+  if (!ok) {
+    const std::string reply(r->str, r->len);
+    // "auth:" marks a refusal that retrying will not cure (the constructor reports it as such).
+    if (auth_.password.empty())
+      error_ = "auth: the server asks for a password (" + reply +
+               "): set MIMICPOOL_REDIS_PASSWORD (and MIMICPOOL_REDIS_USER) or give --redis-auth-file FILE";
+    else
+      error_ = "auth: the server refused the credentials from " + auth_.source + " (" + reply + ")";
+  }
+  freeReplyObject(r);
+  return ok;
 }
 
 std::optional<std::string> RedisLink::Get(const std::string& key) {
@@ -81,6 +165,37 @@ std::optional<std::string> RedisLink::Get(const std::string& key) {
     error_ = "GET " + key + ": the key does not hold a string";
   } else {
     error_.clear();
+  }
+  freeReplyObject(r);
+  return out;
+}
+
+std::vector<std::optional<std::string>> RedisLink::Get(const std::vector<std::string>& keys) {
+  std::vector<std::optional<std::string>> out(keys.size());
+  if (!Connected()) {
+    if (error_.empty()) error_ = "not connected";
+    return out;
+  }
+  std::vector<const char*> argv = {"MGET"};
+  std::vector<size_t> lens = {4};
+  for (const std::string& k : keys) {
+    argv.push_back(k.c_str());
+    lens.push_back(k.size());
+  }
+  redisReply* r =
+      static_cast<redisReply*>(redisCommandArgv(ctx_, static_cast<int>(argv.size()), argv.data(), lens.data()));
+  if (!r) {
+    error_ = ctx_->errstr;
+    return out;
+  }
+  error_.clear();
+  if (r->type == REDIS_REPLY_ERROR) {
+    error_ = std::string(r->str, r->len);
+  } else if (r->type == REDIS_REPLY_ARRAY && r->elements == keys.size()) {
+    for (size_t i = 0; i < keys.size(); ++i)
+      if (r->element[i]->type == REDIS_REPLY_STRING) out[i] = std::string(r->element[i]->str, r->element[i]->len);
+  } else {
+    error_ = "MGET: unexpected reply";
   }
   freeReplyObject(r);
   return out;

@@ -12,13 +12,14 @@ namespace mimicpool {
 namespace {
 
 // One reference frame as the policy sees it, relative to the robot's heading (reference_frame.h).
-void PutReferenceFrame(const ReferenceState& r, const TrackedState& s, bool key_points, ObsOut& out) {
+void PutReferenceFrame(const ReferenceState& r, const TrackedState& s, const ObservationConfig& o, bool key_points,
+                       ObsOut& out) {
   double rpy[3];
   quat::ToRollPitchYaw(r.root_quat, rpy);
-  // Yaw rate: the world z component of the angular velocity.
+  // Yaw rate: the z component of the angular velocity in the root frame (TWIST's) or in the world.
   double ang_w[3];
   mju_rotVecQuat(ang_w, r.ang_vel_b, r.root_quat);
-  PutReferenceRoot(r.root_pos[2], rpy, s.rpy[2], r.lin_vel_b, ang_w[2], out);
+  PutReferenceRoot(r.root_pos[2], rpy, s.rpy[2], r.lin_vel_b, o.root_yaw_rate ? r.ang_vel_b[2] : ang_w[2], out);
   for (double q : r.q) out.Put(q);
   if (key_points)
     for (double p : r.point_rel) out.Put(p);
@@ -28,7 +29,7 @@ void PutReferenceFrame(const ReferenceState& r, const TrackedState& s, bool key_
 void FutureReference(const ObsSource& src, ObsOut& out) {
   for (int step : src.cfg->obs.future_steps)
     PutReferenceFrame(src.reference(*src.time + step * src.cfg->robot.control_dt(), kRoot | kJoints | kPoints),
-                      *src.state, true, out);
+                      *src.state, src.cfg->obs, true, out);
 }
 // Where the reference's root will be relative to the robot's root, in the robot's heading frame (m, x y): the
 // drift in the world that the reference frames (velocities, heights, angles) cannot show and that H2O's
@@ -43,7 +44,8 @@ void FutureRootOffset(const ObsSource& src, ObsOut& out) {
   }
 }
 void NextReference(const ObsSource& src, ObsOut& out) {
-  PutReferenceFrame(src.reference(*src.time + src.cfg->robot.control_dt(), kRoot | kJoints), *src.state, false, out);
+  PutReferenceFrame(src.reference(*src.time + src.cfg->robot.control_dt(), kRoot | kJoints), *src.state, src.cfg->obs,
+                    false, out);
 }
 void BaseAngVel(const ObsSource& src, ObsOut& out) {
   for (double v : src.state->ang_vel_b) out.Put(v);

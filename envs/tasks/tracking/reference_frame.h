@@ -15,8 +15,12 @@ struct ReferenceFrame {
   double root_height = 0;           // m, world z of the root
   double rpy[3] = {0, 0, 0};        // rad, root roll, pitch, yaw (world)
   double lin_vel_b[3] = {0, 0, 0};  // m/s, root linear velocity in the reference's root frame
-  double yaw_rate = 0;              // rad/s, world z component of the root angular velocity
-  std::vector<double> q;            // rad, robot joint order
+  // rad/s, the z component of the root angular velocity in the root (body) frame: what TWIST's and TWIST2's
+  // streams carry (quat_rotate_inverse(root_quat, ang_vel_w).z), and the world z: they differ by about
+  // cos(roll) cos(pitch). A policy is trained on one of them (observations.yaw_rate_frame).
+  double yaw_rate_b = 0;
+  double yaw_rate_w = 0;
+  std::vector<double> q;  // rad, robot joint order
 };
 
 // From a root state (w-first quaternion, world-frame velocities), as the task derives it from a clip.
@@ -25,7 +29,10 @@ inline void ToReferenceFrame(const double root_pos[3], const double root_quat[4]
   f->root_height = root_pos[2];
   quat::ToRollPitchYaw(root_quat, f->rpy);
   quat::RotateInverse(root_quat, lin_vel_w, f->lin_vel_b);
-  f->yaw_rate = ang_vel_w[2];
+  double ang_vel_b[3];
+  quat::RotateInverse(root_quat, ang_vel_w, ang_vel_b);
+  f->yaw_rate_b = ang_vel_b[2];
+  f->yaw_rate_w = ang_vel_w[2];
   f->q = q;
 }
 
@@ -44,9 +51,10 @@ inline void PutReferenceRoot(double root_height, const double rpy[3], double rob
 }
 constexpr int kReferenceRootDim = 8;
 
-// The student's next reference frame: the root part, then the joints.
-inline void PutReferenceFrame(const ReferenceFrame& f, double robot_yaw, ObsOut& out) {
-  PutReferenceRoot(f.root_height, f.rpy, robot_yaw, f.lin_vel_b, f.yaw_rate, out);
+// The student's next reference frame: the root part, then the joints. `root_yaw_rate`: the policy was
+// trained on the root-frame yaw rate (observations.yaw_rate_frame = "root"), else on the world z.
+inline void PutReferenceFrame(const ReferenceFrame& f, double robot_yaw, bool root_yaw_rate, ObsOut& out) {
+  PutReferenceRoot(f.root_height, f.rpy, robot_yaw, f.lin_vel_b, root_yaw_rate ? f.yaw_rate_b : f.yaw_rate_w, out);
   for (double q : f.q) out.Put(q);
 }
 

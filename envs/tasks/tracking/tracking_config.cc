@@ -65,6 +65,11 @@ TrackingConfig ParseTrackingConfig(const Config& config) {
   if (c.obs.history < 0) throw Error(o.Where("history") + ": expected >= 0");
   c.obs.projected_gravity = o.GetBool("projected_gravity", c.obs.projected_gravity);
   c.obs.root_offset = o.GetBool("root_offset", c.obs.root_offset);
+  const std::string yaw_frame = o.GetString("yaw_rate_frame", c.obs.root_yaw_rate ? "root" : "world");
+  if (yaw_frame != "root" && yaw_frame != "world")
+    throw Error(o.Where("yaw_rate_frame") + ": expected \"root\" (TWIST's: the root frame's z) or \"world\", got \"" +
+                yaw_frame + "\"");
+  c.obs.root_yaw_rate = yaw_frame == "root";
   c.obs.noise = o.GetBool("noise", c.obs.noise);
   c.obs.ang_vel_scale = o.GetDouble("ang_vel_scale", c.obs.ang_vel_scale);
   c.obs.joint_vel_scale = o.GetDouble("joint_vel_scale", c.obs.joint_vel_scale);

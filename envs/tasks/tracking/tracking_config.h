@@ -22,6 +22,9 @@ struct ObservationConfig {
   // Teacher: the future reference roots' x y relative to the robot's root (priv_root_offset). TWIST's
   // observation leaves the drift in the world out.
   bool root_offset = false;
+  // The reference yaw rate fed: the z of the root's angular velocity in the root frame (TWIST's and
+  // TWIST2's wire and training, `yaw_rate_frame = "root"`) or in the world ("world").
+  bool root_yaw_rate = false;
   bool noise = true;               // student sensor noise on (eval turns it off unless --dr on)
   double ang_vel_scale = 0.25, joint_vel_scale = 0.05;
   // Student sensor noise (uniform +- value, in the units before scaling).

@@ -44,6 +44,7 @@ std::string TrackingTask::DeploymentJson(const std::string& group) const {
                 "at the start of an episode every history slot holds the first frame"
           : "none";
   j["future_steps"] = c.obs.future_steps;
+  j["yaw_rate_frame"] = c.obs.root_yaw_rate ? "root" : "world";
   j["key_points"] = c.robot.key_points;
   return j.dump();
 }
