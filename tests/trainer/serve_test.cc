@@ -111,6 +111,47 @@ TEST_F(Serve, FileModeScoresTheClipAsEvalDoes) {
   EXPECT_NE(ReadText(root_ + "/file.csv").find("step,time_s,status"), std::string::npos);
 }
 
+// A student with residual actions (the quick-start's: targets = the reference's joints + scaled action): the
+// servos get the runtime's targets, so the file mode scores the clip as eval does here too.
+TEST_F(Serve, FileModeOfAResidualStudentScoresTheClipAsEvalDoes) {
+  std::string out;
+  const std::string data = "'motion.datasets=[\"" + dataset_ + "\"]' ppo.num_envs=8 ppo.steps_per_env=8";
+  const std::string residual = " 'task.action_base=\"reference\"' ";
+  ASSERT_EQ(RunCommand(Bin() + " train --config " + ResolveDataPath("tests/testdata/teacher_smoke.toml") +
+                           " --runs-root " + root_ + " --run rteacher run.iterations=1" + residual + data,
+                       &out),
+            0)
+      << out;
+  ASSERT_EQ(RunCommand(Bin() + " distill --teacher " + root_ + "/rteacher --config " +
+                           ResolveDataPath("tests/testdata/student_smoke.toml") + " --method rlkl --runs-root " +
+                           root_ + " --run residual run.iterations=1" + residual + data,
+                       &out),
+            0)
+      << out;
+  ASSERT_EQ(RunCommand(Bin() + " export " + root_ + "/residual", &out), 0) << out;
+  const std::string pt = root_ + "/residual/policy.pt";
+  ASSERT_EQ(nlohmann::json::parse(ReadText(root_ + "/residual/policy.json"))["action_base"], "reference");
+  ASSERT_EQ(RunCommand(Bin() + " eval --policy " + pt + " --motions " + dataset_ + " --out " + root_ + "/reval", &out),
+            0)
+      << out;
+  // A clip that moves the arms away from the default pose (the first, a stand, would hide a wrong base).
+  std::istringstream csv(ReadText(root_ + "/reval/eval.csv"));
+  std::string row;
+  while (std::getline(csv, row) && row.rfind("arm_raise_both", 0) != 0) {
+  }
+  const std::vector<std::string> e = Split(row);
+  ASSERT_GE(e.size(), 10u);
+  ASSERT_EQ(RunCommand(Bin() + " serve --policy " + pt + " --motions " + dataset_ + " --clip " + e[0] +
+                           " --no-realtime --summary " + root_ + "/rfile.json",
+                       &out),
+            0)
+      << out;
+  const nlohmann::json s = Summary(root_ + "/rfile.json");
+  EXPECT_EQ(s["success"].get<bool>(), e[4] == "1") << row;
+  const double eval_mpjpe = std::stod(e[9]);
+  EXPECT_NEAR(s["e_mpjpe_mm"].get<double>(), eval_mpjpe, 0.02 * eval_mpjpe + 0.5) << row;
+}
+
 TEST_F(Serve, TracksAStreamAsTheFileModeDoesAndPublishesTheState) {
   std::string out;
   const std::string summary = root_ + "/redis.json";
@@ -346,15 +387,16 @@ TEST_F(Serve, LogsIntoAServerWithAPasswordFromTheEnvironmentOrAFileAndNamesARefu
 TEST_F(Serve, StreamPublishesOneStepAhead) {
   std::string out;
   ASSERT_EQ(RunCommand(Cli() + " del action_mimic_g1 && " + Bin() + " stream --motions " + dataset_ + " --clip " +
-                           clip_ + " --redis " + Redis() + " --format full --frames 1",
+                           clip_ + " --redis " + Redis() + " --format full --frames 25",
                        &out),
             0)
       << out;
   ASSERT_EQ(RunCommand(Cli() + " --raw get action_mimic_g1", &out), 0);
   const nlohmann::json sent = nlohmann::json::parse(out);
-  // The dataset's rows at 50 frames/s, read by a second reader (h5py): the first frame published is row 1.
+  // The dataset's rows at 50 frames/s, read by a second reader (h5py): the 25th frame published (k = 24) is
+  // row 25, the frame of (k + 1) x 20 ms.
   ASSERT_EQ(RunCommand("/usr/bin/python3 -c \"import h5py, json; c = h5py.File('" + dataset_ + "')['clips']['" +
-                           clip_ + "']; print(json.dumps([c['joint_pos'][0].tolist(), c['joint_pos'][1].tolist()]))\"",
+                           clip_ + "']; print(json.dumps([c['joint_pos'][24].tolist(), c['joint_pos'][25].tolist()]))\"",
                        &out),
             0)
       << out;
@@ -366,7 +408,7 @@ TEST_F(Serve, StreamPublishesOneStepAhead) {
     d0 = std::max(d0, std::abs(sent[8 + j].get<double>() - rows[0][j].get<double>()));
   }
   EXPECT_LT(d1, 1e-6);  // the library's resampling at 50 frames/s rounds
-  EXPECT_GT(d0, 1e-4);  // frame 0 is another frame
+  EXPECT_GT(d0, 1e-4);  // row 24 is another frame
 }
 
 TEST_F(Serve, RefusesATeacherAndARobotWithOtherJoints) {
