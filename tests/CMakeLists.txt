@@ -99,6 +99,10 @@ endforeach()
 add_test(NAME Onnx.ExportMatchesTorchScript
          COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/trainer/onnx_test.py $<TARGET_FILE:mimicpool> ${CMAKE_SOURCE_DIR})
 
+# Other stacks' motion files (scripts/import_motion.py): GMR's pickle, mjlab's npz. Debian python3-numpy, -h5py.
+add_test(NAME ImportMotion.GmrPickleAndMjlabNpz
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/motion_data/import_motion_test.py $<TARGET_FILE:mimicpool> ${CMAKE_SOURCE_DIR})
+
 # Fault injection: a full disk (LD_PRELOAD shim), damaged and mismatched checkpoints.
 add_library(mimicpool_enospc_shim SHARED fault/enospc_shim.c)
 target_link_libraries(mimicpool_enospc_shim PRIVATE ${CMAKE_DL_LIBS})

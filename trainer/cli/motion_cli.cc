@@ -39,7 +39,12 @@ struct ImportArgs {
 };
 
 int RunImport(const ImportArgs& a) {
-  if (a.format != "g1csv") throw Error("--format: only 'g1csv' is supported, got '" + a.format + "'");
+  if (a.format == "gmr-pkl" || a.format == "mjlab-npz")
+    throw Error("--format " + a.format + ": GMR's pickles and mjlab's npz files are read by /usr/bin/python3 " +
+                "scripts/import_motion.py --format " + a.format + " IN... --out D.h5 (numpy's formats)");
+  if (a.format != "g1csv")
+    throw Error("--format: expected g1csv (or gmr-pkl / mjlab-npz through scripts/import_motion.py), got '" + a.format +
+                "'");
   if (!(a.fps > 0)) throw Error("--fps: the frame rate of the CSV files is required (e.g. --fps 30)");
   auto robot = a.robot.Load();
   const std::vector<std::string> files = ExpandInputs(a.inputs, ".csv");
