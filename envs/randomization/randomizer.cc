@@ -43,6 +43,9 @@ DrConfig ParseDrConfig(const ConfigSection& s) {
   c.gravity = ParseTerm(s, "gravity", c.gravity);
   c.torque_noise = ParseTerm(s, "torque_noise", c.torque_noise);
   c.control_delay = ParseTerm(s, "control_delay", c.control_delay);
+  c.foot_geometry = ParseTerm(s, "foot_geometry", c.foot_geometry);
+  if (c.foot_geometry.enabled && !(c.foot_geometry.low > 0 && c.foot_geometry.low <= c.foot_geometry.high))
+    throw Error(s.Where("foot_geometry") + ": range: expected radii 0 < low <= high (m)");
   c.push_interval = ParseTerm(s, "push_interval", c.push_interval);
   c.push_max_velocity = s.Sub("push_interval").GetDouble("max_velocity", c.push_max_velocity);
   c.hand_push_interval = ParseTerm(s, "hand_push_interval", c.hand_push_interval);
@@ -88,6 +91,26 @@ Randomizer::Randomizer(const DrConfig& config, const Robot& robot) : config_(con
         "domain_randomization.hand_bodies names a body to push");
   for (int g = 0; g < m->ngeom; ++g)
     if (m->geom_contype[g] || m->geom_conaffinity[g]) friction_geoms_.push_back(g);
+  if (!config.foot_geometry.enabled) return;
+  // The variants: the feet's colliding geoms (the box), and the disabled ones named after them.
+  for (int g : robot.foot_geoms()) {
+    foot_variant_geoms_[0].push_back(g);
+    foot_sole_z_[0].push_back(0);
+    const char* name = mj_id2name(m, mjOBJ_GEOM, g);
+    for (int v = 1; v <= 2; ++v)
+      for (int k = 0;; ++k) {
+        const std::string n = std::string(name ? name : "") + (v == 1 ? "_capsule_" : "_sphere_") + std::to_string(k);
+        const int h = mj_name2id(m, mjOBJ_GEOM, n.c_str());
+        if (h < 0) break;
+        foot_variant_geoms_[v].push_back(h);
+        foot_sole_z_[v].push_back(m->geom_pos[3 * h + 2] - m->geom_size[3 * h]);
+        friction_geoms_.push_back(h);
+      }
+  }
+  if (foot_variant_geoms_[1].empty() || foot_variant_geoms_[2].empty())
+    throw Error(
+        "domain_randomization.foot_geometry: the robot's feet carry no capsule or no sphere variant (disabled "
+        "geoms named <foot geom>_capsule_N and <foot geom>_sphere_N in the MJCF)");
 }
 
 DrSample Randomizer::Sample(std::mt19937_64& rng, double share) const {
@@ -119,6 +142,11 @@ DrSample Randomizer::Sample(std::mt19937_64& rng, double share) const {
     if (config_.kp.enabled) s.kp_scale[j] = Shrink(kp, 1.0, share);
     if (config_.kd.enabled) s.kd_scale[j] = Shrink(kd, 1.0, share);
     if (config_.motor_strength.enabled) s.strength[j] = Shrink(st, 1.0, share);
+  }
+  // Added after the others and drawn only when on, so that the streams of configs without it stay as they were.
+  if (config_.foot_geometry.enabled) {
+    s.foot_variant = std::uniform_int_distribution<int>(0, 2)(rng);
+    s.foot_radius = Draw(config_.foot_geometry, rng);
   }
   return s;
 }
@@ -158,9 +186,25 @@ void Randomizer::Apply(const DrSample& s, mjModel* model, PdGains* gains) const 
     model->body_ipos[3 * root + k] = nominal->body_ipos[3 * root + k] + s.base_com[k];
     model->opt.gravity[k] = nominal->opt.gravity[k] + s.gravity[k];
   }
+  if (!config_.foot_geometry.enabled) return;
+  // One variant collides (with the box's contact filter), the others are switched off; a capsule's or
+  // sphere's radius moves its centre so that its lowest point stays on the box's sole.
+  const int on_type = nominal->geom_contype[foot_variant_geoms_[0][0]],
+            on_affinity = nominal->geom_conaffinity[foot_variant_geoms_[0][0]];
+  for (int v = 0; v < 3; ++v)
+    for (size_t i = 0; i < foot_variant_geoms_[v].size(); ++i) {
+      const int g = foot_variant_geoms_[v][i];
+      model->geom_contype[g] = v == s.foot_variant ? on_type : 0;
+      model->geom_conaffinity[g] = v == s.foot_variant ? on_affinity : 0;
+      if (v == 0 || v != s.foot_variant) continue;
+      model->geom_size[3 * g] = s.foot_radius;
+      model->geom_pos[3 * g + 2] = foot_sole_z_[v][i] + s.foot_radius;
+      // The bounding sphere: a capsule's half-length (size[1]) plus its radius, a sphere's radius.
+      model->geom_rbound[g] = s.foot_radius + (v == 1 ? nominal->geom_size[3 * g + 1] : 0.0);
+    }
 }
 
-void SerializeDrSample(StateArchive& ar, DrSample& s) {
+void SerializeDrSample(StateArchive& ar, DrSample& s, bool foot_geometry) {
   ar.Value(s.friction);
   ar.Value(s.base_mass);
   ar.Value(s.link_mass);
@@ -170,6 +214,10 @@ void SerializeDrSample(StateArchive& ar, DrSample& s) {
   ar.Vector(s.kd_scale);
   ar.Vector(s.strength);
   ar.Value(s.delay_substeps);
+  if (foot_geometry) {
+    ar.Value(s.foot_variant);
+    ar.Value(s.foot_radius);
+  }
 }
 
 void SerializePushState(StateArchive& ar, PushState& p) {

@@ -30,6 +30,11 @@ struct DrConfig {
   RangeTerm gravity{false, -0.1, 0.1};         // m/s^2 added to each gravity component
   RangeTerm torque_noise{false, 0.0, 0.1};     // high: fraction of the torque limit, uniform +-, per step
   RangeTerm control_delay{false, 0.02, 0.06};  // s, per env, rounded to substeps
+  // The feet's contact geometry, per episode: the modelled box, or the capsules or the spheres the MJCF
+  // also carries on each foot (disabled there: geoms named <foot geom>_capsule_N / _sphere_N), drawn with
+  // equal odds; `range` is their radius (m), drawn per episode, the sole kept at the box's. Other G1 models
+  // touch the floor through capsules (mjlab) or small spheres (Unitree's). Not observed; `scale` leaves it.
+  RangeTerm foot_geometry{false, 0.005, 0.02};
   // Base pushes: a velocity change of up to `max` m/s (x, y), every [interval.low, interval.high] s.
   RangeTerm push_interval{false, 4.0, 5.0};
   double push_max_velocity = 0.5;
@@ -51,12 +56,12 @@ struct DrConfig {
   // Every term off (evaluation without randomisation).
   void DisableAll() {
     for (RangeTerm* t : {&friction, &base_mass, &link_mass, &base_com, &kp, &kd, &motor_strength, &gravity,
-                         &torque_noise, &control_delay, &push_interval, &hand_push_interval})
+                         &torque_noise, &control_delay, &push_interval, &hand_push_interval, &foot_geometry})
       t->enabled = false;
   }
   bool ModifiesModel() const {
     return friction.enabled || base_mass.enabled || link_mass.enabled || base_com.enabled || gravity.enabled ||
-           motor_strength.enabled || kd.enabled;
+           motor_strength.enabled || kd.enabled || foot_geometry.enabled;
   }
 };
 
@@ -69,6 +74,8 @@ struct DrSample {
   double gravity[3] = {0, 0, 0};
   std::vector<double> kp_scale, kd_scale, strength;  // per joint
   int delay_substeps = 0;
+  int foot_variant = 0;      // 0 box, 1 capsules, 2 spheres (foot_geometry)
+  double foot_radius = 0;    // m, of the capsules or spheres
 };
 
 // Observed DR parameters (privileged): friction, base mass, link mass, CoM (3), gravity (3), delay (s),
@@ -86,8 +93,9 @@ struct PushState {
 };
 
 class StateArchive;
-// Exact resume of a sample and a push state (a loaded sample is re-applied with Randomizer::Apply).
-void SerializeDrSample(StateArchive& ar, DrSample& s);
+// Exact resume of a sample and a push state (a loaded sample is re-applied with Randomizer::Apply). The foot
+// geometry is kept only where its term is on (`foot_geometry`), so earlier checkpoints still load.
+void SerializeDrSample(StateArchive& ar, DrSample& s, bool foot_geometry = false);
 void SerializePushState(StateArchive& ar, PushState& p);
 
 class Randomizer {
@@ -119,6 +127,10 @@ class Randomizer {
   DrConfig config_;
   const Robot& robot_;
   std::vector<int> hand_bodies_, friction_geoms_;
+  // Per foot variant (box, capsules, spheres): its geoms on both feet; the sole height of each (m, geom frame
+  // of the foot body: the nominal pos z minus the nominal radius) for the radius draw.
+  std::vector<int> foot_variant_geoms_[3];
+  std::vector<double> foot_sole_z_[3];
 };
 
 }  // namespace mimicpool

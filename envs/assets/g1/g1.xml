@@ -16,6 +16,10 @@
       <default class="visual"><geom group="2" density="0" contype="0" conaffinity="0" material="light"/></default>
       <default class="collision"><geom group="3" density="0" contype="2" conaffinity="1" condim="1" rgba=".2 .6 .2 .3"/>
         <default class="foot"><geom type="box" condim="3" friction="1 0.005 0.0001"/></default>
+        <!-- Other feet's contact geometry, switched off here: domain_randomization.foot_geometry turns on one
+             set per episode (three capsules along the sole, narrower than the box, as mjlab's G1; or four small
+             spheres at its corners, as Unitree's), each on the box's sole plane (z -0.035 in the ankle frame). -->
+        <default class="foot_variant"><geom contype="0" conaffinity="0" condim="3" friction="1 0.005 0.0001"/></default>
       </default>
     </default>
   </default>
@@ -60,6 +64,13 @@
                   <joint name="left_ankle_roll_joint" axis="1 0 0" range="-0.2618 0.2618" armature="0.00721945"/>
                   <geom class="visual" type="box" size="0.093 0.036 0.01" pos="0.039 0 -0.025" material="dark"/>
                   <geom name="left_foot_collision" class="foot" size="0.093 0.036 0.01" pos="0.039 0 -0.025"/>
+                  <geom name="left_foot_collision_capsule_0" class="foot_variant" type="capsule" size="0.01" fromto="-0.044 -0.018 -0.025 0.122 -0.018 -0.025"/>
+                  <geom name="left_foot_collision_capsule_1" class="foot_variant" type="capsule" size="0.01" fromto="-0.044 0 -0.025 0.122 0 -0.025"/>
+                  <geom name="left_foot_collision_capsule_2" class="foot_variant" type="capsule" size="0.01" fromto="-0.044 0.018 -0.025 0.122 0.018 -0.025"/>
+                  <geom name="left_foot_collision_sphere_0" class="foot_variant" type="sphere" size="0.005" pos="-0.049 -0.031 -0.03"/>
+                  <geom name="left_foot_collision_sphere_1" class="foot_variant" type="sphere" size="0.005" pos="-0.049 0.031 -0.03"/>
+                  <geom name="left_foot_collision_sphere_2" class="foot_variant" type="sphere" size="0.005" pos="0.127 -0.031 -0.03"/>
+                  <geom name="left_foot_collision_sphere_3" class="foot_variant" type="sphere" size="0.005" pos="0.127 0.031 -0.03"/>
                   <site name="left_foot" pos="0.039 0 -0.035"/>
                 </body>
               </body>
@@ -93,6 +104,13 @@
                   <joint name="right_ankle_roll_joint" axis="1 0 0" range="-0.2618 0.2618" armature="0.00721945"/>
                   <geom class="visual" type="box" size="0.093 0.036 0.01" pos="0.039 0 -0.025" material="dark"/>
                   <geom name="right_foot_collision" class="foot" size="0.093 0.036 0.01" pos="0.039 0 -0.025"/>
+                  <geom name="right_foot_collision_capsule_0" class="foot_variant" type="capsule" size="0.01" fromto="-0.044 -0.018 -0.025 0.122 -0.018 -0.025"/>
+                  <geom name="right_foot_collision_capsule_1" class="foot_variant" type="capsule" size="0.01" fromto="-0.044 0 -0.025 0.122 0 -0.025"/>
+                  <geom name="right_foot_collision_capsule_2" class="foot_variant" type="capsule" size="0.01" fromto="-0.044 0.018 -0.025 0.122 0.018 -0.025"/>
+                  <geom name="right_foot_collision_sphere_0" class="foot_variant" type="sphere" size="0.005" pos="-0.049 -0.031 -0.03"/>
+                  <geom name="right_foot_collision_sphere_1" class="foot_variant" type="sphere" size="0.005" pos="-0.049 0.031 -0.03"/>
+                  <geom name="right_foot_collision_sphere_2" class="foot_variant" type="sphere" size="0.005" pos="0.127 -0.031 -0.03"/>
+                  <geom name="right_foot_collision_sphere_3" class="foot_variant" type="sphere" size="0.005" pos="0.127 0.031 -0.03"/>
                   <site name="right_foot" pos="0.039 0 -0.035"/>
                 </body>
               </body>

@@ -26,7 +26,7 @@ void TrackingEnv::SerializeState(StateArchive& ar) {
   ar.Vector(state_.qd);
   SerializePushState(ar, pushes_);
   ar.Value(physics_resets_);
-  SerializeDrSample(ar, dr_);  // re-applied on load
+  SerializeDrSample(ar, dr_, cfg_.dr.foot_geometry.enabled);  // re-applied on load
 }
 
 std::string TrackingEnv::SaveState() const {
