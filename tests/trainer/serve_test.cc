@@ -82,6 +82,21 @@ class Serve : public ::testing::Test {
   static std::string Cli() { return "redis-cli -p " + std::to_string(port_); }
   static std::string Redis() { return "127.0.0.1:" + std::to_string(port_); }
   static nlohmann::json Summary(const std::string& path) { return nlohmann::json::parse(ReadText(path)); }
+  // Runs serve on the stream with `serve_args` while a shell writer runs `writes` (redis-cli commands), started
+  // once serve publishes (its status key) so that serve sees every value; returns serve's summary.
+  static nlohmann::json ServeWhileWriting(const std::string& name, const std::string& writes,
+                                          const std::string& serve_args, std::string* out) {
+    EXPECT_EQ(RunCommand(Cli() + " del action_mimic_g1 status_mimicpool_g1", out), 0) << *out;
+    const std::string writer = root_ + "/" + name + ".sh", summary = root_ + "/" + name + ".json";
+    std::ofstream(writer) << "until [ \"$(" + Cli() + " exists status_mimicpool_g1)\" = 1 ]; do sleep 0.05; done; "
+                          << writes << "\n";
+    EXPECT_EQ(RunCommand("(bash " + writer + " &) ; " + Bin() + " serve --policy " + Student() + " --redis " +
+                             Redis() + " " + serve_args + " --summary " + summary + " 2>&1",
+                         out),
+              0)
+        << *out;
+    return Summary(summary);
+  }
   static std::string root_, dataset_, clip_, eval_row_;
   static int port_;
 };
@@ -193,23 +208,12 @@ TEST_F(Serve, BadValuesAndAStoppedStreamGiveWarningsAndTheDefaultPoseNeverACrash
   std::string nan = good;
   nan.replace(1, 4, "NaN");
   // Good frames (each differs, as a live stream does), then three bad ones, then silence.
-  // The writer starts once serve publishes (its status key), so that serve sees every value.
-  std::string script =
-      "until [ \"$(" + Cli() + " exists status_mimicpool_g1)\" = 1 ]; do sleep 0.05; done; for i in $(seq 1 20); do " +
-      Cli() + " set action_mimic_g1 \"" + good.substr(0, 5) + "$i" + good.substr(5) +
-      "\" >/dev/null; sleep 0.02; done; " + Cli() + " set action_mimic_g1 '[1,2' >/dev/null; sleep 0.05; " + Cli() +
-      " set action_mimic_g1 '[0.7,0,0]' >/dev/null; sleep 0.05; " + Cli() + " set action_mimic_g1 '" + nan +
-      "' >/dev/null";
-  ASSERT_EQ(RunCommand(Cli() + " del action_mimic_g1 status_mimicpool_g1", &out), 0) << out;
-  const std::string writer = root_ + "/writer.sh";
-  std::ofstream(writer) << script << "\n";
-  const std::string summary = root_ + "/bad.json";
-  ASSERT_EQ(RunCommand("(bash " + writer + " &) ; " + Bin() + " serve --policy " + Student() + " --redis " + Redis() +
-                           " --duration 2.5 --hold 0.3 --summary " + summary + " 2>&1",
-                       &out),
-            0)
-      << out;
-  const nlohmann::json s = Summary(summary);
+  const std::string writes = "for i in $(seq 1 20); do " + Cli() + " set action_mimic_g1 \"" + good.substr(0, 5) +
+                             "$i" + good.substr(5) + "\" >/dev/null; sleep 0.02; done; " + Cli() +
+                             " set action_mimic_g1 '[1,2' >/dev/null; sleep 0.05; " + Cli() +
+                             " set action_mimic_g1 '[0.7,0,0]' >/dev/null; sleep 0.05; " + Cli() +
+                             " set action_mimic_g1 '" + nan + "' >/dev/null";
+  const nlohmann::json s = ServeWhileWriting("bad", writes, "--duration 2.5 --hold 0.3", &out);
   EXPECT_EQ(s["bad_frames"].get<int>(), 3) << out;
   EXPECT_GE(s["stream_stops"].get<int>(), 1) << out;
   EXPECT_GT(s["default_pose_steps"].get<int>(), 20) << out;
@@ -325,29 +329,22 @@ TEST_F(Serve, ReadsTwist2sBodyStreamWithItsTimeStampsHandsAndStartAndExitSignals
 
 TEST_F(Serve, RefusesFramesOutsideTheRobotsRangesOrJumpingAndKeepsTheLastGoodOne) {
   std::string out;
-  std::string script = "until [ \"$(" + Cli() + " exists status_mimicpool_g1)\" = 1 ]; do sleep 0.05; done; ";
-  const auto set = [&](const std::string& v) { script += Cli() + " set action_mimic_g1 '" + v + "' >/dev/null; sleep 0.03; "; };
+  std::string writes;
+  const auto set = [&](const std::string& v) { writes += Cli() + " set action_mimic_g1 '" + v + "' >/dev/null; sleep 0.03; "; };
   for (int i = 0; i < 15; ++i) set(StandingFrame(25, 0.75 + 0.0001 * i));
-  set(StandingFrame(25, 3.0));  // out of range
-  set(StandingFrame(25, 0.7514, 2.0));  // the left knee jumps by 2 rad
+  set(StandingFrame(25, 0.7514, 2.0));  // the left knee jumps by 2 rad in one frame (40-50 ms; 10 rad/s: 0.2 s)
+  set(StandingFrame(25, 0.7515));
+  set(StandingFrame(25, 3.0));          // out of range
   for (int i = 0; i < 15; ++i) set(StandingFrame(25, 0.76 + 0.0001 * i));
-  ASSERT_EQ(RunCommand(Cli() + " del action_mimic_g1 status_mimicpool_g1", &out), 0) << out;
-  const std::string writer = root_ + "/jumps.sh";
-  std::ofstream(writer) << script << "\n";
-  const std::string summary = root_ + "/jumps.json";
-  ASSERT_EQ(RunCommand("(bash " + writer + " &) ; " + Bin() + " serve --policy " + Student() + " --redis " + Redis() +
-                           " --duration 2.5 --summary " + summary + " 2>&1",
-                       &out),
-            0)
-      << out;
-  const nlohmann::json s = Summary(summary);
+  const nlohmann::json s = ServeWhileWriting("jumps", writes, "--duration 2.5 --max-joint-speed 10", &out);
   EXPECT_EQ(s["refused_frames"].get<int>(), 2) << out;
   EXPECT_EQ(s["bad_frames"].get<int>(), 0) << out;
   EXPECT_EQ(s["stream_stops"].get<int>(), 0) << out;
-  EXPECT_GE(s["frames_received"].get<int>(), 25) << out;
+  EXPECT_GE(s["frames_received"].get<int>(), 26) << out;
   EXPECT_NE(out.find("root height 3.000 m is outside [0.20, 1.50] m (keeping the last good frame)"), std::string::npos)
       << out;
-  EXPECT_NE(out.find("joint left_knee_joint jumps 2.000 rad"), std::string::npos) << out;
+  EXPECT_NE(out.find("joint left_knee_joint jumps 2.000 rad in"), std::string::npos) << out;
+  EXPECT_NE(out.find("(more than 10.0 rad/s)"), std::string::npos) << out;
 }
 
 TEST_F(Serve, LogsIntoAServerWithAPasswordFromTheEnvironmentOrAFileAndNamesARefusal) {

@@ -109,28 +109,29 @@ bool RedisLink::Connected() {
   return true;
 }
 
-bool RedisLink::LogIn() {
+redisReply* RedisLink::Command(const std::vector<std::string>& args) {
   std::vector<const char*> argv;
   std::vector<size_t> lens;
-  const auto arg = [&](const std::string& s) {
-    argv.push_back(s.c_str());
-    lens.push_back(s.size());
-  };
-  const std::string auth = "AUTH", ping = "PING";
-  if (auth_.password.empty()) {
-    arg(ping);
-  } else {
-    arg(auth);
-    if (!auth_.user.empty()) arg(auth_.user);
-    arg(auth_.password);
+  for (const std::string& a : args) {
+    argv.push_back(a.c_str());
+    lens.push_back(a.size());
   }
   redisReply* r =
       static_cast<redisReply*>(redisCommandArgv(ctx_, static_cast<int>(argv.size()), argv.data(), lens.data()));
-  if (!r) {
-    error_ = ctx_->errstr;
-    return false;
+  if (!r) error_ = ctx_->errstr;
+  return r;
+}
+
+bool RedisLink::LogIn() {
+  std::vector<std::string> args = {"PING"};
+  if (!auth_.password.empty()) {
+    args = {"AUTH"};
+    if (!auth_.user.empty()) args.push_back(auth_.user);
+    args.push_back(auth_.password);
   }
-  bool ok = r->type != REDIS_REPLY_ERROR;
+  redisReply* r = Command(args);
+  if (!r) return false;
+  const bool ok = r->type != REDIS_REPLY_ERROR;
   if (!ok) {
     const std::string reply(r->str, r->len);
     // "auth:" marks a refusal that retrying will not cure (the constructor reports it as such).
@@ -144,31 +145,7 @@ bool RedisLink::LogIn() {
   return ok;
 }
 
-std::optional<std::string> RedisLink::Get(const std::string& key) {
-  if (!Connected()) {
-    if (error_.empty()) error_ = "not connected";
-    return std::nullopt;
-  }
-  const char* argv[2] = {"GET", key.c_str()};
-  const size_t lens[2] = {3, key.size()};
-  redisReply* r = static_cast<redisReply*>(redisCommandArgv(ctx_, 2, argv, lens));
-  if (!r) {
-    error_ = ctx_->errstr;
-    return std::nullopt;
-  }
-  std::optional<std::string> out;
-  if (r->type == REDIS_REPLY_STRING) {
-    out = std::string(r->str, r->len);
-  } else if (r->type == REDIS_REPLY_ERROR) {
-    error_ = std::string(r->str, r->len);
-  } else if (r->type != REDIS_REPLY_NIL) {
-    error_ = "GET " + key + ": the key does not hold a string";
-  } else {
-    error_.clear();
-  }
-  freeReplyObject(r);
-  return out;
-}
+std::optional<std::string> RedisLink::Get(const std::string& key) { return Get(std::vector<std::string>{key})[0]; }
 
 std::vector<std::optional<std::string>> RedisLink::Get(const std::vector<std::string>& keys) {
   std::vector<std::optional<std::string>> out(keys.size());
@@ -176,18 +153,10 @@ std::vector<std::optional<std::string>> RedisLink::Get(const std::vector<std::st
     if (error_.empty()) error_ = "not connected";
     return out;
   }
-  std::vector<const char*> argv = {"MGET"};
-  std::vector<size_t> lens = {4};
-  for (const std::string& k : keys) {
-    argv.push_back(k.c_str());
-    lens.push_back(k.size());
-  }
-  redisReply* r =
-      static_cast<redisReply*>(redisCommandArgv(ctx_, static_cast<int>(argv.size()), argv.data(), lens.data()));
-  if (!r) {
-    error_ = ctx_->errstr;
-    return out;
-  }
+  std::vector<std::string> args = {"MGET"};
+  args.insert(args.end(), keys.begin(), keys.end());
+  redisReply* r = Command(args);
+  if (!r) return out;
   error_.clear();
   if (r->type == REDIS_REPLY_ERROR) {
     error_ = std::string(r->str, r->len);
@@ -203,20 +172,13 @@ std::vector<std::optional<std::string>> RedisLink::Get(const std::vector<std::st
 
 bool RedisLink::Set(const std::vector<std::pair<std::string, std::string>>& pairs) {
   if (!Connected()) return false;
-  std::vector<const char*> argv = {"MSET"};
-  std::vector<size_t> lens = {4};
+  std::vector<std::string> args = {"MSET"};
   for (const auto& [k, v] : pairs) {
-    argv.push_back(k.c_str());
-    lens.push_back(k.size());
-    argv.push_back(v.c_str());
-    lens.push_back(v.size());
+    args.push_back(k);
+    args.push_back(v);
   }
-  redisReply* r =
-      static_cast<redisReply*>(redisCommandArgv(ctx_, static_cast<int>(argv.size()), argv.data(), lens.data()));
-  if (!r) {
-    error_ = ctx_->errstr;
-    return false;
-  }
+  redisReply* r = Command(args);
+  if (!r) return false;
   const bool ok = r->type != REDIS_REPLY_ERROR;
   if (!ok) error_ = std::string(r->str, r->len);
   freeReplyObject(r);

@@ -10,6 +10,7 @@
 #include <vector>
 
 struct redisContext;
+struct redisReply;
 
 namespace mimicpool {
 
@@ -33,8 +34,8 @@ class RedisLink {
   RedisLink(const RedisLink&) = delete;
   RedisLink& operator=(const RedisLink&) = delete;
 
-  // GET; nullopt when the key is missing or the server cannot be reached (then `error()` says why; it is
-  // empty for a missing key).
+  // GET; nullopt when the key is missing, holds no string, or the server cannot be reached (then `error()` says
+  // why; it is empty for a missing key).
   std::optional<std::string> Get(const std::string& key);
   // MGET in one round trip: per key its string, or nullopt (missing, or every one on a failure: see `error()`).
   std::vector<std::optional<std::string>> Get(const std::vector<std::string>& keys);
@@ -46,6 +47,7 @@ class RedisLink {
  private:
   bool Connected();  // reconnects (at most once a second) after a failure
   bool LogIn();      // AUTH (or a PING that shows none is needed); false with `error_` set
+  redisReply* Command(const std::vector<std::string>& args);  // null with `error_` set on a lost connection
   std::string host_, address_, error_;
   int port_ = 6379;
   RedisAuth auth_;

@@ -9,17 +9,6 @@
 
 namespace mimicpool {
 
-const char* const kTwistMimicJointNames[kTwistMimicJoints] = {
-    "left_hip_pitch_joint",      "left_hip_roll_joint",      "left_hip_yaw_joint",
-    "left_knee_joint",           "left_ankle_pitch_joint",   "left_ankle_roll_joint",
-    "right_hip_pitch_joint",     "right_hip_roll_joint",     "right_hip_yaw_joint",
-    "right_knee_joint",          "right_ankle_pitch_joint",  "right_ankle_roll_joint",
-    "waist_yaw_joint",           "waist_roll_joint",         "waist_pitch_joint",
-    "left_shoulder_pitch_joint", "left_shoulder_roll_joint", "left_shoulder_yaw_joint",
-    "left_elbow_joint",          "left_wrist_roll_joint",    "right_shoulder_pitch_joint",
-    "right_shoulder_roll_joint", "right_shoulder_yaw_joint", "right_elbow_joint",
-    "right_wrist_roll_joint"};
-
 const char* const kG1BodyJointNames[kG1BodyJoints] = {
     "left_hip_pitch_joint",       "left_hip_roll_joint",       "left_hip_yaw_joint",
     "left_knee_joint",            "left_ankle_pitch_joint",    "left_ankle_roll_joint",
@@ -31,6 +20,16 @@ const char* const kG1BodyJointNames[kG1BodyJoints] = {
     "left_wrist_yaw_joint",       "right_shoulder_pitch_joint", "right_shoulder_roll_joint",
     "right_shoulder_yaw_joint",   "right_elbow_joint",         "right_wrist_roll_joint",
     "right_wrist_pitch_joint",    "right_wrist_yaw_joint"};
+
+const std::vector<std::string>& TwistMimicJointNames() {
+  static const std::vector<std::string> names = [] {
+    std::vector<std::string> v;
+    for (const char* n : kG1BodyJointNames)
+      if (!std::strstr(n, "wrist_pitch") && !std::strstr(n, "wrist_yaw")) v.push_back(n);
+    return v;
+  }();
+  return names;
+}
 
 std::vector<double> ParseMimicJson(const std::string& text, const std::string& source) {
   // A hand-written reader of one flat array: bounded work per byte, no recursion, no allocation beyond the
@@ -116,10 +115,10 @@ int IndexOf(const std::vector<std::string>& names, const char* name) {
 
 MimicCodec::MimicCodec(const std::vector<std::string>& joint_names, const std::vector<double>& default_pose)
     : default_pose_(default_pose) {
-  for (const char* name : kTwistMimicJointNames) {
-    const int i = IndexOf(joint_names, name);
+  for (const std::string& name : TwistMimicJointNames()) {
+    const int i = IndexOf(joint_names, name.c_str());
     if (i < 0)
-      throw Error(std::string("the policy has no joint '") + name +
+      throw Error("the policy has no joint '" + name +
                   "', which TWIST's reference stream sends: it is not a G1 29-DoF policy");
     twist_to_policy_.push_back(i);
   }

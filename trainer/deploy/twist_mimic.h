@@ -25,10 +25,10 @@ namespace mimicpool {
 constexpr int kMimicRootDim = 8;
 constexpr int kTwistMimicJoints = 25;
 constexpr int kG1BodyJoints = 29;
-// The G1 joints TWIST sends, in its order.
-extern const char* const kTwistMimicJointNames[kTwistMimicJoints];
 // The G1's 29 body joints in Unitree's order (TWIST2's body stream).
 extern const char* const kG1BodyJointNames[kG1BodyJoints];
+// The G1 joints TWIST sends, in its order: the 29 without the wrist pitch and yaw.
+const std::vector<std::string>& TwistMimicJointNames();
 
 enum class MimicForm { kTwist, kTwistNoWristRoll, kTwist2, kFull };
 const char* MimicFormName(MimicForm form);
