@@ -312,8 +312,16 @@ TEST_F(Serve, ReadsTwist2sBodyStreamWithItsTimeStampsHandsAndStartAndExitSignals
   EXPECT_GT(s["tracking_steps"].get<int>(), 70) << out;
   EXPECT_EQ(s["stream_stops"].get<int>(), 1) << out;
   EXPECT_GT(s["default_pose_steps"].get<int>(), 20) << out;
+  // TWIST2's state list, entry by entry against the state serve published in the same MSET.
   ASSERT_EQ(RunCommand(Cli() + " --raw get state_body_" + sfx, &out), 0);
-  EXPECT_EQ(nlohmann::json::parse(out).size(), 34u) << out;
+  const nlohmann::json body = nlohmann::json::parse(out);
+  ASSERT_EQ(body.size(), 34u) << out;
+  ASSERT_EQ(RunCommand(Cli() + " --raw get state_mimicpool_g1", &out), 0);
+  const nlohmann::json state = nlohmann::json::parse(out);
+  for (int k = 0; k < 3; ++k) EXPECT_NEAR(body[k].get<double>(), state["ang_vel_b"][k].get<double>(), 1e-12);
+  EXPECT_NEAR(body[3].get<double>(), state["rpy"][0].get<double>(), 1e-12);
+  EXPECT_NEAR(body[4].get<double>(), state["rpy"][1].get<double>(), 1e-12);
+  for (int j = 0; j < 29; ++j) EXPECT_NEAR(body[5 + j].get<double>(), state["q"][j].get<double>(), 1e-12) << j;
   ASSERT_EQ(RunCommand(Cli() + " --raw get state_hand_left_" + sfx, &out), 0);
   EXPECT_EQ(nlohmann::json::parse(out), nlohmann::json::parse("[0.1,0.2,0.3,0.4,0.5,0.6,0.7]")) << out;
   ASSERT_EQ(RunCommand(Cli() + " --raw get state_neck_" + sfx, &out), 0);
