@@ -146,6 +146,15 @@ TEST_F(Distill, BadArgumentsGiveClearErrors) {
   // A teacher trained on other observations than the student's task gives it.
   EXPECT_EQ(RunCommand(Distil("rl", "bad2", " 'observations.future_steps=[1,2]'"), &out), 1);
   EXPECT_NE(out.find("use the teacher's [observations] settings"), std::string::npos) << out;
+  // The same sizes, another meaning: future frames of another spacing, the yaw rate in another frame.
+  EXPECT_EQ(RunCommand(Distil("rl", "bad4", " 'observations.future_steps=[1,5,21]'"), &out), 1);
+  EXPECT_NE(out.find("observations with future_steps = [1,5,20], the student's config gives [1,5,21]"),
+            std::string::npos)
+      << out;
+  EXPECT_EQ(RunCommand(Distil("rl", "bad5", " 'observations.yaw_rate_frame=\"root\"'"), &out), 1);
+  EXPECT_NE(out.find("observations with yaw_rate_frame = \"world\", the student's config gives \"root\""),
+            std::string::npos)
+      << out;
   // A student whose actions mean other joint targets than the teacher's (residual on the reference).
   EXPECT_EQ(RunCommand(Distil("rl", "bad3", " 'task.action_base=\"reference\"'"), &out), 1);
   EXPECT_NE(out.find("joint targets q* = default_pose"), std::string::npos) << out;

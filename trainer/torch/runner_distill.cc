@@ -1,6 +1,7 @@
 // Distillation (TWIST's student): the frozen teacher, its labels of every rollout state, and the loss that
 // pulls the student towards it (RL + KL, or DAgger's regression).
 #include <cmath>
+#include <nlohmann/json.hpp>
 
 #include "envs/common/error.h"
 #include "trainer/torch/runner.h"
@@ -32,6 +33,18 @@ std::unique_ptr<Distillation> LoadDistillation(const DistillConfig& dc, const Ta
     throw Error("distill: the teacher in " + dc.teacher + " reads " + std::to_string(teacher_dim) + " '" + group +
                 "' observations, the student's task gives " + std::to_string(student_dim) +
                 " (use the teacher's [observations] settings in the student config)");
+  // Equal sizes are not enough: the settings that change what a value means (the reference yaw rate's
+  // frame, which future frames are fed) must be the teacher's too.
+  const nlohmann::json tj = nlohmann::json::parse(teacher.task->DeploymentJson(group)),
+                       sj = nlohmann::json::parse(student.DeploymentJson(group));
+  for (const char* key : {"yaw_rate_frame", "future_steps", "observation"})
+    if (tj.value(key, nlohmann::json()) != sj.value(key, nlohmann::json()))
+      throw Error("distill: the teacher in " + dc.teacher + " reads its '" + group + "' observations with " + key +
+                  (std::string(key) == "observation" ? " terms of another layout"
+                                                     : " = " + tj.value(key, nlohmann::json()).dump()) +
+                  ", the student's config gives " +
+                  (std::string(key) == "observation" ? "its own" : sj.value(key, nlohmann::json()).dump()) +
+                  " (use the teacher's [observations] settings in the student config)");
   if (teacher.task->spec().action_dim != student.spec().action_dim)
     throw Error("distill: the teacher in " + dc.teacher + " acts on " +
                 std::to_string(teacher.task->spec().action_dim) + " joints, the student's robot has " +
