@@ -78,7 +78,10 @@ def _robot_joints(config_path):
 
 
 def _matrix(value, path, field, columns=None, frames=None):
-    a = np.asarray(value)
+    try:
+        a = np.asarray(value)
+    except (TypeError, ValueError) as e:
+        raise MotionFileError(f"{path}: {field}: not an array ({e})")
     if a.dtype.kind not in "fiu":
         raise MotionFileError(f"{path}: {field}: expected numbers, got {a.dtype}")
     a = a.astype(np.float64)
@@ -99,7 +102,10 @@ def _fps(value, path, override):
         return override
     if value is None:
         raise MotionFileError(f"{path}: fps: missing (give --fps F)")
-    f = float(np.asarray(value).reshape(-1)[0])
+    try:
+        f = float(np.asarray(value, dtype=np.float64).reshape(-1)[0])
+    except (TypeError, ValueError, IndexError):
+        raise MotionFileError(f"{path}: fps: expected a number, got {value!r:.60}")
     if not np.isfinite(f) or f <= 0:
         raise MotionFileError(f"{path}: fps: expected a rate > 0, got {f}")
     return f
@@ -229,6 +235,8 @@ def main(argv=None):
     ap.add_argument("--test", action="append", default=[], help="file-name glob of test clips (repeatable)")
     ap.add_argument("--fps", type=float, default=0, help="frames per second when the files do not say")
     a = ap.parse_args(argv)
+    if a.fps < 0 or not np.isfinite(a.fps):
+        ap.error(f"--fps: expected a rate > 0 (or 0: the files' own), got {a.fps}")
     joints = _robot_joints(a.robot)
     robot = tomllib.loads(Path(a.robot).read_text()).get("robot", {}).get("name", "g1")
     reader, extensions = READERS[a.format]
@@ -239,8 +247,10 @@ def main(argv=None):
             root_pos, quat, dof, fps = reader(str(path), joints, a.fps)
             if root_pos.shape[0] < 2:
                 raise MotionFileError(f"{path}: {root_pos.shape[0]} frame(s): a clip needs at least 2")
-        except MotionFileError as e:
-            print(f"import_motion: {e}", file=sys.stderr)
+        except (MotionFileError, ValueError, TypeError, IndexError, KeyError) as e:
+            # MotionFileError names the file and field; anything else a malformed file raises still names the file.
+            print(f"import_motion: {e}" if isinstance(e, MotionFileError) else
+                  f"import_motion: {path}: cannot be imported ({type(e).__name__}: {e})", file=sys.stderr)
             failed += 1
             continue
         name, k = path.stem.replace("/", "_"), 2

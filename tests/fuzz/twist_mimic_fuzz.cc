@@ -9,7 +9,7 @@
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   using namespace mimicpool;
   const std::string text(reinterpret_cast<const char*>(data), size);
-  static const std::vector<std::string>& names = TwistMimicJointNames();
+  static const std::vector<std::string> names(kG1BodyJointNames, kG1BodyJointNames + kG1BodyJoints);
   static const MimicCodec codec(names, std::vector<double>(names.size(), 0.0));
   fuzz::ExpectCleanError(
       [&] {

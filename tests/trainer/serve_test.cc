@@ -283,6 +283,15 @@ TEST_F(Serve, HoldsAnUnchangedValueAsAPoseReadsTwistsThirtyOneFloatsAndPublishes
   EXPECT_EQ(s["stream_stops"].get<int>(), 1) << out;
   EXPECT_GT(s["default_pose_steps"].get<int>(), 30) << out;
   EXPECT_NE(out.find("has not changed for"), std::string::npos) << out;
+  // A held pose whose key goes away for longer than --hold, then comes back with the same value: the default
+  // pose meanwhile, then the pose again (a returning value is a new first frame, whether or not it changed).
+  const std::string set = Cli() + " set action_mimic_g1 '" + StandingFrame(23) + "' >/dev/null; ";
+  s = ServeWhileWriting("back", set + "sleep 0.5; " + Cli() + " del action_mimic_g1 >/dev/null; sleep 0.8; " + set,
+                        "--duration 2.5 --hold 0.3", &out);
+  EXPECT_EQ(s["frames_received"].get<int>(), 2) << out;
+  EXPECT_EQ(s["stream_stops"].get<int>(), 1) << out;
+  ASSERT_EQ(RunCommand(Cli() + " --raw get status_mimicpool_g1", &out), 0);
+  EXPECT_EQ(out, "holding\n") << out;
 }
 
 TEST_F(Serve, ReadsTwist2sBodyStreamWithItsTimeStampsHandsAndStartAndExitSignals) {

@@ -122,6 +122,12 @@ TEST(TwistWire, EveryFormMapsItsJointsAndRoundTrips) {
             std::string::npos);
   EXPECT_NE(ErrorOf([] { ParseMimicForm("twist3", "stream --format"); }).find("'twist3' is not a stream form"),
             std::string::npos);
+  // A policy of TWIST's 25 joints in another order: its full form would be read as TWIST's 33.
+  std::vector<std::string> twist25 = TwistMimicJointNames();
+  std::swap(twist25[0], twist25[6]);
+  EXPECT_NE(ErrorOf([&] { MimicCodec(twist25, std::vector<double>(25, 0.0)); })
+                .find("the policy's 25 joints give its full reference form as many values as one of TWIST's"),
+            std::string::npos);
   std::vector<std::string> names = rc.joint_names;
   names.erase(names.begin() + 3);
   EXPECT_NE(ErrorOf([&] { MimicCodec(names, std::vector<double>(names.size(), 0.0)); }).find("'left_knee_joint'"),

@@ -48,7 +48,8 @@ const char* ReferenceStream::Next(double now_s, double robot_yaw, ReferenceFrame
     } else if (last_raw_ok_ && have_ref_ && stamp.empty()) {
       // The same value again: a held pose, for as long as the unchanged timeout allows.
       if (s_.unchanged_timeout_s <= 0 || now_s - last_change_s_ <= s_.unchanged_timeout_s) {
-        last_live_s_ = now_s;
+        // Still the current reference: the next frame's jump is measured from now, not from when it was sent.
+        last_live_s_ = last_accept_s_ = now_s;
       } else {
         warn->Warn("stream stopped", "the reference has not changed for " + std::to_string(now_s - last_change_s_) +
                                          " s (--unchanged-timeout): bringing the robot to the default pose");
@@ -60,8 +61,7 @@ const char* ReferenceStream::Next(double now_s, double robot_yaw, ReferenceFrame
   if (have_ref_ && now_s - last_live_s_ > s_.hold_s) {
     warn->Warn("stream stopped", "no new frame for " + std::to_string(now_s - last_live_s_) +
                                      " s: bringing the robot to the default pose until the stream resumes");
-    have_ref_ = false;
-    realign_ = true;
+    Realign();  // the value standing when the stream comes back (the same held pose, say) is a new frame
   }
   if (have_ref_) {
     *ref = last_good_;

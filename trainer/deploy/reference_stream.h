@@ -36,7 +36,14 @@ class ReferenceStream {
   // track (the newest good one, or the default pose) and returns the status: "tracking", "holding" or
   // "default_pose".
   const char* Next(double now_s, double robot_yaw, ReferenceFrame* ref, Warnings* warn);
-  void Realign() { realign_ = true; }  // after a physics reset: measure the heading anew
+  // After a physics reset or a stopped stream: the reference is dropped, and the value in Redis, changed or
+  // not, is read as a new first frame (its heading measured anew against the robot's).
+  void Realign() {
+    realign_ = true;
+    have_ref_ = false;
+    last_raw_.clear();
+    last_stamp_.clear();
+  }
   // TWIST2's hand (7 + 7) and neck (2) commands as last received (empty: none yet).
   const std::vector<double>& hand_left() const { return hand_[0]; }
   const std::vector<double>& hand_right() const { return hand_[1]; }

@@ -106,16 +106,26 @@ StreamSettings StreamSettingsFor(const ServeOptions& o, const Robot& robot) {
   return st;
 }
 
-// The loop's own time per control step (reading the reference, the policy, the physics, publishing), ms.
+// The loop's own time per control step (reading the reference, the policy, the physics, publishing), in
+// 0.01 ms bins up to 200 ms (a day at 50 Hz costs no more memory than a minute).
 struct StepTimes {
-  std::vector<float> ms;
-  long overruns = 0;  // steps that ended after their deadline (real time only)
-  double Percentile(double p) const {
-    if (ms.empty()) return 0;
-    std::vector<float> v = ms;
-    const size_t k = std::min(v.size() - 1, static_cast<size_t>(p / 100 * (v.size() - 1) + 0.5));
-    std::nth_element(v.begin(), v.begin() + k, v.end());
-    return v[k];
+  static constexpr double kBinMs = 0.01;
+  std::vector<long> bins = std::vector<long>(20001, 0);  // the last: 200 ms and more
+  long count = 0, overruns = 0;  // overruns: steps that ended after their deadline (real time only)
+  double max_ms = 0;
+  void Add(double ms) {
+    ++bins[std::min<size_t>(bins.size() - 1, static_cast<size_t>(ms / kBinMs))];
+    ++count;
+    max_ms = std::max(max_ms, ms);
+  }
+  double Percentile(double p) const {  // the upper edge of the bin that holds it (ms)
+    if (count == 0) return 0;
+    if (p >= 100) return max_ms;
+    const long rank = static_cast<long>(std::ceil(p / 100 * count));
+    long seen = 0;
+    for (size_t b = 0; b < bins.size(); ++b)
+      if ((seen += bins[b]) >= rank) return std::min(max_ms, (b + 1) * kBinMs);
+    return max_ms;
   }
 };
 
@@ -323,7 +333,7 @@ int Serve(const ServeOptions& o) {
       if (!redis->Set(publisher->Step(ps))) warn.Warn("redis", "publishing the state: " + redis->error());
     }
     const double step_ms = 1e3 * Seconds(Clock::now() - step_start);
-    times.ms.push_back(static_cast<float>(step_ms));
+    times.Add(step_ms);
     if (!trace.empty()) {
       char line[200];
       std::snprintf(line, sizeof line, "%ld,%.3f,%s,%.5f,%.5f,%.4f,%.4f\n", k + 1, t + dt, status, je / nj, he,

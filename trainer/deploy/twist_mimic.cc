@@ -122,6 +122,11 @@ MimicCodec::MimicCodec(const std::vector<std::string>& joint_names, const std::v
                   "', which TWIST's reference stream sends: it is not a G1 29-DoF policy");
     twist_to_policy_.push_back(i);
   }
+  // A policy of 25 or 23 joints would send its full form with as many values as TWIST's: told apart by count,
+  // it would be read in TWIST's order.
+  if (Size(MimicForm::kFull) == Size(MimicForm::kTwist) || Size(MimicForm::kFull) == Size(MimicForm::kTwistNoWristRoll))
+    throw Error("the policy's " + std::to_string(joint_names.size()) +
+                " joints give its full reference form as many values as one of TWIST's: not a G1 29-DoF policy");
   for (const char* name : kG1BodyJointNames) g1_to_policy_.push_back(IndexOf(joint_names, name));
   if (std::find(g1_to_policy_.begin(), g1_to_policy_.end(), -1) != g1_to_policy_.end()) g1_to_policy_.clear();
 }

@@ -413,7 +413,7 @@ class AmoEnv : public TaskEnv {
     ar.Value(book_.episode_return);
     ar.Vector(book_.terms);
     SerializePushState(ar, pushes_);
-    SerializeDrSample(ar, dr_);
+    SerializeDrSample(ar, dr_, cfg_.dr.foot_geometry.enabled);
     ar.Value(physics_resets_);
   }
   static RobotSimOptions Options(const AmoTaskConfig& c) {

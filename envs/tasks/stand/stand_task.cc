@@ -188,7 +188,7 @@ class StandEnv : public TaskEnv {
     ar.Vector(action_);
     ar.Vector(prev_action_);
     SerializePushState(ar, pushes_);
-    SerializeDrSample(ar, dr_);
+    SerializeDrSample(ar, dr_, cfg_.dr.foot_geometry.enabled);
     ar.Value(physics_resets_);
   }
   static RobotSimOptions Options(const StandConfig& c) {
