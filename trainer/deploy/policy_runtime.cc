@@ -11,6 +11,7 @@
 #include "envs/common/checksum.h"
 #include "envs/common/error.h"
 #include "envs/common/files.h"
+#include "envs/common/threads.h"
 #include "envs/mujoco/quat.h"
 
 namespace fs = std::filesystem;
@@ -101,7 +102,11 @@ std::unique_ptr<PolicyRuntime> PolicyRuntime::Load(const std::string& policy_pt,
   r->fixed_.assign(nj, 0);
   for (const std::string& name : s.fixed_joints)
     r->fixed_[std::find(s.joint_names.begin(), s.joint_names.end(), name) - s.joint_names.begin()] = 1;
+  // A control step is one small forward pass: more threads only wait on each other, and OpenBLAS's spinning
+  // workers starve the loop when other processes hold the cores (17 ms per step instead of 0.15 beside a training
+  // run, docs/benchmarks.md): LibTorch and OpenBLAS get `threads` (1 by default) whatever -j says.
   at::set_num_threads(std::max(1, threads));
+  SetBlasThreads(std::max(1, threads));
   r->module_ = std::make_unique<Module>();
   try {
     std::istringstream in(bytes);
