@@ -40,8 +40,11 @@ const char* ReferenceStream::Next(double now_s, double robot_yaw, ReferenceFrame
   if (!values[0] && !redis_->error().empty()) warn->Warn("redis", redis_->address() + ": " + redis_->error());
   if (s_.twist2) ReadExtras(values, warn);
   const std::string stamp = s_.twist2 && values[1] ? *values[1] : "";
+  if (!values[0]) absent_ = true;
   if (values[0]) {
-    if (*values[0] != last_raw_ || stamp != last_stamp_) {
+    // A value is new when it changed, or when it comes back after the key was gone (or the server lost).
+    if (*values[0] != last_raw_ || stamp != last_stamp_ || absent_) {
+      absent_ = false;
       last_raw_ok_ = Accept(*values[0], stamp, now_s, robot_yaw, warn);
       last_raw_ = *values[0];
       last_stamp_ = stamp;
@@ -61,7 +64,8 @@ const char* ReferenceStream::Next(double now_s, double robot_yaw, ReferenceFrame
   if (have_ref_ && now_s - last_live_s_ > s_.hold_s) {
     warn->Warn("stream stopped", "no new frame for " + std::to_string(now_s - last_live_s_) +
                                      " s: bringing the robot to the default pose until the stream resumes");
-    Realign();  // the value standing when the stream comes back (the same held pose, say) is a new frame
+    have_ref_ = false;
+    realign_ = true;
   }
   if (have_ref_) {
     *ref = last_good_;

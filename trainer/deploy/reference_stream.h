@@ -36,8 +36,8 @@ class ReferenceStream {
   // track (the newest good one, or the default pose) and returns the status: "tracking", "holding" or
   // "default_pose".
   const char* Next(double now_s, double robot_yaw, ReferenceFrame* ref, Warnings* warn);
-  // After a physics reset or a stopped stream: the reference is dropped, and the value in Redis, changed or
-  // not, is read as a new first frame (its heading measured anew against the robot's).
+  // After a physics reset: the reference is dropped, and the value in Redis, changed or not, is read as a new
+  // first frame (its heading measured anew against the robot's).
   void Realign() {
     realign_ = true;
     have_ref_ = false;
@@ -64,6 +64,7 @@ class ReferenceStream {
   std::vector<std::string> keys_;  // body [, t_action, hand left, hand right, neck]
   std::string last_raw_, last_stamp_;
   bool last_raw_ok_ = false, have_ref_ = false, realign_ = true;
+  bool absent_ = false;  // the key was missing (or the server lost) since the last value read
   ReferenceFrame last_good_;
   double yaw_offset_ = 0, yaw_ = 0;  // rad: TWIST: stream -> robot heading; TWIST2: the integrated yaw
   double last_live_s_ = 0, last_change_s_ = 0, last_accept_s_ = 0, last_stamp_ms_ = 0;
