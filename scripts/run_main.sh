@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The main job on the embedded defaults: install, build, generate the default motion dataset, train the
-# privileged teacher with the quick-start config (26-28 minutes on 2 cores, 2 processes, at most 30), export it for deployment,
+# privileged teacher with the quick-start config (14-17 minutes on 2 cores, 2 processes, at most 30), export it for deployment,
 # and evaluate it on the held-out clips (H2O's metrics, printed as a table).
 set -euo pipefail
 cd "$(dirname "$0")/.."

@@ -39,6 +39,7 @@ add_library(mimicpool_trainer
   torch/train.cc
   torch/export.cc
   torch/clip_player.cc
+  torch/policy_driver.cc
   torch/eval.cc
   torch/eval_commands.cc
   torch/play.cc

@@ -42,6 +42,7 @@ struct EvalOptions {
   std::string label;                    // row name in the printed table
   std::string robot_config;             // run on this robot instead of the trained one (sim2sim)
   int steps = 0;                        // command-following tasks (amo): env steps per env (0: 1500)
+  std::vector<std::string> overrides;   // KEY=VALUE on the policy's config (e.g. physics.solver=cg)
 };
 // Tasks that play clips: H2O's metrics per clip. Command-following tasks (amo): the task's eval/ metrics
 // averaged over envs and steps, standing and walking apart.

@@ -98,10 +98,23 @@ void Robot::Resolve() {
       if (m->geom_bodyid[g] == b && (m->geom_contype[g] || m->geom_conaffinity[g])) foot_geoms_.push_back(g);
   }
   if (foot_geoms_.empty()) throw Error(where + ": robot.feet: the foot bodies have no collision geoms");
+  if (config_.floor_contacts == "feet")
+    for (int g = 0; g < m->ngeom; ++g)
+      if (m->geom_bodyid[g] != 0 && std::find(feet_.begin(), feet_.end(), m->geom_bodyid[g]) == feet_.end()) {
+        m->geom_contype[g] = 0;
+        m->geom_conaffinity[g] = 0;
+      }
   for (const std::string& name : config_.hands) hands_.push_back(body(name, "robot.hands"));
 
   // Physics settings of the config win over the MJCF's <option>.
   m->opt.timestep = config_.timestep;
+  if (!config_.solver.empty())
+    m->opt.solver = config_.solver == "newton" ? mjSOL_NEWTON : config_.solver == "cg" ? mjSOL_CG : mjSOL_PGS;
+  if (!config_.cone.empty()) m->opt.cone = config_.cone == "elliptic" ? mjCONE_ELLIPTIC : mjCONE_PYRAMIDAL;
+  if (!config_.jacobian.empty())
+    m->opt.jacobian = config_.jacobian == "dense" ? mjJAC_DENSE : config_.jacobian == "sparse" ? mjJAC_SPARSE : mjJAC_AUTO;
+  if (config_.solver_iterations > 0) m->opt.iterations = config_.solver_iterations;
+  if (config_.solver_tolerance > 0) m->opt.tolerance = config_.solver_tolerance;
   if (KdIsJointDamping(config_.damping)) {
     m->opt.integrator = config_.damping == PdDamping::kImplicit ? mjINT_IMPLICIT : mjINT_EULER;
     for (int i = 0; i < n; ++i) {

@@ -73,6 +73,10 @@ RobotComparison CompareRobots(const Robot& trained, const Robot& target) {
   };
   scalar("action scale", a.action_scale, b.action_scale);
   scalar("control period (s)", a.control_dt(), b.control_dt());
+  if (std::abs(a.control_dt() - b.control_dt()) > 1e-9)
+    c.mismatches.push_back("the policy acts every " + Num(a.control_dt()) + " s, the robot's physics every " +
+                           Num(b.control_dt()) + " s (timestep x decimation)");
+  scalar("physics substeps per control step", a.decimation, b.decimation);
   scalar("physics timestep (s)", a.timestep, b.timestep);
   scalar("total mass (kg)", trained.total_mass(), target.total_mass());
   const auto colliders = [](const mjModel* m) {

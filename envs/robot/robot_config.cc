@@ -126,6 +126,25 @@ RobotConfig ParseRobotConfig(const Config& config) {
     throw Error(p.Where("pd_damping") + ": expected \"explicit\", \"implicit\" or \"euler_damping\", got \"" + damping +
                 "\"");
   }
+  auto one_of = [&p](const std::string& key, const std::vector<std::string>& names) {
+    const std::string v = p.GetString(key, "");
+    if (!v.empty() && std::find(names.begin(), names.end(), v) == names.end()) {
+      std::string list;
+      for (const std::string& n : names) list += (list.empty() ? "\"" : ", \"") + n + "\"";
+      throw Error(p.Where(key) + ": expected one of " + list + ", got \"" + v + "\"");
+    }
+    return v;
+  };
+  c.solver = one_of("solver", {"newton", "cg", "pgs"});
+  c.cone = one_of("cone", {"pyramidal", "elliptic"});
+  c.jacobian = one_of("jacobian", {"dense", "sparse", "auto"});
+  c.floor_contacts = one_of("floor_contacts", {"all", "feet"});
+  if (c.floor_contacts.empty()) c.floor_contacts = "all";
+  c.solver_iterations = p.GetInt("solver_iterations", 0);
+  c.solver_tolerance = p.GetDouble("solver_tolerance", 0.0);
+  if (c.solver_iterations < 0) throw Error(p.Where("solver_iterations") + ": expected an integer >= 1");
+  if (!(c.solver_tolerance >= 0 && c.solver_tolerance < 1))
+    throw Error(p.Where("solver_tolerance") + ": expected a tolerance in (0, 1)");
   return c;
 }
 
@@ -155,6 +174,9 @@ void ReplaceRobotSection(Config* config, const std::string& path) {
   const Config robot = Config::Load(ResolveDataPath(path));
   const RobotConfig parsed = ParseRobotConfig(robot);  // checks it, and resolves the MJCF against its file
   config->ReplaceSection("robot", robot);
+  // The simulator is the robot file's too (its timestep, contacts and solver); the control period is checked
+  // against the policy's by CompareRobots.
+  if (robot.HasSection("physics")) config->ReplaceSection("physics", robot);
   std::string quoted = "\"";
   for (char c : std::filesystem::absolute(parsed.mjcf_path).string()) {
     if (c == '"' || c == '\\') quoted += '\\';

@@ -48,6 +48,15 @@ struct RobotConfig {
   double timestep = 0.002;  // s, physics step
   int decimation = 10;      // physics steps per policy step
   PdDamping damping = PdDamping::kExplicit;
+  // MuJoCo's constraint solver, cone and solver limits; unset ("" / 0) keeps the MJCF's <option>.
+  std::string solver;           // "newton", "cg" or "pgs"
+  std::string cone;             // "pyramidal" or "elliptic"
+  std::string jacobian;         // "dense", "sparse" or "auto" (sparse from 60 dofs)
+  int solver_iterations = 0;    // most iterations per substep
+  // "feet": only the geoms of robot.feet keep their collision bits (a tracking robot touches the floor with
+  // nothing else until it has fallen); "all" (default): the MJCF's contype/conaffinity as they are.
+  std::string floor_contacts = "all";
+  double solver_tolerance = 0;  // relative improvement at which the solver stops
 
   int num_joints() const { return static_cast<int>(joint_names.size()); }
   double control_dt() const { return timestep * decimation; }
@@ -60,8 +69,8 @@ RobotConfig ParseRobotConfig(const Config& config);
 // Loads configs/robots/g1.toml (or `path`), applies `overrides`, parses, and rejects unknown keys.
 RobotConfig LoadRobotConfig(const std::string& path, const std::vector<std::string>& overrides = {});
 
-// Puts the [robot] table of the robot config file at `path` (its base chain resolved, its MJCF path made
-// absolute) in place of `config`'s: a policy trained on one model, run on another (sim2sim).
+// Puts the [robot] and [physics] tables of the robot config file at `path` (its base chain resolved, its MJCF
+// path made absolute) in place of `config`'s: a policy trained on one model, run on another (sim2sim).
 void ReplaceRobotSection(Config* config, const std::string& path);
 
 // The shipped default robot config.

@@ -100,7 +100,8 @@ TEST(Robot, ConfigFactsAgreeWithTheModel) {
 }
 
 TEST(Robot, DataIsSmallAndStackSuffices) {
-  auto robot = Robot::Load(LoadRobotConfig(DefaultRobotConfig()));
+  // Every geom colliding with the floor: the most contacts any config can have.
+  auto robot = Robot::Load(LoadRobotConfig(DefaultRobotConfig(), {"physics.floor_contacts=all"}));
   const mjModel* m = robot->model();
   EXPECT_LT(DataBytes(m), 1u << 20) << "each mjData must stay well under 1 MB";
   // The worst case for the stack is the most contacts: the robot falls from standing (PD only) and lies on
@@ -121,6 +122,72 @@ TEST(Robot, DataIsSmallAndStackSuffices) {
   EXPECT_EQ(d->warning[mjWARN_CNSTRFULL].number, 0);
   EXPECT_EQ(d->warning[mjWARN_CONTACTFULL].number, 0);
   EXPECT_LT(d->maxuse_stack, m->nstack / 2) << "stack use " << d->maxuse_stack << " of " << m->nstack << " mjtNums";
+}
+
+// [physics] solver settings reach the model; unset keys keep the MJCF's <option>.
+TEST(Robot, SolverSettingsOfTheConfigReachTheModel) {
+  auto plain = Robot::Load(LoadRobotConfig(DefaultRobotConfig(), {"physics.jacobian=auto"}));
+  EXPECT_EQ(plain->model()->opt.solver, mjSOL_NEWTON) << "the MJCF's default";
+  EXPECT_EQ(plain->model()->opt.jacobian, mjJAC_AUTO);
+  auto robot = Robot::Load(LoadRobotConfig(
+      DefaultRobotConfig(), {"physics.solver=cg", "physics.cone=elliptic", "physics.jacobian=dense",
+                             "physics.solver_iterations=7", "physics.solver_tolerance=1e-6"}));
+  const mjOption& o = robot->model()->opt;
+  EXPECT_EQ(o.solver, mjSOL_CG);
+  EXPECT_EQ(o.cone, mjCONE_ELLIPTIC);
+  EXPECT_EQ(o.jacobian, mjJAC_DENSE);
+  EXPECT_EQ(o.iterations, 7);
+  EXPECT_DOUBLE_EQ(o.tolerance, 1e-6);
+  const std::string msg = ErrorOf([] { LoadRobotConfig(DefaultRobotConfig(), {"physics.solver=lcp"}); });
+  EXPECT_NE(msg.find("physics.solver: expected one of \"newton\", \"cg\", \"pgs\", got \"lcp\""), std::string::npos)
+      << msg;
+  const std::string msg2 = ErrorOf([] { LoadRobotConfig(DefaultRobotConfig(), {"physics.floor_contacts=hands"}); });
+  EXPECT_NE(msg2.find("physics.floor_contacts: expected one of \"all\", \"feet\""), std::string::npos) << msg2;
+}
+
+// floor_contacts = "feet": only the foot bodies' geoms collide. A robot standing on its feet moves exactly as
+// with every geom colliding; once it has fallen, nothing but its feet touches the floor.
+TEST(Robot, FloorContactsOfTheFeetOnly) {
+  auto all = Robot::Load(LoadRobotConfig(DefaultRobotConfig(), {"physics.floor_contacts=all"}));
+  auto feet = Robot::Load(LoadRobotConfig(DefaultRobotConfig(), {"physics.floor_contacts=feet"}));
+  const mjModel* ma = all->model();
+  const mjModel* mf = feet->model();
+  auto collides = [](const mjModel* m, int g) { return m->geom_contype[g] != 0 || m->geom_conaffinity[g] != 0; };
+  auto on_foot = [&](int g) {
+    for (int b : feet->feet())
+      if (mf->geom_bodyid[g] == b) return true;
+    return false;
+  };
+  int dropped = 0;
+  for (int g = 0; g < mf->ngeom; ++g) {
+    if (mf->geom_bodyid[g] == 0 || on_foot(g)) {
+      EXPECT_EQ(collides(mf, g), collides(ma, g)) << "geom " << g << ": the floor and the feet are unchanged";
+    } else {
+      EXPECT_FALSE(collides(mf, g)) << mj_id2name(mf, mjOBJ_GEOM, g);
+      dropped += collides(ma, g);
+    }
+  }
+  EXPECT_GT(dropped, 10) << "the shipped model's legs, torso, arms and head collide with the floor by default";
+  // PD to the default pose: the robot stands on its feet for a while (the same trajectory to the last bit),
+  // then falls over (DataIsSmallAndStackSuffices), and lies with nothing but its feet touching the floor.
+  const PdGains gains = NominalGains(all->config());
+  DataPtr da = MakeData(ma), df = MakeData(mf);
+  PlaceOnFloor(*all, da.get());
+  PlaceOnFloor(*feet, df.get());
+  const int standing = static_cast<int>(0.3 / ma->opt.timestep);
+  for (int s = 0; s < static_cast<int>(4.0 / ma->opt.timestep); ++s) {
+    ApplyPd(*feet, gains, feet->config().default_pose.data(), nullptr, df.get());
+    mj_step(mf, df.get());
+    for (int c = 0; c < df->ncon; ++c) {
+      const int g = df->contact[c].geom1 == 0 ? df->contact[c].geom2 : df->contact[c].geom1;
+      ASSERT_TRUE(on_foot(g)) << "step " << s << ": " << mj_id2name(mf, mjOBJ_GEOM, g) << " touches the floor";
+    }
+    if (s >= standing) continue;
+    ApplyPd(*all, gains, all->config().default_pose.data(), nullptr, da.get());
+    mj_step(ma, da.get());
+    for (int i = 0; i < ma->nq; ++i) ASSERT_EQ(da->qpos[i], df->qpos[i]) << "step " << s << ", qpos " << i;
+  }
+  EXPECT_LT(df->xpos[3 * feet->root_body() + 2], 0.4) << "the robot should have fallen over";
 }
 
 TEST(Robot, MatchesTheReferenceModelsMassesAndRanges) {

@@ -172,6 +172,39 @@ TEST_F(Cli, MotionCheckExitsOneOnABrokenClipAndNamesIt) {
 }
 
 // Each benchmark runs briefly and prints its table (its figures are timings: not asserted).
+// bench env --policy: a trained policy drives the pool (the state distribution of its rollouts), and the
+// census says which geom pairs touched. eval --set plays a policy on other physics and records it.
+TEST_F(Cli, BenchEnvWithAPolicyAndEvalOnOtherPhysics) {
+  std::string out;
+  const std::string smoke = ResolveDataPath("tests/testdata/teacher_smoke.toml");
+  ASSERT_EQ(RunCommand(Bin() + " train --config " + smoke + " --runs-root " + root_ +
+                           " --run policy_for_bench run.iterations=2 ppo.num_envs=8 ppo.steps_per_env=4 "
+                           "'motion.datasets=[\"" + data_ + "\"]'",
+                       &out),
+            0)
+      << out;
+  const std::string run = root_ + "/policy_for_bench";
+  ASSERT_EQ(RunCommand(Bin() + " bench env --policy " + run + " --envs 4 --steps 10 --threads 1", &out), 0) << out;
+  EXPECT_NE(out.find("the policy's actions"), std::string::npos) << out;
+  EXPECT_NE(out.find("contacts over 40 sampled env-steps"), std::string::npos) << out;
+  EXPECT_NE(out.find("| floor - "), std::string::npos) << "a standing robot's feet touch the floor\n" << out;
+  EXPECT_NE(RunCommand(Bin() + " bench env --policy " + root_ + "/no_such_run --envs 4 --steps 10", &out), 0);
+  EXPECT_NE(out.find(root_ + "/no_such_run: policy not found"), std::string::npos) << out;
+
+  ASSERT_EQ(RunCommand(Bin() + " eval --policy " + run + " --motions " + data_ + " --out " + root_ +
+                           "/eval_5ms --set physics.timestep=0.005 --set physics.decimation=4",
+                       &out),
+            0)
+      << out;
+  const std::string summary = ReadText(root_ + "/eval_5ms/eval.json");
+  EXPECT_NE(summary.find("physics.timestep=0.005"), std::string::npos) << summary;
+  EXPECT_NE(RunCommand(Bin() + " eval --policy " + run + " --motions " + data_ + " --out " + root_ +
+                           "/eval_bad --set physics.solver=lcp",
+                       &out),
+            0);
+  EXPECT_NE(out.find("physics.solver: expected one of"), std::string::npos) << out;
+}
+
 TEST_F(Cli, EveryBenchPrintsItsTable) {
   const std::string smoke = ResolveDataPath("tests/testdata/teacher_smoke.toml");
   const std::string small =

@@ -250,6 +250,19 @@ TEST(RobotCompare, PrintsWhatDiffersAndRefusesOtherJoints) {
                 .find("p.pt cannot run on other.toml: joint 0 is 'left_hip_pitch_joint' for the policy, "
                       "'right_hip_pitch_joint' on the robot"),
             std::string::npos);
+  // Another physics step at the same control rate is fine (printed); another control rate is refused.
+  RobotConfig finer = rc;
+  finer.timestep = 0.005;
+  finer.decimation = 4;
+  const RobotComparison f = CompareRobots(*a, *Robot::Load(finer));
+  EXPECT_TRUE(f.mismatches.empty());
+  EXPECT_NE(f.Text("a", "b").find("physics substeps per control step: 2 -> 4"), std::string::npos) << f.Text("a", "b");
+  RobotConfig slower = rc;
+  slower.decimation = 3;
+  const RobotComparison w = CompareRobots(*a, *Robot::Load(slower));
+  ASSERT_EQ(w.mismatches.size(), 1u);
+  EXPECT_NE(w.mismatches[0].find("the policy acts every 0.02 s, the robot's physics every 0.03 s"), std::string::npos)
+      << w.mismatches[0];
 }
 
 }  // namespace

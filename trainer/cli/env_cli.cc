@@ -1,9 +1,11 @@
 #include "trainer/cli/env_cli.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
+#include <map>
 #include <memory>
 #include <string>
 
@@ -14,6 +16,7 @@
 #include "envs/common/threads.h"
 #include "envs/robot/physics_bench.h"
 #include "envs/tasks/task.h"
+#include "trainer/torch/policy_driver.h"
 
 namespace mimicpool {
 namespace {
@@ -55,40 +58,125 @@ struct BenchArgs {
   int threads = 0;
   int steps = 500;
   bool random_actions = false;
+  std::string policy;  // a trained policy drives the envs (its training task, state distribution and DR)
 };
 
 double Seconds(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
 
+// Which geom pairs touch, over the sampled steps of a policy's rollouts: what collision filtering may drop.
+class ContactCensus {
+ public:
+  void Sample(const mjModel* m, const mjData* d) {
+    ++samples_;
+    contacts_ += d->ncon;
+    rows_ += d->nefc;
+    iterations_ += d->solver_iter;
+    for (int c = 0; c < d->ncon; ++c) {
+      int g1 = d->contact[c].geom1, g2 = d->contact[c].geom2;
+      if (g1 > g2) std::swap(g1, g2);
+      ++pairs_[{g1, g2}];
+    }
+    model_ = m;
+  }
+  void Print() const {
+    if (!samples_) return;
+    std::printf(
+        "\ncontacts over %ld sampled env-steps (the last substep of each): %.2f contacts, %.1f constraint rows, "
+        "%.2f solver iterations per substep\n| geom pair | contacts per env-step | share of all contacts |\n"
+        "|---|---|---|\n",
+        samples_, double(contacts_) / samples_, double(rows_) / samples_, double(iterations_) / samples_);
+    std::vector<std::pair<long, std::pair<int, int>>> sorted;
+    for (const auto& [pair, count] : pairs_) sorted.push_back({count, pair});
+    std::sort(sorted.rbegin(), sorted.rend());
+    for (const auto& [count, pair] : sorted) {
+      const char* n1 = mj_id2name(model_, mjOBJ_GEOM, pair.first);
+      const char* n2 = mj_id2name(model_, mjOBJ_GEOM, pair.second);
+      std::printf("| %s - %s | %.3f | %.1f%% |\n", n1 ? n1 : "?", n2 ? n2 : "?", double(count) / samples_,
+                  100.0 * count / std::max(1L, contacts_));
+    }
+  }
+
+ private:
+  const mjModel* model_ = nullptr;
+  long samples_ = 0, contacts_ = 0, rows_ = 0, iterations_ = 0;
+  std::map<std::pair<int, int>, long> pairs_;
+};
+
+void PrintTimeShares(const TaskPool& tp, const std::vector<StepTimes>& t0s, int envs, int steps, int threads) {
+  StepTimes sum;
+  long resets = 0;
+  for (int i = 0; i < envs; ++i) {
+    const TaskEnv& env = *tp.envs[i];
+    sum.physics += env.times().physics - t0s[i].physics;
+    sum.observations += env.times().observations - t0s[i].observations;
+    sum.rewards += env.times().rewards - t0s[i].rewards;
+    sum.resets += env.times().resets - t0s[i].resets;
+    sum.mj_step += env.times().mj_step - t0s[i].mj_step;
+    resets += env.physics_resets();
+  }
+  const double total = sum.physics + sum.observations + sum.rewards + sum.resets;
+  std::printf(
+      "\nwhere the time goes (%d threads, share of env time): physics %.1f%%, observations %.1f%%, "
+      "rewards+terminations %.1f%%, resets %.1f%%; %.1f us per env-step in total\n",
+      threads, 100 * sum.physics / total, 100 * sum.observations / total, 100 * sum.rewards / total,
+      100 * sum.resets / total, 1e6 * total / (static_cast<double>(envs) * steps));
+  std::printf(
+      "MuJoCo's mj_step itself: %.1f%% of env time, so the task (PD control, observations, rewards, DR, "
+      "resets) adds %.1f%% on top of MuJoCo (in-task efficiency %.2f)\n",
+      100 * sum.mj_step / total, 100 * (total - sum.mj_step) / sum.mj_step, sum.mj_step / total);
+  std::printf("physics resets (blow-ups): %ld\n", resets);
+}
+
 int RunBench(const BenchArgs& a) {
-  const std::shared_ptr<Task> task = a.task.Load(true);
+  PolicyDriver driver;
+  if (!a.policy.empty()) driver = LoadPolicyDriver(a.policy, a.task.motions, a.task.overrides);
+  const std::shared_ptr<Task> task = driver.task ? driver.task : a.task.Load(true);
   task->set_time_parts(true);
   const RobotConfig& rc = task->robot().config();
   const int max_threads = a.threads > 0 ? a.threads : ConfiguredThreads();
   const int nj = task->robot().num_joints();
-  std::printf("env bench: %d envs, %d steps per measurement, %s actions, DR %s, %d substeps of %.4f s per step\n\n",
-              a.envs, a.steps, a.random_actions ? "random" : "zero",
-              task->copies_model() ? "on (model)" : "off/partial", rc.decimation, rc.timestep);
-  std::printf("| threads | env-steps/s | raw physics steps/s / substeps | efficiency | vs 1 thread |\n");
+  const char* actions_kind = driver.act ? "the policy's" : a.random_actions ? "random" : "zero";
+  std::printf("env bench: %d envs, %d steps per measurement, %s actions, DR %s, %d substeps of %.4f s per step\n",
+              a.envs, a.steps, actions_kind, task->copies_model() ? "on (model)" : "off/partial", rc.decimation,
+              rc.timestep);
+  if (driver.act) std::printf("(env-steps/s count the pool's step only, not the policy's forward pass)\n");
+  std::printf("\n| threads | env-steps/s | raw physics steps/s / substeps | efficiency | vs 1 thread |\n");
   std::printf("|---|---|---|---|---|\n");
   double one = 0;
   for (int t = 1; t <= max_threads; ++t) {
     TaskPool tp = MakeTaskPool(task, a.envs, t, 1);
     EnvPool* pool = tp.pool.get();
+    const BatchView view = pool->view();
     pool->Reset();
     std::vector<float> actions(static_cast<size_t>(a.envs) * nj, 0.f);
     std::mt19937_64 rng(3);
-    for (int s = 0; s < 20; ++s) pool->Step(actions.data());  // warm-up
-    std::vector<StepTimes> t0s(a.envs);
-    for (int i = 0; i < a.envs; ++i) t0s[i] = tp.envs[i]->times();
-    const auto start = std::chrono::steady_clock::now();
-    for (int s = 0; s < a.steps; ++s) {
-      if (a.random_actions)
+    auto next_actions = [&] {
+      if (driver.act)
+        driver.act(view, actions.data());
+      else if (a.random_actions)
         for (float& x : actions) x = static_cast<float>(2 * Uniform01(rng) - 1);
+    };
+    for (int s = 0; s < 20; ++s) {  // warm-up
+      next_actions();
       pool->Step(actions.data());
     }
-    const double wall = Seconds(start);
+    std::vector<StepTimes> t0s(a.envs);
+    for (int i = 0; i < a.envs; ++i) t0s[i] = tp.envs[i]->times();
+    const bool census = t == max_threads && driver.act;
+    ContactCensus contacts;
+    double wall = 0;
+    for (int s = 0; s < a.steps; ++s) {
+      next_actions();
+      const auto start = std::chrono::steady_clock::now();
+      pool->Step(actions.data());
+      wall += Seconds(start);
+      if (census)
+        for (int i = 0; i < a.envs; ++i)
+          if (tp.envs[i]->data()) contacts.Sample(tp.envs[i]->model() ? tp.envs[i]->model() : task->robot().model(),
+                                                  tp.envs[i]->data());
+    }
     const double rate = static_cast<double>(a.envs) * a.steps / wall;
     // Raw physics of the same model on the same number of threads, in the same run.
     const auto phys = BenchPhysics(task->robot(), t, 1.0);
@@ -96,35 +184,15 @@ int RunBench(const BenchArgs& a) {
     if (t == 1) one = rate;
     std::printf("| %d | %.0f | %.0f | %.2f | %.2fx |\n", t, rate, raw, rate / raw, rate / one);
     if (t == max_threads) {
-      StepTimes sum;
-      long resets = 0;
-      for (int i = 0; i < a.envs; ++i) {
-        const TaskEnv& env = *tp.envs[i];
-        sum.physics += env.times().physics - t0s[i].physics;
-        sum.observations += env.times().observations - t0s[i].observations;
-        sum.rewards += env.times().rewards - t0s[i].rewards;
-        sum.resets += env.times().resets - t0s[i].resets;
-        sum.mj_step += env.times().mj_step - t0s[i].mj_step;
-        resets += env.physics_resets();
-      }
-      const double total = sum.physics + sum.observations + sum.rewards + sum.resets;
-      std::printf(
-          "\nwhere the time goes (%d threads, share of env time): physics %.1f%%, observations %.1f%%, "
-          "rewards+terminations %.1f%%, resets %.1f%%; %.1f us per env-step in total\n",
-          t, 100 * sum.physics / total, 100 * sum.observations / total, 100 * sum.rewards / total,
-          100 * sum.resets / total, 1e6 * total / (static_cast<double>(a.envs) * a.steps));
-      std::printf(
-          "MuJoCo's mj_step itself: %.1f%% of env time, so the task (PD control, observations, rewards, DR, "
-          "resets) adds %.1f%% on top of MuJoCo (in-task efficiency %.2f)\n",
-          100 * sum.mj_step / total, 100 * (total - sum.mj_step) / sum.mj_step, sum.mj_step / total);
+      PrintTimeShares(tp, t0s, a.envs, a.steps, t);
       std::printf(
           "(the raw rate above is a robot standing still with its pelvis held; a tracking robot in motion costs "
           "MuJoCo more per step: more solver work and contacts)\n");
       const mjModel* model = task->robot().model();
       const size_t model_bytes = task->copies_model() ? static_cast<size_t>(mj_sizeModel(model)) : 0;
-      std::printf(
-          "memory per env: mjData %.0f KB + own mjModel copy %.0f KB = %.2f MB; physics resets (blow-ups): %ld\n",
-          DataBytes(model) / 1024.0, model_bytes / 1024.0, (DataBytes(model) + model_bytes) / 1048576.0, resets);
+      std::printf("memory per env: mjData %.0f KB + own mjModel copy %.0f KB = %.2f MB\n",
+                  DataBytes(model) / 1024.0, model_bytes / 1024.0, (DataBytes(model) + model_bytes) / 1048576.0);
+      contacts.Print();
     }
   }
   return 0;
@@ -239,6 +307,9 @@ void AddEnvCommands(CLI::App& app, CLI::App& bench, Commands& commands) {
   c->add_option("--threads", b->threads, "largest thread count (default: mimicpool --threads)");
   c->add_option("--steps", b->steps, "steps per measurement")->capture_default_str();
   c->add_flag("--random-actions", b->random_actions, "uniform random actions in [-1, 1] instead of zeros");
+  c->add_option("--policy", b->policy,
+                "a run directory or exported policy.pt acts instead (its training task and DR; --task is not "
+                "read); adds the census of touching geom pairs");
   commands.push_back({c, [b] { return RunBench(*b); }});
 
   auto s = std::make_shared<SoakArgs>();

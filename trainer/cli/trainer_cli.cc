@@ -24,7 +24,7 @@ void AddTrainerCommands(CLI::App& app, CLI::App& bench, Commands& commands) {
   auto train = std::make_shared<TrainOptions>();
   CLI::App* c = app.add_subcommand("train", "train a tracking policy with PPO (the privileged teacher by default)");
   c->add_option("--config", train->config, "task + trainer config (TOML), e.g. configs/tasks/teacher_quickstart.toml");
-  c->add_option("--run", train->run_name, "run name: the run is written to runs/<name>/");
+  c->add_option("--run", train->run_name, "run name: the run is written to runs/<name>/ (an absolute path as it is)");
   c->add_option("--resume", train->resume_dir, "continue the run in this directory from its checkpoint");
   c->add_option("--runs-root", train->runs_root, "where new runs are created")->capture_default_str();
   c->add_option("overrides", train->overrides, "config overrides KEY=VALUE, e.g. ppo.num_envs=128 run.iterations=500");
@@ -40,7 +40,7 @@ void AddTrainerCommands(CLI::App& app, CLI::App& bench, Commands& commands) {
   c->add_option("--teacher", distill->teacher_dir, "the teacher's run directory (a new run)");
   c->add_option("--config", distill->config, "student config (TOML), e.g. configs/tasks/student_quickstart.toml");
   c->add_option("--method", distill->method, "rlkl (PPO + KL to the teacher, TWIST), rl (PPO only) or dagger");
-  c->add_option("--run", distill->run_name, "run name: the run is written to runs/<name>/");
+  c->add_option("--run", distill->run_name, "run name: the run is written to runs/<name>/ (an absolute path as it is)");
   c->add_option("--resume", distill->resume_dir, "continue the run in this directory from its checkpoint");
   c->add_option("--runs-root", distill->runs_root, "where new runs are created")->capture_default_str();
   c->add_option("overrides", distill->overrides, "config overrides KEY=VALUE, e.g. distill.lambda_iterations=500");
@@ -72,6 +72,8 @@ void AddTrainerCommands(CLI::App& app, CLI::App& bench, Commands& commands) {
   c->add_option("--robot", eval->robot_config,
                 "robot config to run the policy on instead of the one it was trained on (sim2sim), e.g. "
                 "configs/robots/g1_reference.toml; what differs is printed, mismatched joints are refused");
+  c->add_option("--set", eval->overrides,
+                "override a value of the policy's config, e.g. --set physics.solver=cg (repeatable; in eval.json)");
   commands.push_back({c, [eval, dr] {
                         if (*dr != "on" && *dr != "off")
                           throw Error("eval --dr: expected on or off, got '" + *dr + "'");

@@ -43,12 +43,14 @@ int Evaluate(const EvalOptions& o) {
   std::string out_dir = o.out_dir;
   if (out_dir.empty()) out_dir = policy.run_dir.empty() ? fs::path(o.policy).parent_path().string() : policy.run_dir;
   if (out_dir.empty()) out_dir = ".";
-  if (!TaskPlaysClips(Config::FromString(policy.config_text, policy.source)))
+  if (!TaskPlaysClips(Config::FromString(policy.config_text, policy.source))) {
+    if (!o.overrides.empty()) throw Error("eval --set: only for tasks that play reference clips");
     return EvaluateCommandTask(o, policy, out_dir);
+  }
   if (o.motions.empty()) throw Error("eval: --motions is required (the policy's task plays reference clips)");
   const std::shared_ptr<Task> task = EvalTask(
       policy.config_text, policy.source, o.motions,
-      o.split.empty() ? std::vector<std::string>{} : std::vector<std::string>{o.split}, o.dr, {}, o.robot_config);
+      o.split.empty() ? std::vector<std::string>{} : std::vector<std::string>{o.split}, o.dr, o.overrides, o.robot_config);
   const MotionLibrary& lib = *task->motions();
   const int clips = lib.num_clips();
   std::vector<int> all_clips(clips);
@@ -98,6 +100,7 @@ int Evaluate(const EvalOptions& o) {
   summary["split"] = o.split.empty() ? "all" : o.split;
   summary["domain_randomization"] = o.dr;
   summary["robot"] = o.robot_config.empty() ? "as trained" : o.robot_config;
+  if (!o.overrides.empty()) summary["overrides"] = o.overrides;
   const SetMetrics a = all.Summary(), s = ok.Summary();
   summary["all"] = SetJson(a);
   summary["successful"] = SetJson(s);

@@ -62,7 +62,8 @@ Resolved Resolve(const TrainOptions& o) {
   } else {
     if (o.config.empty()) throw Error("--config is required (e.g. configs/tasks/teacher_quickstart.toml)");
     r.setup = LoadRunSetup(o.config, overrides);
-    r.run_dir = o.runs_root + "/" + (o.run_name.empty() ? DefaultRunName(o.config) : o.run_name);
+    const std::string name = o.run_name.empty() ? DefaultRunName(o.config) : o.run_name;
+    r.run_dir = fs::path(name).is_absolute() ? name : o.runs_root + "/" + name;
     if (fs::exists(r.run_dir + "/checkpoint.pt"))
       throw Error(r.run_dir + ": already holds a run; use --resume " + r.run_dir + " or another --run name");
   }
