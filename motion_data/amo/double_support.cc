@@ -184,7 +184,25 @@ constexpr struct {
   double root_drift_m = 0.02, height_drift_m = 0.01, torso_drift_rad = 0.05, torso_error_rad = 0.15, foot_lift_m = 0.01;
 } kHold;
 
+namespace {
+HoldResult HoldPoseAtThisStep(const Robot& robot, const std::vector<double>& qpos, double seconds);
+}  // namespace
+
 HoldResult HoldPose(const Robot& robot, const std::vector<double>& qpos, double seconds) {
+  // The stiffened PD below is an explicit spring, stable up to 5 ms: a robot simulated with a longer step
+  // (the 10 ms training default) holds its poses on a copy at 5 ms substeps and the same control period.
+  constexpr double kHoldTimestep = 0.005;
+  const RobotConfig& rc = robot.config();
+  if (rc.timestep <= kHoldTimestep + 1e-12) return HoldPoseAtThisStep(robot, qpos, seconds);
+  RobotConfig fine = rc;
+  const int split = static_cast<int>(std::ceil(rc.timestep / kHoldTimestep - 1e-9));
+  fine.timestep = rc.timestep / split;
+  fine.decimation = rc.decimation * split;
+  return HoldPoseAtThisStep(*Robot::Load(fine), qpos, seconds);
+}
+
+namespace {
+HoldResult HoldPoseAtThisStep(const Robot& robot, const std::vector<double>& qpos, double seconds) {
   constexpr double kHoldStiffness = 10;
   const mjModel* m = robot.model();
   if (static_cast<int>(qpos.size()) != m->nq) throw Error("hold: qpos of another model");
@@ -248,5 +266,6 @@ HoldResult HoldPose(const Robot& robot, const std::vector<double>& qpos, double 
            h.foot_lift_m < kHold.foot_lift_m;
   return h;
 }
+}  // namespace
 
 }  // namespace mimicpool

@@ -51,8 +51,9 @@ std::shared_ptr<Task> EvalTask(const std::string& config_text, const std::string
                                const std::optional<std::vector<std::string>>& splits, bool dr,
                                const std::vector<std::string>& overrides, const std::string& robot_config) {
   Config cfg = Config::FromString(config_text, source + " (training config)");
-  cfg.ApplyOverrides(overrides);
+  // The robot file first (its model and physics), then the caller's overrides, which have the last word.
   if (!robot_config.empty()) SwitchRobot(&cfg, robot_config, source);
+  cfg.ApplyOverrides(overrides);
   TaskOptions o;
   o.evaluation = true;
   o.randomize = dr;
