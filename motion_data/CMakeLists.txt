@@ -21,6 +21,8 @@ add_library(mimicpool_motion
   synth/gait_kinds.cc
   clean_report.cc
   clip_lookup.cc
+  split_rule.cc
+  motion_concat.cc
   retarget/bvh.cc
   retarget/skeleton_map.cc
   retarget/body_ik.cc

@@ -4,6 +4,8 @@
 #include <cmath>
 #include <cstdarg>
 #include <limits>
+#include <map>
+#include <set>
 
 #include "envs/common/error.h"
 #include "motion_data/motion_kinematics.h"
@@ -231,6 +233,22 @@ DatasetCheck CheckDataset(const Robot& robot, const MotionDataset& dataset, cons
   return check;
 }
 
+std::string WarningShares(const std::vector<ClipCheck>& clips) {
+  std::map<std::string, int> clips_with;  // kind -> clips
+  for (const ClipCheck& c : clips) {
+    std::set<std::string> kinds;
+    for (const std::string& w : c.warnings) kinds.insert(w.substr(0, w.find(':')));
+    for (const std::string& k : kinds) ++clips_with[k];
+  }
+  std::vector<std::pair<int, std::string>> order;
+  for (const auto& [kind, n] : clips_with) order.push_back({-n, kind});
+  std::sort(order.begin(), order.end());
+  std::string s;
+  for (const auto& [n, kind] : order)
+    s += Format("  %s: %d of %zu clips (%.1f%%)\n", kind.c_str(), -n, clips.size(), 100.0 * -n / clips.size());
+  return s;
+}
+
 void PrintCheckReport(const DatasetCheck& check, std::FILE* out) {
   constexpr int kNameWidth = 28;
   std::fprintf(out, "%-*s %7s %8s %-6s %5s %5s %6s %7s %8s %8s %8s %7s %7s %6s\n", kNameWidth, "clip", "frames",
@@ -253,6 +271,8 @@ void PrintCheckReport(const DatasetCheck& check, std::FILE* out) {
   const int hours = static_cast<int>(check.total_seconds / 3600);
   std::fprintf(out, "total: %zu clips, %d frames, %d h %.1f min, %d broken, %d warned\n", check.clips.size(),
                check.total_frames, hours, (check.total_seconds - 3600.0 * hours) / 60, check.broken, check.warned);
+  const std::string shares = WarningShares(check.clips);
+  if (!shares.empty()) std::fprintf(out, "clips with each warning:\n%s", shares.c_str());
   for (const ClipCheck& c : check.clips) {
     if (c.errors.empty() && c.warnings.empty()) continue;
     std::fprintf(out, "%s (%s):\n", c.name.c_str(), Status(c));

@@ -54,6 +54,10 @@ struct DatasetCheck {
 ClipCheck CheckClip(const Robot& robot, const MotionClip& clip, const CheckThresholds& thresholds = {});
 DatasetCheck CheckDataset(const Robot& robot, const MotionDataset& dataset, const CheckThresholds& thresholds = {});
 
+// The share of clips with each kind of warning (the text before its ':'), one line per kind, most common
+// first: "  joint speed outlier: 2 of 420 clips (0.5%)". Empty when no clip warns.
+std::string WarningShares(const std::vector<ClipCheck>& clips);
+
 // The table `motion check` prints (one row per clip, then totals, then the warnings and errors).
 void PrintCheckReport(const DatasetCheck& check, std::FILE* out);
 

@@ -14,16 +14,6 @@ int RootQposAdr(const Robot& robot) {
   return m->jnt_qposadr[m->body_jntadr[robot.root_body()]];
 }
 
-// Finite-difference velocity of a per-frame vector series x (N, dim) at rate fps.
-void Differentiate(const std::vector<double>& x, int n, int dim, double fps, std::vector<double>* v) {
-  v->assign(static_cast<size_t>(n) * dim, 0.0);
-  for (int f = 0; f < n; ++f) {
-    const int a = std::max(0, f - 1), b = std::min(n - 1, f + 1);
-    const double dt = (b - a) / fps;
-    for (int k = 0; k < dim; ++k) (*v)[f * dim + k] = (x[b * dim + k] - x[a * dim + k]) / dt;
-  }
-}
-
 // Centred moving average over `window` frames (odd), shrunk at the ends.
 void Smooth(std::vector<double>* v, int n, int dim, int window) {
   if (window <= 1) return;
@@ -46,11 +36,39 @@ void Append(std::vector<float>* out, const double* v, int n) {
 
 }  // namespace
 
+QuantizedSeries QuantizedSeries::Of(const std::vector<double>& x, int rows, int cols) {
+  QuantizedSeries q;
+  q.rows = rows;
+  q.cols = cols;
+  q.offset.assign(cols, 0.0f);
+  q.step.assign(cols, 0.0f);
+  q.values.resize(static_cast<size_t>(rows) * cols);
+  for (int c = 0; c < cols; ++c) {
+    double lo = 0, hi = 0;
+    for (int r = 0; r < rows; ++r) {
+      const double v = x[static_cast<size_t>(r) * cols + c];
+      lo = r ? std::min(lo, v) : v;
+      hi = r ? std::max(hi, v) : v;
+    }
+    q.offset[c] = static_cast<float>((lo + hi) / 2);
+    // float32 offset and step: the code is rounded against them, so the stored value is the nearest one.
+    q.step[c] = static_cast<float>(std::max((hi - lo) / 65534, 1e-12));
+    for (int r = 0; r < rows; ++r) {
+      const double v = (x[static_cast<size_t>(r) * cols + c] - q.offset[c]) / q.step[c];
+      q.values[static_cast<size_t>(r) * cols + c] = static_cast<int16_t>(std::clamp(std::lround(v), -32767L, 32767L));
+    }
+  }
+  return q;
+}
+
 size_t ClipKinematics::bytes() const {
-  return sizeof(float) *
-         (root_pos.size() + root_quat.size() + root_lin_vel_w.size() + root_ang_vel_w.size() + root_lin_vel_b.size() +
-          root_ang_vel_b.size() + joint_pos.size() + joint_vel.size() + body_pos_w.size() + body_quat_w.size() +
-          body_lin_vel_w.size() + point_pos_w.size() + foot_lowest_z.size());
+  return sizeof(float) * (root_pos.size() + root_quat.size() + root_lin_vel_w.size() + root_ang_vel_w.size()) +
+         joint_pos.bytes() + point_rel.bytes() + foot_lowest_z.bytes();
+}
+
+void ClipKinematics::JointVelocity(int f, double* out) const {
+  const auto q = [this](int row, int col) { return joint_pos.at(row, col); };
+  SmoothedVelocity(q, num_frames, num_joints, fps, velocity_smoothing, f, out);
 }
 
 MotionClip ResampleClip(const MotionClip& clip, double fps) {
@@ -112,47 +130,39 @@ ClipKinematics DeriveKinematics(const Robot& robot, const MotionClip& raw, const
   const mjModel* m = robot.model();
   DataPtr data = MakeData(m);
   mjData* d = data.get();
-  const int n = clip.num_frames(), nj = robot.num_joints(), nb = m->nbody - 1;
-  const int np = static_cast<int>(robot.key_points().size());
+  const int n = clip.num_frames(), nj = robot.num_joints();
+  const int np = static_cast<int>(robot.key_points().size()), nf = static_cast<int>(robot.feet().size());
   ClipKinematics k;
   k.fps = clip.fps;
   k.num_frames = n;
   k.num_joints = nj;
-  k.num_bodies = nb;
   k.num_points = np;
+  k.num_feet = nf;
+  k.velocity_smoothing = options.velocity_smoothing;
 
-  std::vector<double> body_pos, point_pos;
-  body_pos.reserve(static_cast<size_t>(n) * nb * 3);
+  std::vector<double> point_rel, feet;
+  point_rel.reserve(static_cast<size_t>(n) * np * 3);
+  feet.reserve(static_cast<size_t>(n) * nf);
+  const int rq = RootQposAdr(robot);
   for (int f = 0; f < n; ++f) {
     SetClipPose(robot, clip, f, d);
     mj_kinematics(m, d);
-    body_pos.insert(body_pos.end(), d->xpos + 3, d->xpos + 3 * (nb + 1));
-    Append(&k.body_pos_w, d->xpos + 3, 3 * nb);
-    Append(&k.body_quat_w, d->xquat + 4, 4 * nb);
     for (const PointRef& p : robot.key_points()) {
       const mjtNum* x = Robot::PointPos(d, p);
-      point_pos.insert(point_pos.end(), x, x + 3);
+      for (int c = 0; c < 3; ++c) point_rel.push_back(x[c] - d->qpos[rq + c]);
     }
-    for (size_t foot = 0; foot < robot.feet().size(); ++foot)
-      k.foot_lowest_z.push_back(static_cast<float>(robot.FootLowestZ(d, static_cast<int>(foot))));
-    const int rq = RootQposAdr(robot);
+    for (int foot = 0; foot < nf; ++foot) feet.push_back(robot.FootLowestZ(d, foot));
     Append(&k.root_pos, d->qpos + rq, 3);
     Append(&k.root_quat, d->qpos + rq + 3, 4);
   }
-  for (double v : point_pos) k.point_pos_w.push_back(static_cast<float>(v));
-  for (double v : clip.joint_pos) k.joint_pos.push_back(static_cast<float>(v));
+  k.joint_pos = QuantizedSeries::Of(clip.joint_pos, n, nj);
+  k.point_rel = QuantizedSeries::Of(point_rel, n, 3 * np);
+  k.foot_lowest_z = QuantizedSeries::Of(feet, n, nf);
 
   const int w = options.velocity_smoothing;
-  std::vector<double> v;
-  Differentiate(clip.joint_pos, n, nj, clip.fps, &v);
-  Smooth(&v, n, nj, w);
-  for (double x : v) k.joint_vel.push_back(static_cast<float>(x));
-  Differentiate(body_pos, n, 3 * nb, clip.fps, &v);
-  Smooth(&v, n, 3 * nb, w);
-  for (double x : v) k.body_lin_vel_w.push_back(static_cast<float>(x));
-  std::vector<double> root_lin;
-  Differentiate(clip.root_pos, n, 3, clip.fps, &root_lin);
-  Smooth(&root_lin, n, 3, w);
+  std::vector<double> root_lin(3 * static_cast<size_t>(n));
+  const auto root = [&clip](int row, int col) { return clip.root_pos[3 * row + col]; };
+  for (int f = 0; f < n; ++f) SmoothedVelocity(root, n, 3, clip.fps, w, f, &root_lin[3 * f]);
   std::vector<double> root_ang(3 * static_cast<size_t>(n));
   for (int f = 0; f < n; ++f) {
     const int a = std::max(0, f - 1), b = std::min(n - 1, f + 1);
@@ -160,14 +170,8 @@ ClipKinematics DeriveKinematics(const Robot& robot, const MotionClip& raw, const
   }
   Smooth(&root_ang, n, 3, w);
   for (int f = 0; f < n; ++f) {
-    const double* q = &clip.root_quat[4 * f];
-    double lb[3], ab[3];
-    quat::RotateInverse(q, &root_lin[3 * f], lb);
-    quat::RotateInverse(q, &root_ang[3 * f], ab);
     Append(&k.root_lin_vel_w, &root_lin[3 * f], 3);
     Append(&k.root_ang_vel_w, &root_ang[3 * f], 3);
-    Append(&k.root_lin_vel_b, lb, 3);
-    Append(&k.root_ang_vel_b, ab, 3);
   }
   return k;
 }

@@ -2,6 +2,7 @@
 // and velocities by finite differences.
 #pragma once
 
+#include <cstdint>
 #include <vector>
 
 #include "envs/robot/robot.h"
@@ -17,27 +18,55 @@ struct KinematicsOptions {
   int velocity_smoothing = 1;
 };
 
-// Every derived quantity of one clip at a uniform rate, float32 (compact), row-major per frame.
-// Bodies are the model's bodies 1..nbody-1 (all bodies under the world); points are the robot config's
-// key points (bodies or sites). Quaternions are w-first. "_b" = expressed in the root (pelvis) frame.
+// The velocity at frame f of a series x(frame, column) of n frames at rate fps, dim columns: central differences
+// (one-sided at the ends) averaged over `window` frames (centred, shrunk at the ends), which tames the noise that
+// differentiating retargeted mocap amplifies.
+template <class Series>
+void SmoothedVelocity(const Series& x, int n, int dim, double fps, int window, int f, double* out) {
+  const int h = window > 1 ? window / 2 : 0;
+  const int lo = f - h < 0 ? 0 : f - h, hi = f + h > n - 1 ? n - 1 : f + h;
+  for (int c = 0; c < dim; ++c) out[c] = 0;
+  for (int g = lo; g <= hi; ++g) {
+    const int a = g > 0 ? g - 1 : 0, b = g < n - 1 ? g + 1 : n - 1;
+    const double scale = b > a ? fps / (b - a) : 0.0;
+    for (int c = 0; c < dim; ++c) out[c] += (x(b, c) - x(a, c)) * scale;
+  }
+  for (int c = 0; c < dim; ++c) out[c] /= hi - lo + 1;
+}
+
+// A per-frame series quantised to int16 per column over the clip's own range: value = offset + step * q, with
+// step = range / 65534 (a joint's 3 rad: 0.05 mrad; a key point's 2 m: 0.03 mm). Half the bytes of float32.
+struct QuantizedSeries {
+  int rows = 0, cols = 0;
+  std::vector<int16_t> values;      // (rows, cols)
+  std::vector<float> offset, step;  // (cols)
+  static QuantizedSeries Of(const std::vector<double>& x, int rows, int cols);
+  double at(int row, int col) const { return offset[col] + step[col] * values[static_cast<size_t>(row) * cols + col]; }
+  size_t bytes() const { return values.size() * sizeof(int16_t) + (offset.size() + step.size()) * sizeof(float); }
+};
+
+// What the library keeps of one clip at a uniform rate, row-major per frame: the root (float32), and the joint
+// angles, the key points and the feet's soles quantised (QuantizedSeries): 168 bytes a frame for the G1, so that
+// 40 hours of motion take 1.2 GB. The rest is derived when asked (MotionLibrary::Query): the joint velocities from
+// the neighbouring frames, the body positions by forward kinematics of the interpolated pose. Body orientations
+// and velocities are not kept: no reward, observation or metric reads them.
+// Points are the robot config's key points (bodies or sites). Quaternions are w-first.
 struct ClipKinematics {
   double fps = 0;
-  int num_frames = 0, num_joints = 0, num_bodies = 0, num_points = 0;
+  int num_frames = 0, num_joints = 0, num_points = 0, num_feet = 0;
+  int velocity_smoothing = 1;         // KinematicsOptions::velocity_smoothing, applied by JointVelocity
   std::vector<float> root_pos;        // (N, 3) m
   std::vector<float> root_quat;       // (N, 4)
   std::vector<float> root_lin_vel_w;  // (N, 3) m/s
   std::vector<float> root_ang_vel_w;  // (N, 3) rad/s
-  std::vector<float> root_lin_vel_b;  // (N, 3)
-  std::vector<float> root_ang_vel_b;  // (N, 3)
-  std::vector<float> joint_pos;       // (N, J) rad
-  std::vector<float> joint_vel;       // (N, J) rad/s
-  std::vector<float> body_pos_w;      // (N, B, 3)
-  std::vector<float> body_quat_w;     // (N, B, 4)
-  std::vector<float> body_lin_vel_w;  // (N, B, 3)
-  std::vector<float> point_pos_w;     // (N, K, 3)
-  std::vector<float> foot_lowest_z;   // (N, F) m, world z of each foot's lowest collision point (the sole)
+  QuantizedSeries joint_pos;          // (N, J) rad
+  QuantizedSeries point_rel;          // (N, K x 3) m: each key point minus the root position (world axes)
+  QuantizedSeries foot_lowest_z;      // (N, F) m, world z of each foot's lowest collision point (the sole)
   double duration() const { return num_frames > 1 ? (num_frames - 1) / fps : 0.0; }
   size_t bytes() const;
+  // rad/s at frame f (J values): central differences of the joint angles (one-sided at the ends), averaged over
+  // velocity_smoothing frames (centred, shrunk at the ends).
+  void JointVelocity(int f, double* out) const;
 };
 
 // The raw clip resampled to `fps` by interpolation (linear for positions and joints, slerp for the root).

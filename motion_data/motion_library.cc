@@ -21,6 +21,57 @@ inline void SlerpF(const float* a, const float* b, double s, double* out) {
   quat::Slerp(qa, qb, s, out);
 }
 
+// World positions of the bodies for qpos, as mj_kinematics computes them (free, ball, hinge and slide joints;
+// hinges about their anchor), without an mjData: xpos and xquat (nbody x 3, x 4) hold every body, the world's
+// first.
+void ForwardKinematics(const mjModel* m, const double* qpos, std::vector<double>* xpos_v, std::vector<double>* xquat_v) {
+  xpos_v->assign(3 * static_cast<size_t>(m->nbody), 0.0);
+  xquat_v->assign(4 * static_cast<size_t>(m->nbody), 0.0);
+  double* xpos = xpos_v->data();
+  double* xquat = xquat_v->data();
+  xquat[0] = 1;
+  for (int b = 1; b < m->nbody; ++b) {
+    const int p = m->body_parentid[b];
+    double* pos = xpos + 3 * b;
+    double* q = xquat + 4 * b;
+    mju_rotVecQuat(pos, m->body_pos + 3 * b, xquat + 4 * p);
+    for (int c = 0; c < 3; ++c) pos[c] += xpos[3 * p + c];
+    mju_mulQuat(q, xquat + 4 * p, m->body_quat + 4 * b);
+    for (int j = m->body_jntadr[b]; j < m->body_jntadr[b] + m->body_jntnum[b]; ++j) {
+      const double* a = qpos + m->jnt_qposadr[j];
+      double anchor[3], rotated[3], tmp[4];
+      switch (m->jnt_type[j]) {
+        case mjJNT_FREE:
+          std::copy(a, a + 3, pos);
+          std::copy(a + 3, a + 7, q);
+          mju_normalize4(q);
+          break;
+        case mjJNT_BALL:
+          mju_mulQuat(tmp, q, a);
+          std::copy(tmp, tmp + 4, q);
+          break;
+        case mjJNT_HINGE: {
+          // Turn about the axis through the joint's anchor: the anchor stays where it is.
+          mju_rotVecQuat(anchor, m->jnt_pos + 3 * j, q);
+          for (int c = 0; c < 3; ++c) anchor[c] += pos[c];
+          double turn[4];
+          mju_axisAngle2Quat(turn, m->jnt_axis + 3 * j, a[0]);
+          mju_mulQuat(tmp, q, turn);
+          std::copy(tmp, tmp + 4, q);
+          mju_rotVecQuat(rotated, m->jnt_pos + 3 * j, q);
+          for (int c = 0; c < 3; ++c) pos[c] = anchor[c] - rotated[c];
+          break;
+        }
+        case mjJNT_SLIDE:
+          mju_rotVecQuat(rotated, m->jnt_axis + 3 * j, q);
+          for (int c = 0; c < 3; ++c) pos[c] += rotated[c] * a[0];
+          break;
+      }
+    }
+    mju_normalize4(q);
+  }
+}
+
 }  // namespace
 
 MotionLibrary::MotionLibrary(std::shared_ptr<const Robot> robot, const std::vector<MotionDataset>& datasets,
@@ -96,8 +147,6 @@ MotionFrame MotionLibrary::MakeFrame() const {
   f.joint_pos.assign(nj, 0);
   f.joint_vel.assign(nj, 0);
   f.body_pos_w.assign(3 * nb, 0);
-  f.body_quat_w.assign(4 * nb, 0);
-  f.body_lin_vel_w.assign(3 * nb, 0);
   f.point_pos_w.assign(3 * np, 0);
   f.foot_lowest_z.assign(robot_->feet().size(), 0);
   return f;
@@ -109,29 +158,48 @@ void MotionLibrary::Query(int clip, double t, MotionFrame* out, unsigned fields)
   const int i0 = std::min(static_cast<int>(x), k.num_frames - 1);
   const int i1 = std::min(i0 + 1, k.num_frames - 1);
   const double s = x - i0;
+  double root_pos[3], root_quat[4];
+  Lerp(&k.root_pos[3 * i0], &k.root_pos[3 * i1], s, 3, root_pos);
+  if (fields & (kRoot | kBodies)) SlerpF(&k.root_quat[4 * i0], &k.root_quat[4 * i1], s, root_quat);
   if (fields & kRoot) {
-    Lerp(&k.root_pos[3 * i0], &k.root_pos[3 * i1], s, 3, out->root_pos);
-    SlerpF(&k.root_quat[4 * i0], &k.root_quat[4 * i1], s, out->root_quat);
+    std::copy(root_pos, root_pos + 3, out->root_pos);
+    std::copy(root_quat, root_quat + 4, out->root_quat);
     Lerp(&k.root_lin_vel_w[3 * i0], &k.root_lin_vel_w[3 * i1], s, 3, out->root_lin_vel_w);
     Lerp(&k.root_ang_vel_w[3 * i0], &k.root_ang_vel_w[3 * i1], s, 3, out->root_ang_vel_w);
   }
   const int nj = k.num_joints;
+  std::vector<double>& q = out->scratch.joints;
+  if (fields & (kJoints | kBodies)) {
+    q.resize(2 * static_cast<size_t>(nj));
+    for (int j = 0; j < nj; ++j) q[j] = (1 - s) * k.joint_pos.at(i0, j) + s * k.joint_pos.at(i1, j);
+  }
   if (fields & kJoints) {
-    Lerp(&k.joint_pos[nj * i0], &k.joint_pos[nj * i1], s, nj, out->joint_pos.data());
-    Lerp(&k.joint_vel[nj * i0], &k.joint_vel[nj * i1], s, nj, out->joint_vel.data());
+    std::copy(q.begin(), q.begin() + nj, out->joint_pos.begin());
+    k.JointVelocity(i0, out->joint_vel.data());
+    if (s > 0) {
+      k.JointVelocity(i1, q.data() + nj);
+      for (int j = 0; j < nj; ++j) out->joint_vel[j] = (1 - s) * out->joint_vel[j] + s * q[nj + j];
+    }
   }
-  const int nb = k.num_bodies;
   if (fields & kBodies) {
-    Lerp(&k.body_pos_w[3 * nb * i0], &k.body_pos_w[3 * nb * i1], s, 3 * nb, out->body_pos_w.data());
-    Lerp(&k.body_lin_vel_w[3 * nb * i0], &k.body_lin_vel_w[3 * nb * i1], s, 3 * nb, out->body_lin_vel_w.data());
-    for (int b = 0; b < nb; ++b)
-      SlerpF(&k.body_quat_w[4 * (nb * i0 + b)], &k.body_quat_w[4 * (nb * i1 + b)], s, &out->body_quat_w[4 * b]);
+    const mjModel* m = robot_->model();
+    std::vector<double>& qpos = out->scratch.qpos;
+    qpos.assign(m->qpos0, m->qpos0 + m->nq);  // joints outside the robot's list at their rest pose
+    const int rq = m->jnt_qposadr[m->body_jntadr[robot_->root_body()]];
+    std::copy(root_pos, root_pos + 3, qpos.begin() + rq);
+    std::copy(root_quat, root_quat + 4, qpos.begin() + rq + 3);
+    for (int j = 0; j < nj; ++j) qpos[robot_->qpos_adr()[j]] = q[j];
+    ForwardKinematics(m, qpos.data(), &out->scratch.xpos, &out->scratch.xquat);
+    std::copy(out->scratch.xpos.begin() + 3, out->scratch.xpos.end(), out->body_pos_w.begin());
   }
-  const int np = k.num_points;
   if (fields & kPoints) {
-    Lerp(&k.point_pos_w[3 * np * i0], &k.point_pos_w[3 * np * i1], s, 3 * np, out->point_pos_w.data());
-    const int nf = static_cast<int>(out->foot_lowest_z.size());
-    Lerp(&k.foot_lowest_z[nf * i0], &k.foot_lowest_z[nf * i1], s, nf, out->foot_lowest_z.data());
+    const int np = k.num_points;
+    for (int p = 0; p < np; ++p)
+      for (int c = 0; c < 3; ++c)
+        out->point_pos_w[3 * p + c] =
+            root_pos[c] + (1 - s) * k.point_rel.at(i0, 3 * p + c) + s * k.point_rel.at(i1, 3 * p + c);
+    for (int f = 0; f < k.num_feet; ++f)
+      out->foot_lowest_z[f] = (1 - s) * k.foot_lowest_z.at(i0, f) + s * k.foot_lowest_z.at(i1, f);
   }
 }
 

@@ -29,16 +29,21 @@ struct MotionLibraryOptions {
   SegmentOptions segments;  // where in the clip (off: uniform)
 };
 
+// A query's own workspace (joint values, forward kinematics), so that concurrent queries into different frames
+// stay thread-safe: a few hundred doubles, not an mjData (an env holds several frames).
+struct QueryScratch {
+  std::vector<double> joints, qpos, xpos, xquat;
+};
+
 // What a query fills. Sized by MotionLibrary::MakeFrame(); reused without allocation.
 struct MotionFrame {
   double root_pos[3], root_quat[4];  // w-first
   double root_lin_vel_w[3], root_ang_vel_w[3];
   std::vector<double> joint_pos, joint_vel;  // (J)
   std::vector<double> body_pos_w;            // (B, 3)
-  std::vector<double> body_quat_w;           // (B, 4)
-  std::vector<double> body_lin_vel_w;        // (B, 3)
   std::vector<double> point_pos_w;           // (K, 3)
   std::vector<double> foot_lowest_z;         // (F) m, world z of each foot's sole (lowest collision point)
+  QueryScratch scratch;
 };
 
 // Which parts of a MotionFrame a query fills (the rest is left as it was): queries for future frames
@@ -46,7 +51,7 @@ struct MotionFrame {
 enum MotionFields : unsigned {
   kRoot = 1,    // root pos, quat, lin/ang velocity
   kJoints = 2,  // joint pos and vel
-  kBodies = 4,  // body pos, quat, lin vel
+  kBodies = 4,  // body positions
   kPoints = 8,  // key-point positions and the feet's lowest points
   kAllFields = 15,
 };
@@ -78,7 +83,8 @@ class MotionLibrary {
 
   MotionFrame MakeFrame() const;
   // The reference at time t (s, clamped to [0, duration]): linear interpolation between the two nearest
-  // frames for positions and velocities, slerp for orientations. Thread-safe (const).
+  // frames for positions and velocities, slerp for orientations; the body positions are the forward kinematics
+  // of the interpolated pose. Thread-safe (const) for different frames.
   void Query(int clip, double t, MotionFrame* out, unsigned fields = kAllFields) const;
   // A batch of (clip, time) pairs.
   void QueryBatch(const int* clips, const double* times, int n, MotionFrame* out, unsigned fields = kAllFields) const;

@@ -25,7 +25,8 @@ target_link_libraries(render_tests PRIVATE mimicpool_render mimicpool_robot)
 
 mimicpool_test(motion_io_tests motion_data/motion_dataset_test.cc)
 target_link_libraries(motion_io_tests PRIVATE mimicpool_motion_io)
-mimicpool_test(motion_tests motion_data/motion_kinematics_test.cc motion_data/amo_test.cc motion_data/segment_sampler_test.cc)
+mimicpool_test(motion_tests motion_data/motion_kinematics_test.cc motion_data/amo_test.cc motion_data/segment_sampler_test.cc
+  motion_data/motion_concat_test.cc)
 target_link_libraries(motion_tests PRIVATE mimicpool_motion)
 mimicpool_test(motion_check_tests motion_data/motion_check_test.cc)
 target_link_libraries(motion_check_tests PRIVATE mimicpool_motion)
@@ -63,7 +64,7 @@ mimicpool_test(wire_tests trainer/twist_wire_test.cc)
 target_link_libraries(wire_tests PRIVATE mimicpool_deploy mimicpool_robot)
 
 mimicpool_test(serve_tests trainer/serve_test.cc)
-target_link_libraries(serve_tests PRIVATE mimicpool_common nlohmann_json::nlohmann_json)
+target_link_libraries(serve_tests PRIVATE mimicpool_common mimicpool_motion_io nlohmann_json::nlohmann_json)
 
 mimicpool_test(cli_tests trainer/cli_test.cc trainer/policy_spec_test.cc trainer/play_cli_test.cc
   trainer/amo_cli_test.cc)

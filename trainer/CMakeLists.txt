@@ -20,7 +20,7 @@ target_include_directories(mimicpool_runtime SYSTEM PRIVATE ${TORCH_INCLUDE_DIRS
 # `serve` and `stream`: the runtime on MuJoCo behind Redis (hiredis, Debian libhiredis-dev).
 find_library(HIREDIS_LIBRARY hiredis REQUIRED)
 find_path(HIREDIS_INCLUDE_DIR hiredis/hiredis.h REQUIRED)
-add_library(mimicpool_serve deploy/serve.cc deploy/redis_link.cc deploy/reference_stream.cc deploy/bench_deploy.cc)
+add_library(mimicpool_serve deploy/serve.cc deploy/session_monitor.cc deploy/redis_link.cc deploy/reference_stream.cc deploy/bench_deploy.cc)
 target_include_directories(mimicpool_serve PRIVATE ${HIREDIS_INCLUDE_DIR})
 target_link_libraries(mimicpool_serve
   PUBLIC mimicpool_runtime mimicpool_tasks mimicpool_motion

@@ -61,6 +61,9 @@ TrainConfig ParseTrainConfig(const Config& config) {
   c.run.max_minutes = r.GetDouble("max_minutes", c.run.max_minutes);
   if (!(c.run.max_minutes >= 0) || !std::isfinite(c.run.max_minutes))
     throw Error(r.Where("max_minutes") + ": expected minutes >= 0 (0: no time budget)");
+  c.run.snapshot_every = r.GetInt("snapshot_every", c.run.snapshot_every);
+  c.run.init_from = r.GetString("init_from", c.run.init_from);
+  if (c.run.snapshot_every < 0) throw Error(r.Where("snapshot_every") + ": expected iterations >= 0 (0: none)");
   c.run.deterministic = r.GetBool("deterministic", c.run.deterministic);
   c.run.actor_group = r.GetString("actor_group", c.run.actor_group);
   c.run.critic_group = r.GetString("critic_group", c.run.critic_group);

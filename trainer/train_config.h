@@ -54,9 +54,17 @@ struct RunConfig {
   uint64_t seed = 1;
   int threads = 0;                  // 0: mimicpool --threads
   int checkpoint_every = 50;        // iterations
-  // Wall-clock budget of one train (or resume) invocation, minutes; 0: none. The run stops after the iteration
-  // that reaches it, with a checkpoint, as on Ctrl-C: equal-time comparisons and "at most 30 minutes" jobs.
+  // Wall-clock budget of the run, minutes, summed over its resumes (the checkpoint keeps the time spent); 0: none.
+  // The run stops after the iteration that reaches it, with a checkpoint, as on Ctrl-C: equal-time comparisons
+  // and "at most 2 hours" jobs that span sessions.
   double max_minutes = 0.0;
+  // Every this many iterations a copy of the checkpoint is kept as snapshots/iteration_<N>.pt (0: none), for
+  // learning curves on held-out clips (export --checkpoint).
+  int snapshot_every = 0;
+  // A new run may start from another run's networks: a run directory (its checkpoint.pt) or a checkpoint file.
+  // Its weights, normaliser, optimiser state and learning rate carry over; the envs, the clips' sampling state
+  // and the iteration count start afresh (e.g. the teacher continued on the clips its imitator kept).
+  std::string init_from;
   bool deterministic = true;        // fixed seeds and thread count give identical numbers
   std::string actor_group = "teacher";
   std::string critic_group = "teacher";

@@ -29,6 +29,7 @@ struct ExportOptions {
   std::string run_dir;
   std::string out;                      // default: RUN_DIR/policy.pt
   std::string group;                    // default: the run's actor group
+  std::string checkpoint;               // default: RUN_DIR/checkpoint.pt (e.g. a snapshot of the run)
 };
 int Export(const ExportOptions& options);
 
@@ -69,6 +70,7 @@ int Play(const PlayOptions& options);
 // H2O's sim-to-data filter.
 struct CleanOptions {
   std::string motions;                  // IN.h5 (never modified)
+  std::string split;                    // only this split's clips are judged and written; empty: every clip
   std::string out;                      // CLEAN.h5, written atomically
   std::string policy;                   // an imitator (run dir or policy.pt); empty: train one
   int train_iterations = -1;            // -1: the imitator config's run.iterations

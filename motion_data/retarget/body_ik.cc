@@ -106,6 +106,12 @@ int BodyIk::Solve(mjData* d, const std::vector<IkPoint>& points, const std::vect
       H_(posture_dof_[k], posture_dof_[k]) += wp2;
       g_[posture_dof_[k]] += wp2 * (posture_[k] - d->qpos[posture_qpos_[k]]);
     }
+    const double wr2 = options.rate_qpos ? options.rate_weight * options.rate_weight : 0.0;
+    for (size_t k = 0; k < posture_qpos_.size() && wr2 > 0; ++k) {
+      const int a = posture_qpos_[k];
+      H_(posture_dof_[k], posture_dof_[k]) += wr2;
+      g_[posture_dof_[k]] += wr2 * (options.rate_qpos[a] - d->qpos[a]);
+    }
     // Active set: a joint at a bound that the gradient pushes outwards takes no step.
     for (size_t k = 0; k < joint_qpos_.size(); ++k) {
       const mjtNum q = d->qpos[joint_qpos_[k]];

@@ -37,6 +37,12 @@ struct IkOptions {
   // solution in the natural branch: the G1's hip pitch-roll-yaw chain reaches the same leg pose with all
   // three near +-pi too, and without it the IK can fall into that branch and stay.
   double posture_weight = 0.05;
+  // Rate task: pulls every joint toward `rate_qpos` (the previous frame's solution) with this weight
+  // (1/rad). Where the arm passes the shoulder's gimbal point (upper arm along the pitch axis, raised
+  // sideways: pitch and yaw turn it alike) the targets no longer fix the split between the two, and
+  // without it the solution swings pitch through 50-75 rad/s between two frames.
+  double rate_weight = 0;
+  const double* rate_qpos = nullptr;  // full qpos; unset: no rate task
   int iterations = 8;
   double damping = 1e-3;
   double tolerance = 1e-5;  // stop when the largest |dq| of a step is below this

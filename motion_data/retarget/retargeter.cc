@@ -366,6 +366,7 @@ MotionClip Retargeter::Retarget(const BvhClip& bvh, const RetargetOptions& optio
   std::vector<double> Q(static_cast<size_t>(n) * nq);
   std::vector<IkPoint> points(map_.targets.size());
   std::vector<IkOrientation> frames;
+  std::vector<double> previous(nq);
   long iterations = 0;
   // Solves frame f from the pose in d (from the default pose when `cold`).
   auto solve_frame = [&](int f, bool cold) {
@@ -417,6 +418,12 @@ MotionClip Retargeter::Retarget(const BvhClip& bvh, const RetargetOptions& optio
     opt.iterations = map_.iterations;
     opt.damping = map_.damping;
     opt.tolerance = map_.tolerance;
+    // The pose d holds is the neighbouring frame's solution (the warm start): the rate task's anchor. (Pulling
+    // toward the last two frames' extrapolation instead, which spares steady fast motion, oscillated: at 0.2,
+    // 10 clips of 420 warned against 3; at 0.5 the mean error rose from 22 to 28 mm.)
+    std::copy(d->qpos, d->qpos + nq, previous.begin());
+    opt.rate_weight = map_.rate_weight;
+    opt.rate_qpos = cold ? nullptr : previous.data();
     if (cold) {
       // From the default pose at the root's target, facing the pelvis frame's heading.
       mj_resetData(m, d);

@@ -140,6 +140,8 @@ SkeletonMap LoadSkeletonMap(const std::string& path, const std::vector<std::stri
   m.tolerance = ik.GetDouble("tolerance", m.tolerance);
   m.posture_weight = ik.GetDouble("posture_weight", m.posture_weight);
   if (m.posture_weight < 0) throw Error(ik.Where("posture_weight") + ": expected a weight >= 0");
+  m.rate_weight = ik.GetDouble("rate_weight", m.rate_weight);
+  if (m.rate_weight < 0) throw Error(ik.Where("rate_weight") + ": expected a weight >= 0");
   if (m.iterations < 1 || m.orientation_iterations < 0 || !(m.damping > 0))
     throw Error(ik.Where("iterations") + ": expected iterations >= 1, damping > 0");
   if (ik.HasSub("ranges")) {

@@ -62,6 +62,7 @@ struct SkeletonMap {
                                    // warm-started, it changed no clip by 0.1 mm (docs/retargeting.md)
   double damping = 1e-3;           // Levenberg-Marquardt damping
   double posture_weight = 0.05;    // pull toward the robot's default pose (1/rad): keeps the natural branch
+  double rate_weight = 0.2;        // pull toward the previous frame's pose (1/rad): smooth through gimbal points
   double tolerance = 1e-5;
   // Joint ranges for the IK only (rad), intersected with the model's: the G1's hips turn +-2.8 rad,
   // where a human hip turns about +-0.8, and a three-joint hip reaches many poses in two branches.

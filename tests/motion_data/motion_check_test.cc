@@ -310,3 +310,21 @@ TEST(MotionCheck, DatasetCountsAndReport) {
 
 }  // namespace
 }  // namespace mimicpool
+
+namespace mimicpool {
+namespace {
+
+TEST(MotionCheck, WarningSharesCountClipsPerKindMostCommonFirst) {
+  std::vector<ClipCheck> clips(4);
+  clips[0].warnings = {"joint speed outlier: 3 (frame pair, joint) above 25.0 rad/s", "feet below the floor: 2 frames"};
+  clips[1].warnings = {"joint speed outlier: 1 (frame pair, joint) above 25.0 rad/s"};
+  clips[2].warnings = {};
+  // Two warnings of one kind in a clip count the clip once.
+  clips[3].warnings = {"joint speed outlier: 1", "joint speed outlier: 2"};
+  EXPECT_EQ(WarningShares(clips),
+            "  joint speed outlier: 3 of 4 clips (75.0%)\n  feet below the floor: 1 of 4 clips (25.0%)\n");
+  EXPECT_EQ(WarningShares({clips[2]}), "");
+}
+
+}  // namespace
+}  // namespace mimicpool

@@ -199,16 +199,24 @@ TEST(MotionKinematics, ResamplingKeepsDurationAndEndpoints) {
 TEST(MotionKinematics, VelocitiesMatchTheMotion) {
   const MotionClip c = TestClip(101, 50.0, 1.0);  // 2 s: 0.05 m/s forward, yaw rate 0.5 rad/s, elbow 0.25 rad/s
   const ClipKinematics k = DeriveKinematics(*G1(), c, KinematicsOptions{});
+  std::vector<double> qd(29);
   for (int f = 0; f < k.num_frames; ++f) {
     EXPECT_NEAR(k.root_lin_vel_w[3 * f], 0.05, 1e-5);
     EXPECT_NEAR(k.root_ang_vel_w[3 * f + 2], 0.5, 1e-4);
-    EXPECT_NEAR(k.joint_vel[29 * f + 18], 0.25, 1e-4);
+    // Derived from the stored angles when asked: their int16 steps (0.5 rad / 65534 here) differentiated over
+    // 40 ms give up to 2e-4 rad/s.
+    k.JointVelocity(f, qd.data());
+    EXPECT_NEAR(qd[18], 0.25, 3e-4);
   }
   // In the root frame the forward velocity turns with the yaw.
   const int f = 60;
   const double yaw = 1.0 * f / 100.0;
-  EXPECT_NEAR(k.root_lin_vel_b[3 * f], 0.05 * std::cos(yaw), 1e-4);
-  EXPECT_NEAR(k.root_lin_vel_b[3 * f + 1], -0.05 * std::sin(yaw), 1e-4);
+  const double q[4] = {k.root_quat[4 * f], k.root_quat[4 * f + 1], k.root_quat[4 * f + 2], k.root_quat[4 * f + 3]};
+  const double v[3] = {k.root_lin_vel_w[3 * f], k.root_lin_vel_w[3 * f + 1], k.root_lin_vel_w[3 * f + 2]};
+  double vb[3];
+  quat::RotateInverse(q, v, vb);
+  EXPECT_NEAR(vb[0], 0.05 * std::cos(yaw), 1e-4);
+  EXPECT_NEAR(vb[1], -0.05 * std::sin(yaw), 1e-4);
 }
 
 // ---- the library: interpolation and sampling ----
@@ -229,32 +237,35 @@ TEST(MotionKinematics, FootSolesAreTheFeetsLowestPointsAndFollowTheRoot) {
   const ClipKinematics up = DeriveKinematics(*G1(), lifted, KinematicsOptions{});
   const int nf = static_cast<int>(G1()->feet().size());
   ASSERT_EQ(nf, 2);
-  ASSERT_EQ(k.foot_lowest_z.size(), static_cast<size_t>(nf * k.num_frames));
+  ASSERT_EQ(k.foot_lowest_z.values.size(), static_cast<size_t>(nf * k.num_frames));
   DataPtr d = MakeData(G1()->model());
   for (int f : {0, 12, 25}) {
     SetClipPose(*G1(), c, f, d.get());
     mj_kinematics(G1()->model(), d.get());
     for (int foot = 0; foot < nf; ++foot) {
-      EXPECT_NEAR(k.foot_lowest_z[nf * f + foot], G1()->FootLowestZ(d.get(), foot), 1e-6);
-      EXPECT_NEAR(up.foot_lowest_z[nf * f + foot] - k.foot_lowest_z[nf * f + foot], 0.1, 1e-6);
+      // int16 over the clip's range of sole heights (QuantizedSeries): within a few micrometres.
+      EXPECT_NEAR(k.foot_lowest_z.at(f, foot), G1()->FootLowestZ(d.get(), foot), 5e-6);
+      EXPECT_NEAR(up.foot_lowest_z.at(f, foot) - k.foot_lowest_z.at(f, foot), 0.1, 5e-6);
     }
   }
   // The library answers it with the key points, interpolated between frames.
   MotionLibrary lib(G1(), {OneClipDataset(lifted)}, MotionLibraryOptions{});
   MotionFrame q = lib.MakeFrame();
   lib.Query(0, 0.25, &q, kPoints);
-  EXPECT_NEAR(q.foot_lowest_z[1], 0.5 * (up.foot_lowest_z[nf * 12 + 1] + up.foot_lowest_z[nf * 13 + 1]), 1e-6);
+  EXPECT_NEAR(q.foot_lowest_z[1], 0.5 * (up.foot_lowest_z.at(12, 1) + up.foot_lowest_z.at(13, 1)), 1e-9);
 }
 
 TEST(MotionLibrary, QueriesAreExactAtFrameTimesAndContinuousBetween) {
-  MotionLibrary lib(G1(), {OneClipDataset(TestClip(51, 50.0))}, MotionLibraryOptions{});
+  const MotionClip clip = TestClip(51, 50.0);
+  MotionLibrary lib(G1(), {OneClipDataset(clip)}, MotionLibraryOptions{});
   const ClipKinematics& k = lib.kinematics(0);
+  const std::vector<double> bodies = BodyPositions(*G1(), clip);  // at the clip's own 50 fps frames
   MotionFrame f = lib.MakeFrame();
   for (int i : {0, 7, 50}) {
     lib.Query(0, i / 50.0, &f);
     EXPECT_NEAR(f.root_pos[0], k.root_pos[3 * i], 1e-7);
-    EXPECT_NEAR(f.joint_pos[18], k.joint_pos[29 * i + 18], 1e-7);
-    EXPECT_NEAR(f.body_pos_w[3 * 5 + 2], k.body_pos_w[3 * (30 * i + 5) + 2], 1e-7);
+    EXPECT_NEAR(f.joint_pos[18], clip.joint_pos[29 * i + 18], 1e-5);  // int16 over the clip's range
+    EXPECT_NEAR(f.body_pos_w[3 * 5 + 2], bodies[3 * (30 * i + 5) + 2], 1e-5);
     for (int q = 0; q < 4; ++q) EXPECT_NEAR(f.root_quat[q], k.root_quat[4 * i + q], 1e-6);
   }
   // Continuity: a fine sweep never jumps.

@@ -441,6 +441,36 @@ TEST(Retarget, FolderWithABrokenFileConvertsTheRestAndExitsNonZero) {
   EXPECT_EQ(RunCommand(std::string(MIMICPOOL_BINARY) + " motion check " + out, &log), 0) << log;
 }
 
+TEST(Retarget, TestTakesAreMarkedByListOrPatternAndAListTypoIsAnError) {
+  TempDir dir;
+  std::filesystem::create_directories(dir.Path("in"));
+  const std::vector<SkFrame> frames(45, Standing());
+  for (const char* name : {"walk_001", "walk_002", "run_001"})
+    WriteFile(dir.Path(std::string("in/") + name + ".bvh"), Lafan1Bvh(frames, 1.0 / 30));
+  const std::string bin = std::string(MIMICPOOL_BINARY) + " motion retarget --skeleton " + Lafan1Map() + " " +
+                          dir.Path("in") + " --out " + dir.Path("out.h5");
+  auto splits = [&] {
+    std::map<std::string, std::string> s;
+    for (const MotionClip& c : ReadDataset(dir.Path("out.h5")).clips) s[c.name] = c.split;
+    return s;
+  };
+  WriteFile(dir.Path("test.txt"), "# held-out takes\n\n  walk_002.bvh  # with its extension\n");
+  std::string log;
+  ASSERT_EQ(RunCommand(bin + " --test-list " + dir.Path("test.txt"), &log), 0) << log;
+  EXPECT_EQ(splits(), (std::map<std::string, std::string>{{"walk_001", "train"}, {"walk_002", "test"}, {"run_001", "train"}}));
+  EXPECT_NE(log.find("splits: 1 test, 2 train"), std::string::npos) << log;
+  ASSERT_EQ(RunCommand(bin + " --test 'run_*' --split fit", &log), 0) << log;
+  EXPECT_EQ(splits(), (std::map<std::string, std::string>{{"walk_001", "fit"}, {"walk_002", "fit"}, {"run_001", "test"}}));
+  // A listed name that is no input file would put a test take into training: refused, naming the line.
+  WriteFile(dir.Path("typo.txt"), "walk_002\nwalk_02\n");
+  std::filesystem::remove(dir.Path("out.h5"));
+  EXPECT_EQ(RunCommand(bin + " --test-list " + dir.Path("typo.txt"), &log), 1);
+  EXPECT_NE(log.find("typo.txt:2: 'walk_02' names none of the input files"), std::string::npos) << log;
+  EXPECT_EQ(RunCommand(bin + " --test 'jump_*'", &log), 1);
+  EXPECT_NE(log.find("--test 'jump_*': matches none of the 3 input files"), std::string::npos) << log;
+  EXPECT_FALSE(std::filesystem::exists(dir.Path("out.h5")));
+}
+
 // ---- the reference clips ----
 
 TEST(Retarget, Cmu0101IsCleanWithinTheErrorBound) {
@@ -472,6 +502,25 @@ TEST(Retarget, BandaiClipsAreClean) {
     EXPECT_LT(report.mean_error_m, 0.04) << e.path();
   }
   EXPECT_EQ(clips, 9);
+}
+
+// The arm raised sideways passes the G1 shoulder's gimbal point (the upper arm along the pitch axis): without
+// the IK's rate task the split between shoulder pitch and yaw jumps there, 76.6 rad/s on this clip and a
+// joint-speed warning on 46 of the 420 clips (docs/results.md, issue 44); with it, none.
+TEST(Retarget, ArmsRaisedSidewaysPassTheShoulderGimbalPointSmoothly) {
+  REQUIRE_REFERENCE(path, "motions/bandai2_420/dataset-2_wave-both-hands_youthful_002.bvh");
+  const std::string map = ResolveDataPath("configs/retarget/bandai.toml");
+  const BvhClip bvh = ReadBvh(path);
+  Retargeter smooth(G1(), LoadSkeletonMap(map));
+  RetargetReport report;
+  const ClipCheck with = CheckClip(*G1(), smooth.Retarget(bvh, RetargetOptions{}, &report));
+  EXPECT_TRUE(with.warnings.empty()) << with.warnings[0];
+  EXPECT_LT(with.max_joint_speed, 25.0) << with.fastest_joint;
+  EXPECT_LT(report.mean_error_m, 0.045) << "measured 38.1 mm (36.0 without the rate task)";
+  Retargeter jumpy(G1(), LoadSkeletonMap(map, {"ik.rate_weight=0"}));
+  const ClipCheck without = CheckClip(*G1(), jumpy.Retarget(bvh, RetargetOptions{}, nullptr));
+  EXPECT_GT(without.max_joint_speed, 40.0) << "the clip no longer tests the gimbal point";
+  EXPECT_NE(without.fastest_joint.find("shoulder_pitch"), std::string::npos) << without.fastest_joint;
 }
 
 }  // namespace

@@ -284,6 +284,35 @@ TEST_F(Clean, OneAndTwoThreadsGiveTheSameReport) {
   EXPECT_EQ(ClipNames(root_ + "/threads1.h5"), ClipNames(root_ + "/threads2.h5"));
 }
 
+TEST_F(Clean, ASplitIsJudgedAloneAndTheOthersAreNeitherJudgedNorWritten) {
+  const MotionDataset in = ReadDataset(in_);
+  std::vector<std::string> train, test;
+  for (const MotionClip& c : in.clips) (c.split == "train" ? train : test).push_back(c.name);
+  ASSERT_FALSE(train.empty());
+  ASSERT_FALSE(test.empty()) << "the generated clips hold a test split";
+  std::string out;
+  ASSERT_EQ(RunClean("train_only", " --split train", &out), 0) << out;
+  const auto rows = ReadCleanRows(root_ + "/train_only_report/report.csv");
+  std::vector<std::string> judged, kept;
+  for (const CleanRow& r : rows) {
+    EXPECT_EQ(r.split, "train") << r.clip;
+    judged.push_back(r.clip);
+    if (r.kept) kept.push_back(r.clip);
+  }
+  EXPECT_EQ(judged, train);
+  EXPECT_EQ(ClipNames(root_ + "/train_only.h5"), kept);
+  // The verdicts on the training clips are the whole input's.
+  ASSERT_EQ(RunClean("all_splits", "", &out), 0) << out;
+  for (const CleanRow& r : ReadCleanRows(root_ + "/all_splits_report/report.csv"))
+    for (const CleanRow& t : rows) {
+      if (t.clip == r.clip) {
+        EXPECT_EQ(t.kept, r.kept) << r.clip;
+      }
+    }
+  EXPECT_EQ(RunClean("no_split", " --split nosuch", &out), 1);
+  EXPECT_NE(out.find("no clip of split 'nosuch'"), std::string::npos) << out;
+}
+
 TEST_F(Clean, BadArgumentsGiveClearErrors) {
   std::string out;
   EXPECT_EQ(RunClean("bad", " --shard 3/2", &out), 1);

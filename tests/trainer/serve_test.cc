@@ -12,6 +12,7 @@
 #include <thread>
 
 #include "envs/common/files.h"
+#include "motion_data/motion_dataset.h"
 #include "test_util.h"
 
 namespace fs = std::filesystem;
@@ -421,8 +422,73 @@ TEST_F(Serve, StreamPublishesOneStepAhead) {
     d1 = std::max(d1, std::abs(sent[8 + j].get<double>() - rows[1][j].get<double>()));
     d0 = std::max(d0, std::abs(sent[8 + j].get<double>() - rows[0][j].get<double>()));
   }
-  EXPECT_LT(d1, 1e-6);  // the library's resampling at 50 frames/s rounds
+  EXPECT_LT(d1, 3e-5);  // the library keeps joint angles in int16 steps of their range / 65534
   EXPECT_GT(d0, 1e-4);  // row 24 is another frame
+}
+
+TEST_F(Serve, AFallIsCountedAndTheRobotStoodUpAndTheBodyErrorIsTraced) {
+  std::string out;
+  // The file-mode run of the fixture starts on the clip's first frame: a small body error at the first step.
+  const std::string first = Split(ReadText(root_ + "/file.csv").substr(ReadText(root_ + "/file.csv").find('\n') + 1))[5];
+  EXPECT_LT(std::stod(first), 0.05) << "body error at the first step (m)";
+  const nlohmann::json standing = Summary(root_ + "/file.json");
+  EXPECT_TRUE(standing.contains("falls")) << standing.dump();
+  EXPECT_FALSE(standing["body_error_by_minute_m"].empty());
+  // The root is always below 5 m: one fall, the robot left where it is, unless stood up after each fall.
+  ASSERT_EQ(RunCommand(Bin() + " serve --policy " + Student() + " --motions " + dataset_ + " --clip " + clip_ +
+                           " --no-realtime --duration 1 --fall-height 5 --summary " + root_ + "/one_fall.json",
+                       &out),
+            0)
+      << out;
+  EXPECT_EQ(Summary(root_ + "/one_fall.json")["falls"].get<int>(), 1);
+  // Stood up after each: a fall every step, each counted; none crashes.
+  const std::string summary = root_ + "/falls.json", trace = root_ + "/falls.csv";
+  ASSERT_EQ(RunCommand(Bin() + " serve --policy " + Student() + " --motions " + dataset_ + " --clip " + clip_ +
+                           " --no-realtime --duration 1 --fall-height 5 --stand-up --summary " + summary +
+                           " --trace " + trace,
+                       &out),
+            0)
+      << out;
+  const nlohmann::json s = Summary(summary);
+  EXPECT_EQ(s["falls"].get<int>(), s["steps"].get<int>()) << s.dump();
+  EXPECT_EQ(s["fall_times_s"].size(), s["falls"].get<size_t>());
+  EXPECT_NEAR(s["falls_per_10_min"].get<double>(), 600.0 / 0.02, 1e-6);  // one per 20 ms step
+  EXPECT_NE(out.find("the robot fell at t = "), std::string::npos) << out;
+  EXPECT_NE(ReadText(trace).find(",body_error_m,fallen,"), std::string::npos);
+  EXPECT_EQ(RunCommand(Bin() + " serve --policy " + Student() + " --motions " + dataset_ + " --clip " + clip_ +
+                           " --no-realtime --fall-tilt 0",
+                       &out),
+            1);
+  EXPECT_NE(out.find("--fall-tilt: expected"), std::string::npos) << out;
+}
+
+// scripts/teleop_session.sh: two short takes back to back through stream and serve over its own Redis server.
+TEST_F(Serve, TeleopSessionScriptPlaysTakesBackToBackAndReportsFalls) {
+  MotionDataset ds = ReadDataset(dataset_);
+  MotionDataset two = ds;
+  two.clips.clear();
+  for (const MotionClip& c : ds.clips) {
+    if (c.split != "test" || two.clips.size() == 2) continue;
+    MotionClip cut = c;  // 1 s of it
+    const int n = static_cast<int>(c.fps) + 1, nj = c.num_joints();
+    cut.root_pos.resize(3 * n), cut.root_quat.resize(4 * n), cut.joint_pos.resize(nj * n);
+    two.clips.push_back(cut);
+  }
+  ASSERT_EQ(two.clips.size(), 2u);
+  const std::string data = root_ + "/two.h5", dir = root_ + "/session";
+  WriteDataset(data, two);
+  std::string out;
+  ASSERT_EQ(RunCommand("OUT=" + dir + " PORT=" + std::to_string(port_ + 1) + " BLEND=0.2 bash " +
+                           ResolveDataPath("scripts/teleop_session.sh") + " " + Student() + " " + data + " test 2>&1",
+                       &out),
+            0)
+      << out;
+  EXPECT_NE(out.find("joined 2 clips (2.2 s, with 0.20 s blends)"), std::string::npos) << out;
+  const nlohmann::json s = Summary(dir + "/summary.json");
+  EXPECT_GT(s["frames_received"].get<int>(), 60) << s.dump();  // 111 frames published
+  EXPECT_TRUE(s.contains("falls_per_10_min"));
+  EXPECT_TRUE(fs::exists(dir + "/session.png"));
+  EXPECT_NE(RunCommand("redis-cli -p " + std::to_string(port_ + 1) + " ping", &out), 0) << "the script's server is stopped";
 }
 
 TEST_F(Serve, RefusesATeacherAndARobotWithOtherJoints) {

@@ -216,6 +216,71 @@ TEST_F(TrainE2E, ATimeBudgetStopsAfterTheIterationThatSpendsItWithACheckpoint) {
   EXPECT_EQ(DeterministicRows(root_ + "/budget/metrics.csv").size(), 2u);  // header + 1 iteration
   // Its one iteration is the first of the uninterrupted run.
   EXPECT_EQ(DeterministicRows(root_ + "/budget/metrics.csv")[1], DeterministicRows(root_ + "/full/metrics.csv")[1]);
+  // The budget counts over resumes: the checkpoint keeps the time spent, so a resume with the same budget finds
+  // it spent already and stops after its first iteration again (the same rows as the uninterrupted run).
+  ASSERT_EQ(RunCommand(Bin() + " -j2 train --resume " + root_ + "/budget run.max_minutes=0.0001", &out), 0) << out;
+  EXPECT_NE(out.find("of its 0.0001 minutes (run.max_minutes counts over resumes)"), std::string::npos) << out;
+  EXPECT_NE(out.find("time budget reached (run.max_minutes=0.0001) at iteration 2,"), std::string::npos) << out;
+  const auto rows = DeterministicRows(root_ + "/budget/metrics.csv");
+  ASSERT_EQ(rows.size(), 3u);
+  EXPECT_EQ(rows[2], DeterministicRows(root_ + "/full/metrics.csv")[2]);
+}
+
+TEST_F(TrainE2E, ANewRunInitialisedFromAnotherStartsFromItsNetworks) {
+  std::string out;
+  for (const std::string run : {"fresh1", "init1"})
+    ASSERT_EQ(RunCommand(Bin() + " -j2 train --config " + Config() + " --runs-root " + root_ + " --run " + run + " " +
+                             Common() + " run.iterations=1" +
+                             (run == "init1" ? " run.init_from=\"" + root_ + "/full\"" : std::string()),
+                         &out),
+              0)
+        << out;
+  EXPECT_NE(out.find("initialised from " + root_ + "/full/checkpoint.pt: its networks, normaliser and optimiser after "
+                     "10 iterations"),
+            std::string::npos)
+      << out;
+  // One update away from the run it started from, far from a fresh start.
+  auto distance = [](const LoadedPolicy& a, const LoadedPolicy& b) {
+    double d = 0;
+    const auto pa = a.model->parameters(), pb = b.model->parameters();
+    for (size_t i = 0; i < pa.size(); ++i) d += (pa[i] - pb[i]).pow(2).sum().item<double>();
+    return std::sqrt(d);
+  };
+  const LoadedPolicy full = LoadRunPolicy(root_ + "/full");
+  const double from_init = distance(LoadRunPolicy(root_ + "/init1"), full);
+  const double from_fresh = distance(LoadRunPolicy(root_ + "/fresh1"), full);
+  EXPECT_LT(from_init, 0.2 * from_fresh) << from_init << " vs " << from_fresh;
+  EXPECT_EQ(RunCommand(Bin() + " train --config " + Config() + " --runs-root " + root_ + " --run init_bad " + Common() +
+                           " run.iterations=1 run.init_from=\"" + root_ + "/nosuch\"",
+                       &out),
+            1);
+  EXPECT_NE(out.find("run.init_from: " + root_ + "/nosuch: no such checkpoint"), std::string::npos) << out;
+  EXPECT_EQ(RunCommand(Bin() + " train --config " + Config() + " --runs-root " + root_ + " --run init_other " +
+                           Common() + " run.iterations=1 network.actor_hidden=[32] run.init_from=\"" + root_ + "/full\"",
+                       &out),
+            1);
+  EXPECT_NE(out.find("its networks do not fit this run's"), std::string::npos) << out;
+}
+
+TEST_F(TrainE2E, SnapshotsKeepCheckpointsThatExportBesideThemselves) {
+  std::string out;
+  ASSERT_EQ(RunCommand(Bin() + " -j2 train --config " + Config() + " --runs-root " + root_ + " --run snapshots " +
+                           Common() + " run.iterations=4 run.snapshot_every=2 run.checkpoint_every=50",
+                       &out),
+            0)
+      << out;
+  const std::string dir = root_ + "/snapshots";
+  EXPECT_TRUE(fs::exists(dir + "/snapshots/iteration_2.pt"));
+  EXPECT_TRUE(fs::exists(dir + "/snapshots/iteration_4.pt"));
+  EXPECT_FALSE(fs::exists(dir + "/snapshots/iteration_3.pt"));
+  EXPECT_EQ(ReadText(dir + "/snapshots/iteration_4.pt"), ReadText(dir + "/checkpoint.pt"));
+  ASSERT_EQ(RunCommand(Bin() + " export " + dir + " --checkpoint " + dir + "/snapshots/iteration_2.pt", &out), 0) << out;
+  EXPECT_NE(out.find("(iteration 2,"), std::string::npos) << out;
+  EXPECT_TRUE(fs::exists(dir + "/snapshots/iteration_2_policy.pt"));
+  EXPECT_TRUE(fs::exists(dir + "/snapshots/iteration_2_policy.json"));
+  EXPECT_FALSE(fs::exists(dir + "/policy.pt")) << "a snapshot never exports over the run's policy";
+  EXPECT_EQ(RunCommand(Bin() + " export " + dir + " --checkpoint " + dir + "/snapshots/iteration_3.pt", &out), 1);
+  EXPECT_NE(out.find("iteration_3.pt: no such file"), std::string::npos) << out;
 }
 
 TEST_F(TrainE2E, EvalWithDomainRandomizationSaysSoAndDiffersFromWithout) {

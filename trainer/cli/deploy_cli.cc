@@ -52,6 +52,12 @@ void AddDeployCommands(CLI::App& app, CLI::App& bench, Commands& commands) {
       ->capture_default_str();
   c->add_option("--trace", s->trace, "per-step CSV (status, joint and height error, policy and step time)");
   c->add_option("--summary", s->summary, "summary JSON");
+  c->add_option("--fall-height", s->fall.height_m, "m: the root going below this is a fall (counted in the summary)")
+      ->capture_default_str();
+  c->add_option("--fall-tilt", s->fall.tilt_rad, "rad: the root tilting beyond this from the vertical is a fall too")
+      ->capture_default_str();
+  c->add_flag("--stand-up", s->fall.stand_up,
+              "after a fall, stand the robot up in the default pose and go on (a teleoperation session's count)");
   commands.push_back({c, [s, no_realtime, no_align] {
                         s->realtime = !*no_realtime;
                         s->align_yaw = !*no_align;

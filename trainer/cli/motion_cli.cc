@@ -15,6 +15,7 @@
 #include "motion_data/clean_report.h"
 #include "motion_data/g1_csv.h"
 #include "motion_data/motion_check.h"
+#include "motion_data/motion_concat.h"
 #include "motion_data/motion_dataset.h"
 #include "motion_data/motion_library.h"
 #include "motion_data/motion_synth.h"
@@ -35,7 +36,7 @@ struct ImportArgs {
   double fps = 0;
   std::vector<std::string> inputs;
   std::string out;
-  std::string split = "train";
+  SplitRule split;
 };
 
 int RunImport(const ImportArgs& a) {
@@ -48,6 +49,7 @@ int RunImport(const ImportArgs& a) {
   if (!(a.fps > 0)) throw Error("--fps: the frame rate of the CSV files is required (e.g. --fps 30)");
   auto robot = a.robot.Load();
   const std::vector<std::string> files = ExpandInputs(a.inputs, ".csv");
+  const std::vector<std::string> splits = AssignSplits(a.split, files);
   MotionDataset ds;
   ds.robot = robot->config().name;
   ds.joint_names = robot->config().joint_names;
@@ -56,7 +58,7 @@ int RunImport(const ImportArgs& a) {
   int64_t frames = 0;
   for (size_t i = 0; i < files.size(); ++i) {
     MotionClip clip = ReadG1Csv(files[i], a.fps, robot->num_joints());
-    clip.split = a.split;
+    clip.split = splits[i];
     // Unique names: the file stem, with a counter where two folders hold the same stem.
     std::string name = clip.name;
     for (int k = 2; names.count(name); ++k) name = clip.name + "_" + std::to_string(k);
@@ -159,15 +161,25 @@ struct BenchArgs {
   std::string dataset;
   int envs = 1024;
   int rounds = 200;
+  int repeat = 1;  // the dataset's clips this many times over: a large library from a small file
 };
 
 int RunBench(const BenchArgs& a) {
   auto robot = a.robot.Load();
-  const MotionDataset ds = ReadDataset(a.dataset);
+  if (a.repeat < 1) throw Error("bench motion --repeat: expected >= 1");
+  MotionDataset ds = ReadDataset(a.dataset);
+  const size_t distinct = ds.clips.size();
+  for (int r = 1; r < a.repeat; ++r)
+    for (size_t c = 0; c < distinct; ++c) {
+      ds.clips.push_back(ds.clips[c]);
+      ds.clips.back().name += "_copy" + std::to_string(r);
+    }
   long raw_frames = 0;
   for (const auto& c : ds.clips) raw_frames += c.num_frames();
   auto t0 = std::chrono::steady_clock::now();
-  MotionLibrary lib(robot, {ds}, MotionLibraryOptions{}, {a.dataset});
+  MotionLibraryOptions options;
+  options.kinematics.velocity_smoothing = 3;  // the tracking task's (configs/tasks/tracking_g1.toml)
+  MotionLibrary lib(robot, {ds}, options, {a.dataset});
   const double derive_s = Seconds(t0);
   std::printf("motion bench on %s (%d clips, %ld source frames, %d frames at %.0f Hz), one thread\n\n",
               a.dataset.c_str(), lib.num_clips(), raw_frames, lib.total_frames(), lib.fps());
@@ -193,7 +205,26 @@ int RunBench(const BenchArgs& a) {
                 fields == kAllFields ? "all fields" : "root+joints+key points", a.envs * a.rounds / s,
                 1e6 * s / (a.envs * a.rounds));
   }
-  std::printf("\nlibrary memory: %.1f MB for %d frames\n", lib.bytes() / 1e6, lib.total_frames());
+  // What one step of a tracking env asks (envs/tasks/tracking): the current frame in full, the teacher's six
+  // future frames (root, joints, key points), the root at the step's end and the joints of the residual base.
+  const double dt = 1 / lib.fps();
+  t0 = std::chrono::steady_clock::now();
+  for (int r = 0; r < a.rounds; ++r) {
+    for (int i = 0; i < a.envs; ++i) {
+      const double t = times[i] = std::fmod(times[i] + dt, lib.duration(clips[i]) + 1e-9);
+      lib.Query(clips[i], t, &frames[i], kAllFields);
+      for (int k : {1, 2, 5, 10, 20, 40}) lib.Query(clips[i], t + k * dt, &frames[i], kRoot | kJoints | kPoints);
+      lib.Query(clips[i], t + dt, &frames[i], kRoot);
+      lib.Query(clips[i], t + dt, &frames[i], kJoints);
+    }
+  }
+  const double step_s = Seconds(t0);
+  std::printf("| the queries of one tracking env step (current frame, 6 future frames, 2 more), %d envs | %.2f us "
+              "per env step |\n",
+              a.envs, 1e6 * step_s / (a.envs * a.rounds));
+  std::printf("\nlibrary memory: %.1f MB for %d frames (%.0f bytes per frame; %.2f GB for 40 hours at %.0f Hz)\n",
+              lib.bytes() / 1e6, lib.total_frames(), static_cast<double>(lib.bytes()) / lib.total_frames(),
+              static_cast<double>(lib.bytes()) / lib.total_frames() * 40 * 3600 * lib.fps() / 1e9, lib.fps());
   return 0;
 }
 
@@ -268,8 +299,41 @@ int RunMerge(const MergeArgs& a) {
 
 }  // namespace
 
+// ---- concat ----
+struct ConcatArgs {
+  std::string input, out, split, name = "session";
+  double blend_s = 0.3;
+};
+
+// One clip of a dataset's clips (of a split) back to back: a teleoperation session (motion_data/motion_concat.h).
+int RunConcat(const ConcatArgs& a) {
+  const MotionDataset in = ReadDataset(a.input);
+  std::vector<MotionClip> clips;
+  for (const MotionClip& c : in.clips)
+    if (a.split.empty() || c.split == a.split) clips.push_back(c);
+  if (clips.empty()) throw Error(a.input + ": no clip" + (a.split.empty() ? "" : " of split '" + a.split + "'"));
+  MotionDataset out;
+  out.robot = in.robot;
+  out.joint_names = in.joint_names;
+  out.clips = {ConcatenateClips(clips, a.blend_s, a.name)};
+  WriteDataset(a.out, out);
+  std::printf("joined %zu clips (%.1f s, with %.2f s blends) into clip '%s' of %s\n", clips.size(),
+              out.clips[0].duration(), a.blend_s, a.name.c_str(), a.out.c_str());
+  return 0;
+}
+
+void AddSplitOptions(CLI::App* cmd, SplitRule* rule) {
+  cmd->add_option("--split", rule->default_split, "split given to the clips that are not test takes")
+      ->capture_default_str();
+  cmd->add_option("--test", rule->test_patterns,
+                  "files whose name (no folder or extension) matches this shell pattern go to the test split "
+                  "(repeatable)");
+  cmd->add_option("--test-list", rule->test_list,
+                  "a file naming the test takes, one file name per line ('#' comments); each must name an input");
+}
+
 void AddMotionCommands(CLI::App& app, CLI::App& bench, Commands& commands) {
-  CLI::App* motion = app.add_subcommand("motion", "motion datasets: import, retarget, inspect, check, generate, merge");
+  CLI::App* motion = app.add_subcommand("motion", "motion datasets: import, retarget, inspect, check, generate, merge, concat");
   motion->require_subcommand(1);
 
   auto imp = std::make_shared<ImportArgs>();
@@ -277,7 +341,7 @@ void AddMotionCommands(CLI::App& app, CLI::App& bench, Commands& commands) {
   imp->robot.Add(c);
   c->add_option("--format", imp->format, "input format: g1csv (36 columns, quaternion x y z w)")->capture_default_str();
   c->add_option("--fps", imp->fps, "frame rate of the input files")->required();
-  c->add_option("--split", imp->split, "split name given to the imported clips")->capture_default_str();
+  AddSplitOptions(c, &imp->split);
   c->add_option("--out", imp->out, "output dataset (.h5)")->required();
   c->add_option("inputs", imp->inputs, "files or folders")->required();
   commands.push_back({c, [imp] { return RunImport(*imp); }});
@@ -322,6 +386,16 @@ void AddMotionCommands(CLI::App& app, CLI::App& bench, Commands& commands) {
   c->add_option("--kinds", synth->options.kinds, kinds_help);
   commands.push_back({c, [synth] { return RunSynth(*synth); }});
 
+  auto concat = std::make_shared<ConcatArgs>();
+  c = motion->add_subcommand("concat", "play a dataset's clips back to back as one clip (a teleoperation session)");
+  c->add_option("input", concat->input, "dataset (.h5)")->required();
+  c->add_option("--out", concat->out, "output dataset (.h5) with the one clip")->required();
+  c->add_option("--split", concat->split, "only the clips of this split (default: all)");
+  c->add_option("--name", concat->name, "the clip's name")->capture_default_str();
+  c->add_option("--blend", concat->blend_s, "s of blend from one clip's last pose to the next one's first")
+      ->capture_default_str();
+  commands.push_back({c, [concat] { return RunConcat(*concat); }});
+
   auto merge = std::make_shared<MergeArgs>();
   c = motion->add_subcommand("merge", "join datasets, e.g. the outputs of clean --shard i/n (with their reports)");
   c->add_option("inputs", merge->inputs, "datasets (.h5)")->required();
@@ -338,6 +412,8 @@ void AddMotionCommands(CLI::App& app, CLI::App& bench, Commands& commands) {
   c->add_option("dataset", b->dataset, "dataset (.h5)")->required();
   c->add_option("--envs", b->envs, "batch size of the queries")->capture_default_str();
   c->add_option("--rounds", b->rounds, "query rounds")->capture_default_str();
+  c->add_option("--repeat", b->repeat, "hold the dataset's clips this many times over (a large library)")
+      ->capture_default_str();
   commands.push_back({c, [b] { return RunBench(*b); }});
 
   auto amo_motions = std::make_shared<std::string>("runs/data/g1_default.h5");

@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <memory>
 #include <mutex>
 #include <optional>
@@ -20,6 +21,7 @@
 #include "motion_data/motion_check.h"
 #include "motion_data/motion_dataset.h"
 #include "motion_data/retarget/retargeter.h"
+#include "trainer/cli/motion_cli.h"
 #include "trainer/cli/robot_cli.h"
 
 namespace mimicpool {
@@ -32,7 +34,7 @@ struct RetargetArgs {
   std::vector<std::string> skeleton_overrides;
   std::vector<std::string> inputs;
   std::string out;
-  std::string split = "train";
+  SplitRule split;
   RetargetOptions options;
   bool no_contacts = false;
   std::string trace_dir;
@@ -101,6 +103,7 @@ int RunRetarget(const RetargetArgs& a) {
   auto robot = a.robot.Load();
   Retargeter retargeter(robot, LoadSkeletonMap(a.skeleton, a.skeleton_overrides));
   const std::vector<std::string> files = ExpandInputs(a.inputs, ".bvh");
+  const std::vector<std::string> splits = AssignSplits(a.split, files);
   RetargetOptions options = a.options;
   options.contacts = !a.no_contacts;
   options.trace = !a.trace_dir.empty();
@@ -115,16 +118,19 @@ int RunRetarget(const RetargetArgs& a) {
   ds.joint_names = robot->config().joint_names;
   std::set<std::string> names;
   int failed = 0, warned = 0;
+  std::map<std::string, int> split_clips;
   long frames = 0, source_frames = 0;
   std::printf("%-40s %7s %7s %6s %6s %8s %8s %7s %7s %s\n", "clip", "source", "frames", "scale", "height", "err_mean",
               "err_max", "stance", "h_fixes", "check");
-  for (ClipResult& r : results) {
+  for (size_t i = 0; i < results.size(); ++i) {
+    ClipResult& r = results[i];
     if (!r.clip) {
       ++failed;
       continue;
     }
     MotionClip& c = *r.clip;
-    c.split = a.split;
+    c.split = splits[i];
+    ++split_clips[c.split];
     std::string name = c.name;
     for (int k = 2; names.count(name); ++k) name = c.name + "_" + std::to_string(k);
     c.name = name;
@@ -150,6 +156,14 @@ int RunRetarget(const RetargetArgs& a) {
       "in %.1f s (%.0f frames/s on %d threads)\n",
       ds.clips.size(), results.size(), warned, source_frames, frames, options.fps, seconds, frames / seconds,
       ConfiguredThreads());
+  std::string by_split;
+  for (const auto& [name, count] : split_clips) by_split += (by_split.empty() ? "" : ", ") + std::to_string(count) + " " + name;
+  if (!by_split.empty()) std::printf("splits: %s\n", by_split.c_str());
+  std::vector<ClipCheck> checks;
+  for (const ClipResult& r : results)
+    if (r.clip) checks.push_back(r.check);
+  const std::string shares = WarningShares(checks);
+  if (!shares.empty()) std::printf("clips with each check warning:\n%s", shares.c_str());
   for (const ClipResult& r : results)
     if (!r.clip) std::fprintf(stderr, "mimicpool motion retarget: failed: %s\n", r.error.c_str());
   if (!ds.clips.empty()) {
@@ -223,7 +237,7 @@ void AddRetargetCommands(CLI::App& motion, CLI::App& bench, Commands& commands) 
   c->add_option("--fps", r->options.fps, "output frame rate")->capture_default_str();
   c->add_option("--height", r->options.height_m,
                 "the performer's height in m: scale by robot height / this instead of the skeleton map's rule");
-  c->add_option("--split", r->split, "split name given to the clips")->capture_default_str();
+  AddSplitOptions(c, &r->split);
   c->add_flag("--no-contacts", r->no_contacts, "plain IK: no stance pinning or root height fix (for comparisons)");
   c->add_option("--trace", r->trace_dir, "write <clip>.csv per clip here: feet and key points per frame, for plots");
   c->add_option("inputs", r->inputs, "BVH files or folders")->required();

@@ -118,11 +118,15 @@ void AddTrainerCommands(CLI::App& app, CLI::App& bench, Commands& commands) {
   c->add_option("run_dir", exp->run_dir, "the run directory")->required();
   c->add_option("--out", exp->out, "output .pt (default: RUN_DIR/policy.pt; the .json goes beside it)");
   c->add_option("--group", exp->group, "observation group of the actor: teacher or student (default: the run's)");
+  c->add_option("--checkpoint", exp->checkpoint,
+                "export this checkpoint of the run (e.g. RUN_DIR/snapshots/iteration_N.pt; default: the latest), "
+                "to <its name>_policy.pt unless --out");
   commands.push_back({c, [exp] { return Export(*exp); }});
 
   auto cl = std::make_shared<CleanOptions>();
   c = app.add_subcommand("clean", "H2O sim-to-data filter: drop the clips a privileged imitator cannot track");
   c->add_option("--motions", cl->motions, "input dataset IN.h5 (never modified)")->required();
+  c->add_option("--split", cl->split, "only this split's clips (e.g. train: the held-out takes are never cleaned with)");
   c->add_option("--out", cl->out, "output dataset with the clips that pass (written atomically)")->required();
   c->add_option("--policy", cl->policy, "the imitator: a run directory or an exported policy.pt (default: train one)");
   c->add_option("--train-iterations", cl->train_iterations, "train the imitator for this many iterations first");

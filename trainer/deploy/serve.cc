@@ -21,6 +21,7 @@
 #include "trainer/deploy/redis_link.h"
 #include "trainer/deploy/reference_stream.h"
 #include "trainer/deploy/serve_warnings.h"
+#include "trainer/deploy/session_monitor.h"
 #include "trainer/deploy/state_publisher.h"
 #include "trainer/deploy/twist_mimic.h"
 
@@ -52,6 +53,8 @@ void CheckServeOptions(const ServeOptions& o) {
   if (o.duration_s < 0) throw Error("serve --duration: expected >= 0 s");
   if (o.wire != "twist" && o.wire != "twist2")
     throw Error("serve --wire: '" + o.wire + "' is not a stack (expected twist or twist2)");
+  if (!(o.fall.height_m >= 0) || !(o.fall.tilt_rad > 0))
+    throw Error("serve --fall-height, --fall-tilt: expected a height >= 0 m and an angle > 0 rad");
   if (!(o.joint_margin >= 0) || !(o.max_joint_speed >= 0) || !(o.max_target_step >= 0))
     throw Error("serve --joint-margin, --max-joint-speed, --max-target-step: expected >= 0 (0: no bound)");
 }
@@ -133,7 +136,8 @@ struct Tally {
 };
 
 void WriteSummary(const ServeOptions& o, const Served& v, const ReferenceStream* stream, const Warnings& warn,
-                  const Tally& t, const StepTimes& times, double wall_s, const H2oMetrics* metrics) {
+                  const Tally& t, const StepTimes& times, double wall_s, const H2oMetrics* metrics,
+                  const SessionMonitor& monitor) {
   const double dt = v.robot->config().control_dt();
   const long k = t.steps;
   nlohmann::json sum;
@@ -155,6 +159,7 @@ void WriteSummary(const ServeOptions& o, const Served& v, const ReferenceStream*
   sum["overruns"] = times.overruns;
   sum["physics_resets"] = t.resets;
   sum["target_limited_steps"] = t.target_limited_steps;
+  monitor.AddTo(&sum);
   sum["policy_input_errors"] = warn.count("policy input");
   if (stream) {
     sum["frames_received"] = stream->frames_received();
@@ -175,10 +180,11 @@ void WriteSummary(const ServeOptions& o, const Served& v, const ReferenceStream*
   std::printf(
       "serve: %ld steps (%.1f s simulated) in %.1f s; mean joint error %.4f rad, root height error %.4f m; "
       "policy %.3f ms per step (max %.3f); step p50 %.3f ms, p99 %.3f ms, max %.3f ms; %ld overruns, %ld "
-      "physics resets, %ld steps with targets held back",
+      "physics resets, %ld steps with targets held back; %ld falls (%.2f per 10 min), mean body error %.3f m",
       k, k * dt, wall_s, sum["mean_joint_error_rad"].get<double>(), sum["mean_root_height_error_m"].get<double>(),
       sum["act_ms_mean"].get<double>(), 1e3 * t.act_s_max, times.Percentile(50), times.Percentile(99),
-      times.Percentile(100), times.overruns, t.resets, t.target_limited_steps);
+      times.Percentile(100), times.overruns, t.resets, t.target_limited_steps, monitor.falls(),
+      sum["falls_per_10_min"].get<double>(), sum["mean_body_error_m"].get<double>());
   if (!stream)
     std::printf("; clip %s, E_mpjpe %.1f mm", sum["success"].get<bool>() ? "tracked" : "failed",
                 sum["e_mpjpe_mm"].get<double>());
@@ -243,12 +249,23 @@ int Serve(const ServeOptions& o) {
   bool failed = false;
   if (lib) metrics.Start(s.body_w, mf.body_pos_w, static_cast<size_t>(robot.root_body() - 1));
 
-  std::string trace = o.trace.empty() ? "" : "step,time_s,status,joint_error_rad,height_error_m,act_ms,step_ms\n";
+  std::string trace =
+      o.trace.empty() ? "" : "step,time_s,status,joint_error_rad,height_error_m,body_error_m,fallen,act_ms,step_ms\n";
+
   Warnings warn;
   Tally tally;
   StepTimes times;
   ReferenceFrame ref;
   std::vector<double> prev_action(nj, 0.0), sim_action(nj, 0.0), targets = spec.default_pose, prev_targets = spec.default_pose;
+  SessionMonitor monitor(robot, o.fall, dt);
+  // After a diverged simulation or a fall: the default pose, standing, and the stream taken up from there.
+  const auto stand_up = [&] {
+    robot.SetDefaultState(sim.data());
+    sim.FinishReset();
+    rt.Reset();
+    prev_targets = spec.default_pose;
+    if (stream) stream->Realign();
+  };
   std::printf("serve: %s on %s, %s, control %.0f Hz%s\n", o.policy.c_str(), rc.mjcf_path.c_str(),
               file_mode ? ("clip " + o.clip + " of " + o.motions).c_str()
                         : ("reading " + o.wire + "'s stream from redis " + o.redis).c_str(),
@@ -296,13 +313,10 @@ int Serve(const ServeOptions& o) {
     if (!sim.Step(sim_action, nullptr, nullptr)) {
       ++tally.resets;
       warn.Warn("physics", "the simulation diverged at t = " + std::to_string(t) + " s: reset to the default pose");
-      robot.SetDefaultState(sim.data());
-      sim.FinishReset();
-      rt.Reset();
-      prev_targets = spec.default_pose;
-      if (stream) stream->Realign();
+      stand_up();
     }
     sim.ReadState(&s);
+    const bool fell = monitor.Step(t + dt, s, ref);
     double je = 0;
     for (int j = 0; j < nj; ++j) je += std::abs(s.q[j] - ref.q[j]);
     const double he = std::abs(s.root_pos[2] - ref.root_height);
@@ -333,9 +347,18 @@ int Serve(const ServeOptions& o) {
     times.Add(step_ms);
     if (!trace.empty()) {
       char line[200];
-      std::snprintf(line, sizeof line, "%ld,%.3f,%s,%.5f,%.5f,%.4f,%.4f\n", k + 1, t + dt, status, je / nj, he,
-                    1e3 * act_s, step_ms);
+      std::snprintf(line, sizeof line, "%ld,%.3f,%s,%.5f,%.5f,%.5f,%d,%.4f,%.4f\n", k + 1, t + dt, status, je / nj,
+                    he, monitor.last_body_error_m(), monitor.down() ? 1 : 0, 1e3 * act_s, step_ms);
       trace += line;
+    }
+    if (fell) {
+      warn.Warn("fall", "the robot fell at t = " + std::to_string(t + dt) + " s" +
+                            (o.fall.stand_up ? ": stood up in the default pose" : ""));
+      if (o.fall.stand_up) {
+        stand_up();
+        monitor.StoodUp();
+        sim.ReadState(&s);
+      }
     }
     if (o.realtime) {
       next_tick += Duration(dt);
@@ -354,7 +377,8 @@ int Serve(const ServeOptions& o) {
   if (redis && publisher && !publisher->Signals(false).empty() && !redis->Set(publisher->Signals(false)))
     warn.Warn("redis", "publishing the exit signal: " + redis->error());
   if (!o.trace.empty()) WriteTextAtomically(o.trace, trace);
-  WriteSummary(o, v, stream.get(), warn, tally, times, Seconds(Clock::now() - start), lib ? &metrics : nullptr);
+  WriteSummary(o, v, stream.get(), warn, tally, times, Seconds(Clock::now() - start), lib ? &metrics : nullptr,
+               monitor);
   return 0;
 }
 

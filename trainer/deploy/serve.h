@@ -10,6 +10,8 @@
 
 #include <string>
 
+#include "trainer/deploy/session_monitor.h"
+
 namespace mimicpool {
 
 struct ServeOptions {
@@ -30,6 +32,7 @@ struct ServeOptions {
   double joint_margin = 0.1;        // rad a reference joint may lie outside the robot's range
   double max_joint_speed = 25.0;    // rad/s a reference joint may move between frames (0: no check)
   double max_target_step = 0.5;     // rad a joint target may change per control step (0: no bound)
+  FallCriterion fall;     // falls are counted (and with fall.stand_up the robot stood up again: session_monitor.h)
   std::string trace;      // per-step CSV (optional)
   std::string summary;    // summary JSON (optional)
 };

@@ -72,7 +72,19 @@ int Clean(const CleanOptions& o) {
     throw Error("clean --shard " + o.shard +
                 ": shards must share one imitator; train it first (mimicpool train --config " + o.config +
                 ") and pass it with --policy");
-  const MotionDataset in = ReadDataset(o.motions);
+  MotionDataset in = ReadDataset(o.motions);
+  if (!o.split.empty()) {
+    // The other splits (the held-out takes) are neither trained on, judged nor written.
+    const size_t all = in.clips.size();
+    in.clips.erase(std::remove_if(in.clips.begin(), in.clips.end(),
+                                  [&](const MotionClip& c) { return c.split != o.split; }),
+                   in.clips.end());
+    if (in.clips.empty())
+      throw Error(o.motions + ": no clip of split '" + o.split + "' (of " + std::to_string(all) +
+                  " clips; motion info lists the splits)");
+  }
+  const std::vector<std::string> splits = o.split.empty() ? std::vector<std::string>{} : std::vector<std::string>{o.split};
+  const std::string splits_toml = o.split.empty() ? "[]" : "[" + Quoted(o.split) + "]";
   const std::string report_dir =
       o.report_dir.empty() ? (fs::path(o.out).parent_path() / (fs::path(o.out).stem().string() + "_report")).string()
                            : o.report_dir;
@@ -88,7 +100,7 @@ int Clean(const CleanOptions& o) {
     t.runs_root = report_dir;
     t.run_name = "imitator";
     const std::string run_dir = report_dir + "/imitator";
-    t.overrides = {"motion.datasets=[" + Quoted(o.motions) + "]", "motion.splits=[]"};
+    t.overrides = {"motion.datasets=[" + Quoted(o.motions) + "]", "motion.splits=" + splits_toml};
     if (o.train_iterations >= 0) t.overrides.push_back("run.iterations=" + std::to_string(o.train_iterations));
     t.overrides.insert(t.overrides.end(), o.overrides.begin(), o.overrides.end());
     const bool resume = fs::exists(run_dir + "/checkpoint.pt");
@@ -102,8 +114,8 @@ int Clean(const CleanOptions& o) {
       std::fprintf(stderr, "clean: continuing the imitator in %s\n", run_dir.c_str());
     } else {
       t.config = o.config;
-      std::fprintf(stderr, "clean: training the privileged imitator on all %zu clips of %s (%s)\n", in.clips.size(),
-                   o.motions.c_str(), o.config.c_str());
+      std::fprintf(stderr, "clean: training the privileged imitator on the %zu clips%s of %s (%s)\n", in.clips.size(),
+                   o.split.empty() ? "" : (" of split " + o.split).c_str(), o.motions.c_str(), o.config.c_str());
     }
     const int status = Train(t);
     if (status != 0) return status;
@@ -128,11 +140,15 @@ int Clean(const CleanOptions& o) {
     CheckDatasetRobot(in, robot.name, robot.joint_names, o.motions);
   }
   const std::shared_ptr<Task> task = EvalTask(policy.config_text, policy.source, std::vector<std::string>{o.motions},
-                                              std::vector<std::string>{}, /*dr=*/false, eval_overrides);
+                                              splits, /*dr=*/false, eval_overrides);
   const MotionLibrary& lib = *task->motions();
   if (lib.num_clips() != static_cast<int>(in.clips.size()))
     throw Error(o.motions + ": the library holds " + std::to_string(lib.num_clips()) + " clips, the file " +
                 std::to_string(in.clips.size()));
+  for (int c = 0; c < lib.num_clips(); ++c)
+    if (lib.info(c).name != in.clips[c].name)
+      throw Error(o.motions + ": clip " + std::to_string(c) + " of the library is '" + lib.info(c).name +
+                  "', of the file '" + in.clips[c].name + "'");
 
   // This shard's clips, less those the journal already holds.
   const CleanMeta meta{o.motions, o.out, policy_path, shard, o.threshold};

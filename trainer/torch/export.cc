@@ -77,12 +77,15 @@ std::string DeploymentJson(const Task& task, const std::string& group, int itera
 }
 
 int Export(const ExportOptions& o) {
-  LoadedPolicy p = LoadRunPolicy(o.run_dir);
+  LoadedPolicy p = LoadRunPolicy(o.run_dir, o.checkpoint);
   const std::string group = o.group.empty() ? p.setup.train.run.actor_group : o.group;
   if (group != p.setup.train.run.actor_group)
     throw Error("export --group " + group + ": this run's actor reads the '" + p.setup.train.run.actor_group +
                 "' group (a teacher run exports 'teacher', a distilled student 'student')");
-  const std::string out = o.out.empty() ? o.run_dir + "/policy.pt" : o.out;
+  // A snapshot exports beside itself (snapshots/iteration_N_policy.pt), never over the run's policy.pt.
+  const std::string out = !o.out.empty()         ? o.out
+                          : o.checkpoint.empty() ? o.run_dir + "/policy.pt"
+                                                 : fs::path(o.checkpoint).replace_extension("").string() + "_policy.pt";
   torch::jit::Module m = BuildPolicyModule(p.model);
   std::ostringstream module_bytes;
   m.save(module_bytes);

@@ -78,11 +78,12 @@ ActorCritic MakeActorCritic(const Task& task, const TrainConfig& train) {
   return m;
 }
 
-LoadedPolicy LoadRunPolicy(const std::string& run_dir) {
+LoadedPolicy LoadRunPolicy(const std::string& run_dir, const std::string& checkpoint) {
   const std::string cfg = run_dir + "/config.toml";
-  const std::string ckpt = run_dir + "/checkpoint.pt";
+  const std::string ckpt = checkpoint.empty() ? run_dir + "/checkpoint.pt" : checkpoint;
   if (!fs::exists(cfg)) throw Error(run_dir + ": not a run directory (no config.toml)");
-  if (!fs::exists(ckpt)) throw Error(run_dir + ": no checkpoint.pt (the run saved none yet)");
+  if (!fs::exists(ckpt))
+    throw Error(checkpoint.empty() ? run_dir + ": no checkpoint.pt (the run saved none yet)" : ckpt + ": no such file");
   LoadedPolicy p{LoadRunSetup(cfg, {}), nullptr, nullptr, 0};
   TaskOptions no_data;
   no_data.load_motions = false;
@@ -286,6 +287,8 @@ int Runner::Run(bool resume) {
     if (is_root() && ReadText(run_dir_ + "/config.toml") != setup_.config.Dump())
       WriteTextAtomically(run_dir_ + "/config.toml", setup_.config.Dump());
     Log("resumed " + run_dir_ + " at iteration " + std::to_string(start));
+  } else if (!tc.run.init_from.empty()) {
+    InitFrom(tc.run.init_from);
   }
   if (is_root()) {
     metrics_ = std::make_unique<MetricsLog>(
@@ -305,11 +308,17 @@ int Runner::Run(bool resume) {
       std::to_string(task_->spec().obs_groups[actor_group_].dim) + " obs), critic '" + tc.run.critic_group +
       "', threads " + std::to_string(torch::get_num_threads()) +
       (distill_ ? ", distilling (" + tc.distill.method + ") from " + tc.distill.teacher : std::string()));
-  const auto run_start = std::chrono::steady_clock::now();
+  run_start_ = std::chrono::steady_clock::now();
+  const auto& run_start = run_start_;
   int it = start;
   long physics_total = 0;
   bool stop = false;
-  const auto budget_spent = [&] { return tc.run.max_minutes > 0 && Seconds(run_start) >= 60 * tc.run.max_minutes; };
+  const auto budget_spent = [&] {
+    return tc.run.max_minutes > 0 && earlier_train_s_ + Seconds(run_start) >= 60 * tc.run.max_minutes;
+  };
+  if (earlier_train_s_ > 0 && tc.run.max_minutes > 0)
+    Log("this run has trained " + FormatDuration(earlier_train_s_) + " of its " + FormatMetric(tc.run.max_minutes) +
+        " minutes (run.max_minutes counts over resumes)");
   while (it < tc.run.iterations && !stop) {
     update_normalizer_ = it < tc.network.normalizer_freeze_iterations;
     EpisodeStats st(info_);
@@ -343,7 +352,8 @@ int Runner::Run(bool resume) {
     }
 
     // Collective in a multi-process run: every rank reaches it at the same iterations.
-    const bool save = it % tc.run.checkpoint_every == 0 || it == tc.run.iterations || stop;
+    const bool save = it % tc.run.checkpoint_every == 0 || it == tc.run.iterations || stop ||
+                      (tc.run.snapshot_every > 0 && it % tc.run.snapshot_every == 0);
     if (!is_root()) {
       if (save) SaveCheckpoint(it);
       continue;
@@ -365,7 +375,8 @@ int Runner::Run(bool resume) {
     const double elapsed = Seconds(run_start);
     const double per_it = elapsed / (it - start);
     double eta_s = per_it * (tc.run.iterations - it);
-    if (tc.run.max_minutes > 0) eta_s = std::max(0.0, std::min(eta_s, 60 * tc.run.max_minutes - elapsed));
+    if (tc.run.max_minutes > 0)
+      eta_s = std::max(0.0, std::min(eta_s, 60 * tc.run.max_minutes - earlier_train_s_ - elapsed));
     std::string distill_text;
     if (distill_)
       distill_text = " | teacher kl " + FormatMetric(us.teacher_kl) + " mse " + FormatMetric(us.imitation_mse) +

@@ -7,6 +7,7 @@
 #include <torch/torch.h>
 
 #include <atomic>
+#include <chrono>
 #include <deque>
 #include <fstream>
 #include <memory>
@@ -44,7 +45,8 @@ struct LoadedPolicy {
   int iteration = 0;
 };
 // The run's datasets are not loaded (enough for export and inference).
-LoadedPolicy LoadRunPolicy(const std::string& run_dir);
+// `checkpoint`: another checkpoint file of the run (a snapshot) instead of RUN_DIR/checkpoint.pt.
+LoadedPolicy LoadRunPolicy(const std::string& run_dir, const std::string& checkpoint = "");
 
 // checkpoint.pt is a LibTorch archive behind one header line "mimicpool-checkpoint fnv1a64 <hex> <size>\n",
 // so that a damaged or truncated file is refused by name instead of loading wrong weights (LibTorch's zip
@@ -108,6 +110,9 @@ class Runner {
   // Collective in a multi-process run (every rank calls it; rank 0 writes).
   void SaveCheckpoint(int iteration);
   int LoadCheckpoint();
+  void InitFrom(const std::string& run_or_checkpoint);  // run.init_from
+  // The file's bytes on every rank (rank 0 reads, the others receive); `missing`: the error when it is absent.
+  std::string ReadCheckpointOnRanks(const std::string& path, const std::string& missing);
   void Log(const std::string& line);
 
   RunSetup setup_;
@@ -125,6 +130,8 @@ class Runner {
   bool update_normalizer_ = true;
   bool tc_symmetry_ = false;  // ppo.symmetry is on: metrics.csv has a symmetry_loss column
   long env_steps_ = 0;
+  double earlier_train_s_ = 0;  // training wall-clock of the invocations before this one (from the checkpoint)
+  std::chrono::steady_clock::time_point run_start_ = std::chrono::steady_clock::now();  // this invocation's start
   std::deque<double> recent_lengths_, recent_returns_;
   std::shared_ptr<Task> mining_task_;    // the training clips in evaluation mode
   std::vector<double> mining_failures_;  // per training clip: evaluations it failed

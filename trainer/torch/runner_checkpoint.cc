@@ -2,6 +2,7 @@
 // writes one file holding every rank's own state; on resume it sends the file to the other ranks).
 #include <algorithm>
 #include <cinttypes>
+#include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
@@ -207,6 +208,8 @@ void Runner::SaveCheckpoint(int iteration) {
   ar.write("iteration", torch::tensor(static_cast<int64_t>(iteration)));
   ar.write("env_steps", torch::tensor(static_cast<int64_t>(env_steps_)));
   ar.write("learning_rate", torch::tensor(ppo_->learning_rate(), torch::kFloat64));
+  const double train_s = earlier_train_s_ + std::chrono::duration<double>(std::chrono::steady_clock::now() - run_start_).count();
+  ar.write("train_seconds", torch::tensor(train_s, torch::kFloat64));
   if (dist_) {
     ar.write("world_size", torch::tensor(static_cast<int64_t>(world())));
     for (int r = 0; r < world(); ++r) ar.write("rank_state_" + std::to_string(r), BytesTensor(rank_states[r]));
@@ -218,15 +221,19 @@ void Runner::SaveCheckpoint(int iteration) {
   std::ostringstream os;
   ar.save_to(os);
   WriteCheckpointFile(path, os.str());
+  const int every = setup_.train.run.snapshot_every;
+  if (every > 0 && iteration % every == 0) {
+    fs::create_directories(run_dir_ + "/snapshots");
+    WriteCheckpointFile(run_dir_ + "/snapshots/iteration_" + std::to_string(iteration) + ".pt", os.str());
+  }
 }
 
-int Runner::LoadCheckpoint() {
-  const std::string path = run_dir_ + "/checkpoint.pt";
+std::string Runner::ReadCheckpointOnRanks(const std::string& path, const std::string& missing) {
   // Rank 0 reads the file and sends it to the others: they need no shared file system.
   std::string bytes, problem;
   if (is_root()) {
     if (!fs::exists(path))
-      problem = run_dir_ + ": no checkpoint.pt to resume from";
+      problem = missing;
     else
       bytes = ReadCheckpointFile(path);
   }
@@ -235,6 +242,38 @@ int Runner::LoadCheckpoint() {
     if (problem.empty()) bytes = dist_->BroadcastBytes(bytes);
   }
   if (!problem.empty()) throw Error(problem);
+  return bytes;
+}
+
+void Runner::InitFrom(const std::string& from) {
+  const std::string path = fs::is_directory(from) ? from + "/checkpoint.pt" : from;
+  const std::string bytes = ReadCheckpointOnRanks(path, "run.init_from: " + path + ": no such checkpoint");
+  try {
+    torch::serialize::InputArchive ar, opt;
+    ar.load_from(bytes.data(), bytes.size());
+    LoadModuleChecked(ar, *model_, setup_.config.Dump(), "its networks do not fit this run's");
+    ar.read("optimizer", opt);
+    ppo_->optimizer().Load(opt);
+    torch::Tensor t;
+    ar.read("learning_rate", t);
+    ppo_->set_learning_rate(t.item<double>());
+    torch::Tensor it, seconds;
+    ar.read("iteration", it);
+    const double minutes = ar.try_read("train_seconds", seconds) ? seconds.item<double>() / 60 : std::nan("");
+    Log("initialised from " + path + ": its networks, normaliser and optimiser after " +
+        std::to_string(it.item<int64_t>()) + " iterations" +
+        (std::isnan(minutes) ? std::string() : " (" + FormatMetric(minutes) + " minutes of training)"));
+  } catch (const c10::Error& e) {
+    throw Error("run.init_from: " + path + ": cannot read the checkpoint (" +
+                std::string(e.what_without_backtrace()).substr(0, 300) + ")");
+  } catch (const Error& e) {
+    throw Error("run.init_from: " + path + ": " + e.what());
+  }
+}
+
+int Runner::LoadCheckpoint() {
+  const std::string path = run_dir_ + "/checkpoint.pt";
+  const std::string bytes = ReadCheckpointOnRanks(path, run_dir_ + ": no checkpoint.pt to resume from");
   try {
     torch::serialize::InputArchive ar;
     ar.load_from(bytes.data(), bytes.size());
@@ -251,6 +290,8 @@ int Runner::LoadCheckpoint() {
     const int iteration = static_cast<int>(get(ar, "iteration").item<int64_t>());
     env_steps_ = get(ar, "env_steps").item<int64_t>();
     ppo_->set_learning_rate(get(ar, "learning_rate").item<double>());
+    torch::Tensor train_s;  // absent in checkpoints from before the budget counted over resumes
+    earlier_train_s_ = ar.try_read("train_seconds", train_s) ? train_s.item<double>() : 0.0;
     torch::Tensor saved_world;
     const int64_t processes = ar.try_read("world_size", saved_world) ? saved_world.item<int64_t>() : 1;
     if (processes != world())
