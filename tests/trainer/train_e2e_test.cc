@@ -217,10 +217,13 @@ TEST_F(TrainE2E, ATimeBudgetStopsAfterTheIterationThatSpendsItWithACheckpoint) {
   // Its one iteration is the first of the uninterrupted run.
   EXPECT_EQ(DeterministicRows(root_ + "/budget/metrics.csv")[1], DeterministicRows(root_ + "/full/metrics.csv")[1]);
   // The budget counts over resumes: the checkpoint keeps the time spent, so a resume with the same budget finds
-  // it spent already and stops after its first iteration again (the same rows as the uninterrupted run).
+  // it spent already and trains nothing; with a larger one it goes on (the same rows as the uninterrupted run).
   ASSERT_EQ(RunCommand(Bin() + " -j2 train --resume " + root_ + "/budget run.max_minutes=0.0001", &out), 0) << out;
   EXPECT_NE(out.find("of its 0.0001 minutes (run.max_minutes counts over resumes)"), std::string::npos) << out;
-  EXPECT_NE(out.find("time budget reached (run.max_minutes=0.0001) at iteration 2,"), std::string::npos) << out;
+  EXPECT_NE(out.find("time budget reached (run.max_minutes=0.0001) at iteration 1,"), std::string::npos) << out;
+  EXPECT_EQ(DeterministicRows(root_ + "/budget/metrics.csv").size(), 2u);
+  ASSERT_EQ(RunCommand(Bin() + " -j2 train --resume " + root_ + "/budget run.iterations=2 run.max_minutes=10", &out), 0)
+      << out;
   const auto rows = DeterministicRows(root_ + "/budget/metrics.csv");
   ASSERT_EQ(rows.size(), 3u);
   EXPECT_EQ(rows[2], DeterministicRows(root_ + "/full/metrics.csv")[2]);

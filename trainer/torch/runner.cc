@@ -319,6 +319,8 @@ int Runner::Run(bool resume) {
   if (earlier_train_s_ > 0 && tc.run.max_minutes > 0)
     Log("this run has trained " + FormatDuration(earlier_train_s_) + " of its " + FormatMetric(tc.run.max_minutes) +
         " minutes (run.max_minutes counts over resumes)");
+  // A resume whose budget is spent already does nothing (a pipeline run again skips a finished step).
+  stop = resume && budget_spent();
   while (it < tc.run.iterations && !stop) {
     update_normalizer_ = it < tc.network.normalizer_freeze_iterations;
     EpisodeStats st(info_);
