@@ -34,7 +34,8 @@ SECONDS_LONG=$("$BIN" motion info "$OUT/session.h5" | awk '$1 == "session" {prin
 
 redis-server --port "$PORT" --bind 127.0.0.1 --save '' --appendonly no --daemonize yes \
   --pidfile "$ABS_OUT/redis.pid" --logfile "$ABS_OUT/redis.log" --dir "$ABS_OUT"
-trap 'kill "$(cat "$OUT/redis.pid" 2> /dev/null)" 2> /dev/null || true' EXIT
+# On exit the server is shut down and waited for (redis-cli returns once it has gone).
+trap 'redis-cli -p "$PORT" shutdown nosave > /dev/null 2>&1 || kill "$(cat "$ABS_OUT/redis.pid" 2> /dev/null)" 2> /dev/null || true' EXIT
 for _ in $(seq 50); do redis-cli -p "$PORT" ping > /dev/null 2>&1 && break; sleep 0.1; done
 
 # serve waits in the default pose until the stream starts (2 s later) and runs 3 s past its end.

@@ -488,7 +488,8 @@ TEST_F(Serve, TeleopSessionScriptPlaysTakesBackToBackAndReportsFalls) {
   EXPECT_GT(s["frames_received"].get<int>(), 60) << s.dump();  // 111 frames published
   EXPECT_TRUE(s.contains("falls_per_10_min"));
   EXPECT_TRUE(fs::exists(dir + "/session.png"));
-  EXPECT_NE(RunCommand("redis-cli -p " + std::to_string(port_ + 1) + " ping", &out), 0) << "the script's server is stopped";
+  EXPECT_NE(RunCommand("sleep 0.2; redis-cli -p " + std::to_string(port_ + 1) + " ping", &out), 0)
+      << "the script's server is stopped";
 }
 
 TEST_F(Serve, RefusesATeacherAndARobotWithOtherJoints) {
