@@ -45,6 +45,7 @@ if [ "${1:-}" = "--sanitize" ]; then
   # Tests that run the binary, and the one long soak-like test (its sanitizer run takes ~20 minutes).
   SKIP="RobotBadInput.BinaryReportsErrorsOnStderrWithNonZeroExit:G1Csv.ImportCommandReadsAFolderAndInfoAndCheckReadTheDataset"
   SKIP="$SKIP:Retarget.FolderWithABrokenFileConvertsTheRestAndExitsNonZero:EnvPool.RandomActionsNeverPutNaNInAnyBuffer"
+  SKIP="$SKIP:Retarget.TestTakesAreMarkedByListOrPatternAndAListTypoIsAnError"
   # A memory budget is not the sanitizers' business: their shadow memory and red zones inflate the reading.
   SKIP="$SKIP:EnvPool.AThousandEnvPoolStaysWithinItsMemoryBudget"
   # verify_asan_link_order=0: the full-disk tests preload their ENOSPC shim in front of the ASan runtime.
