@@ -11,6 +11,8 @@ target_link_libraries(mimicpool_motion_io
 add_library(mimicpool_motion
   motion_kinematics.cc
   motion_library.cc
+  library_store.cc
+  body_chain.cc
   segment_sampler.cc
   g1_csv.cc
   motion_check.cc

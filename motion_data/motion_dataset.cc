@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
+#include <functional>
 #include <set>
 #include <string>
 #include <vector>
@@ -133,10 +134,11 @@ MotionClip ReadClip(hid_t clips, const std::string& name, hsize_t num_joints, co
   return clip;
 }
 
-MotionDataset ReadContents(hid_t file, const std::string& path) {
+// Reads the header into `dataset`, hands it to `on_header`, then each clip to `on_clip` as it is read.
+void ReadContents(hid_t file, const std::string& path, MotionDataset& dataset, const DatasetHeaderFn& on_header,
+                  const DatasetClipFn& on_clip) {
   const std::string where = path + ": ";
   Handle root(CheckId(H5Gopen2(file, "/", H5P_DEFAULT), where + "cannot open the root group"), H5Gclose);
-  MotionDataset dataset;
   {
     Handle format = OpenAttribute(root.get(), "format", where + "format");
     if (!format.valid()) throw Error(where + "not a mimicpool motion dataset (no 'format' attribute)");
@@ -178,9 +180,8 @@ MotionDataset ReadContents(hid_t file, const std::string& path) {
   if (info.nlinks != order.size())
     throw Error(where + "clip_order lists " + std::to_string(order.size()) + " clips but /clips has " +
                 std::to_string(info.nlinks) + " entries");
-  for (const std::string& name : order)
-    dataset.clips.push_back(ReadClip(clips.get(), name, dataset.joint_names.size(), path));
-  return dataset;
+  on_header(dataset, order.size());
+  for (const std::string& name : order) on_clip(ReadClip(clips.get(), name, dataset.joint_names.size(), path));
 }
 
 }  // namespace
@@ -207,7 +208,7 @@ void WriteDataset(const std::string& path, const MotionDataset& dataset) {
   });
 }
 
-MotionDataset ReadDataset(const std::string& path) {
+void ReadDatasetClips(const std::string& path, const DatasetHeaderFn& on_header, const DatasetClipFn& on_clip) {
   std::error_code ec;
   if (!std::filesystem::exists(path, ec) && !ec) throw Error(path + ": file not found");
   VerifyDatasetChecksum(path);
@@ -219,8 +220,16 @@ MotionDataset ReadDataset(const std::string& path) {
   }
   Handle file(CheckId(H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), path + ": not an HDF5 file (or truncated)"),
               H5Fclose);
-  MotionDataset dataset = ReadContents(file.get(), path);
+  MotionDataset header;
+  ReadContents(file.get(), path, header, on_header, on_clip);
   CheckOk(file.Close(), path + ": cannot close the file");
+}
+
+MotionDataset ReadDataset(const std::string& path) {
+  MotionDataset dataset;
+  ReadDatasetClips(
+      path, [&](const MotionDataset& header, size_t) { dataset = header; },
+      [&](MotionClip&& clip) { dataset.clips.push_back(std::move(clip)); });
   return dataset;
 }
 

@@ -21,62 +21,11 @@ inline void SlerpF(const float* a, const float* b, double s, double* out) {
   quat::Slerp(qa, qb, s, out);
 }
 
-// World positions of the bodies for qpos, as mj_kinematics computes them (free, ball, hinge and slide joints;
-// hinges about their anchor), without an mjData: xpos and xquat (nbody x 3, x 4) hold every body, the world's
-// first.
-void ForwardKinematics(const mjModel* m, const double* qpos, std::vector<double>* xpos_v, std::vector<double>* xquat_v) {
-  xpos_v->assign(3 * static_cast<size_t>(m->nbody), 0.0);
-  xquat_v->assign(4 * static_cast<size_t>(m->nbody), 0.0);
-  double* xpos = xpos_v->data();
-  double* xquat = xquat_v->data();
-  xquat[0] = 1;
-  for (int b = 1; b < m->nbody; ++b) {
-    const int p = m->body_parentid[b];
-    double* pos = xpos + 3 * b;
-    double* q = xquat + 4 * b;
-    mju_rotVecQuat(pos, m->body_pos + 3 * b, xquat + 4 * p);
-    for (int c = 0; c < 3; ++c) pos[c] += xpos[3 * p + c];
-    mju_mulQuat(q, xquat + 4 * p, m->body_quat + 4 * b);
-    for (int j = m->body_jntadr[b]; j < m->body_jntadr[b] + m->body_jntnum[b]; ++j) {
-      const double* a = qpos + m->jnt_qposadr[j];
-      double anchor[3], rotated[3], tmp[4];
-      switch (m->jnt_type[j]) {
-        case mjJNT_FREE:
-          std::copy(a, a + 3, pos);
-          std::copy(a + 3, a + 7, q);
-          mju_normalize4(q);
-          break;
-        case mjJNT_BALL:
-          mju_mulQuat(tmp, q, a);
-          std::copy(tmp, tmp + 4, q);
-          break;
-        case mjJNT_HINGE: {
-          // Turn about the axis through the joint's anchor: the anchor stays where it is.
-          mju_rotVecQuat(anchor, m->jnt_pos + 3 * j, q);
-          for (int c = 0; c < 3; ++c) anchor[c] += pos[c];
-          double turn[4];
-          mju_axisAngle2Quat(turn, m->jnt_axis + 3 * j, a[0]);
-          mju_mulQuat(tmp, q, turn);
-          std::copy(tmp, tmp + 4, q);
-          mju_rotVecQuat(rotated, m->jnt_pos + 3 * j, q);
-          for (int c = 0; c < 3; ++c) pos[c] = anchor[c] - rotated[c];
-          break;
-        }
-        case mjJNT_SLIDE:
-          mju_rotVecQuat(rotated, m->jnt_axis + 3 * j, q);
-          for (int c = 0; c < 3; ++c) pos[c] += rotated[c] * a[0];
-          break;
-      }
-    }
-    mju_normalize4(q);
-  }
-}
-
 }  // namespace
 
 MotionLibrary::MotionLibrary(std::shared_ptr<const Robot> robot, const std::vector<MotionDataset>& datasets,
                              const MotionLibraryOptions& options, const std::vector<std::string>& dataset_names)
-    : robot_(std::move(robot)), options_(options) {
+    : robot_(std::move(robot)), chain_(*robot_), options_(options) {
   for (size_t di = 0; di < datasets.size(); ++di) {
     const MotionDataset& ds = datasets[di];
     const std::string name = di < dataset_names.size() ? dataset_names[di] : "dataset " + std::to_string(di);
@@ -86,19 +35,20 @@ MotionLibrary::MotionLibrary(std::shared_ptr<const Robot> robot, const std::vect
           std::find(options.splits.begin(), options.splits.end(), c.split) == options.splits.end())
         continue;
       clips_.push_back(DeriveKinematics(*robot_, c, options.kinematics));
-      ClipInfo info;
-      info.name = c.name;
-      info.source = c.source;
-      info.split = c.split;
-      info.label = c.label;
-      info.tags = c.tags;
-      info.weight = c.weight;
-      info.dataset = name;
-      info.duration = clips_.back().duration();
-      info.num_frames = clips_.back().num_frames;
-      infos_.push_back(std::move(info));
+      infos_.push_back(ClipInfo::Of(c, name));
+      infos_.back().Complete(clips_.back());
     }
   }
+  Init();
+}
+
+MotionLibrary::MotionLibrary(std::shared_ptr<const Robot> robot, const MotionLibraryOptions& options, LibraryClips clips)
+    : robot_(std::move(robot)), chain_(*robot_), options_(options), clips_(std::move(clips.clips)), infos_(std::move(clips.infos)),
+      derived_here_(clips.derived) {
+  Init();
+}
+
+void MotionLibrary::Init() {
   difficulty_.assign(clips_.size(), options_.difficulty_init);
   boost_.assign(clips_.size(), 1.0);
   RebuildCdf();
@@ -116,9 +66,9 @@ void MotionLibrary::ConfigureSegments(const SegmentOptions& options) {
 std::shared_ptr<MotionLibrary> MotionLibrary::Load(std::shared_ptr<const Robot> robot,
                                                    const std::vector<std::string>& paths,
                                                    const MotionLibraryOptions& options) {
-  std::vector<MotionDataset> datasets;
-  for (const auto& p : paths) datasets.push_back(ReadDataset(p));
-  auto lib = std::make_shared<MotionLibrary>(std::move(robot), datasets, options, paths);
+  LibraryClips clips =
+      LoadLibraryClips(*robot, paths, options.kinematics, options.splits, options.share_dir);
+  std::shared_ptr<MotionLibrary> lib(new MotionLibrary(std::move(robot), options, std::move(clips)));
   if (lib->num_clips() == 0) {
     std::string splits;
     for (const auto& s : options.splits) splits += (splits.empty() ? "" : ", ") + s;
@@ -169,12 +119,12 @@ void MotionLibrary::Query(int clip, double t, MotionFrame* out, unsigned fields)
   }
   const int nj = k.num_joints;
   std::vector<double>& q = out->scratch.joints;
+  q.resize(2 * static_cast<size_t>(nj));
   if (fields & (kJoints | kBodies)) {
-    q.resize(2 * static_cast<size_t>(nj));
-    for (int j = 0; j < nj; ++j) q[j] = (1 - s) * k.joint_pos.at(i0, j) + s * k.joint_pos.at(i1, j);
+    k.joint_pos.Interpolate(i0, i1, s, q.data());
   }
-  if (fields & kJoints) {
-    std::copy(q.begin(), q.begin() + nj, out->joint_pos.begin());
+  if (fields & kJoints) std::copy(q.begin(), q.begin() + nj, out->joint_pos.begin());
+  if (fields & kJointVel) {
     k.JointVelocity(i0, out->joint_vel.data());
     if (s > 0) {
       k.JointVelocity(i1, q.data() + nj);
@@ -182,24 +132,14 @@ void MotionLibrary::Query(int clip, double t, MotionFrame* out, unsigned fields)
     }
   }
   if (fields & kBodies) {
-    const mjModel* m = robot_->model();
-    std::vector<double>& qpos = out->scratch.qpos;
-    qpos.assign(m->qpos0, m->qpos0 + m->nq);  // joints outside the robot's list at their rest pose
-    const int rq = m->jnt_qposadr[m->body_jntadr[robot_->root_body()]];
-    std::copy(root_pos, root_pos + 3, qpos.begin() + rq);
-    std::copy(root_quat, root_quat + 4, qpos.begin() + rq + 3);
-    for (int j = 0; j < nj; ++j) qpos[robot_->qpos_adr()[j]] = q[j];
-    ForwardKinematics(m, qpos.data(), &out->scratch.xpos, &out->scratch.xquat);
+    chain_.Positions(root_pos, root_quat, q.data(), &out->scratch.xpos, &out->scratch.xquat);
     std::copy(out->scratch.xpos.begin() + 3, out->scratch.xpos.end(), out->body_pos_w.begin());
   }
   if (fields & kPoints) {
-    const int np = k.num_points;
-    for (int p = 0; p < np; ++p)
-      for (int c = 0; c < 3; ++c)
-        out->point_pos_w[3 * p + c] =
-            root_pos[c] + (1 - s) * k.point_rel.at(i0, 3 * p + c) + s * k.point_rel.at(i1, 3 * p + c);
-    for (int f = 0; f < k.num_feet; ++f)
-      out->foot_lowest_z[f] = (1 - s) * k.foot_lowest_z.at(i0, f) + s * k.foot_lowest_z.at(i1, f);
+    k.point_rel.Interpolate(i0, i1, s, out->point_pos_w.data());
+    for (int p = 0; p < k.num_points; ++p)
+      for (int c = 0; c < 3; ++c) out->point_pos_w[3 * p + c] += root_pos[c];
+    k.foot_lowest_z.Interpolate(i0, i1, s, out->foot_lowest_z.data());
   }
 }
 

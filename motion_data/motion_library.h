@@ -10,6 +10,8 @@
 #include <vector>
 
 #include "motion_data/motion_clip.h"
+#include "motion_data/body_chain.h"
+#include "motion_data/library_store.h"
 #include "motion_data/motion_kinematics.h"
 #include "motion_data/segment_sampler.h"
 
@@ -27,12 +29,15 @@ struct MotionLibraryOptions {
   // Training episodes start at least this long before a clip's end (s).
   double start_margin_s = 1.0;
   SegmentOptions segments;  // where in the clip (off: uniform)
+  // Load() through one file in this folder that the processes of the machine share (library_store.h); empty:
+  // each process derives its own copy.
+  std::string share_dir;
 };
 
 // A query's own workspace (joint values, forward kinematics), so that concurrent queries into different frames
 // stay thread-safe: a few hundred doubles, not an mjData (an env holds several frames).
 struct QueryScratch {
-  std::vector<double> joints, qpos, xpos, xquat;
+  std::vector<double> joints, xpos, xquat;
 };
 
 // What a query fills. Sized by MotionLibrary::MakeFrame(); reused without allocation.
@@ -49,18 +54,12 @@ struct MotionFrame {
 // Which parts of a MotionFrame a query fills (the rest is left as it was): queries for future frames
 // of the observation need far less than the full state.
 enum MotionFields : unsigned {
-  kRoot = 1,    // root pos, quat, lin/ang velocity
-  kJoints = 2,  // joint pos and vel
-  kBodies = 4,  // body positions
-  kPoints = 8,  // key-point positions and the feet's lowest points
-  kAllFields = 15,
-};
-
-struct ClipInfo {
-  std::string name, source, split, label, dataset;
-  std::vector<std::string> tags;
-  double weight = 1, duration = 0;
-  int num_frames = 0;  // at the control rate
+  kRoot = 1,      // root pos, quat, lin/ang velocity
+  kJoints = 2,    // joint positions
+  kBodies = 4,    // body positions
+  kPoints = 8,    // key-point positions and the feet's lowest points
+  kJointVel = 16,  // joint velocities (derived from the neighbouring frames: asked only where read)
+  kAllFields = 31,
 };
 
 class MotionLibrary {
@@ -68,7 +67,7 @@ class MotionLibrary {
   // Derives every clip (of the selected splits) of the datasets; each must be for `robot`.
   MotionLibrary(std::shared_ptr<const Robot> robot, const std::vector<MotionDataset>& datasets,
                 const MotionLibraryOptions& options, const std::vector<std::string>& dataset_names = {});
-  // Loads dataset files and builds the library.
+  // Loads dataset files (one clip at a time) and builds the library, shared through options.share_dir if set.
   static std::shared_ptr<MotionLibrary> Load(std::shared_ptr<const Robot> robot, const std::vector<std::string>& paths,
                                              const MotionLibraryOptions& options);
 
@@ -80,6 +79,8 @@ class MotionLibrary {
   const Robot& robot() const { return *robot_; }
   size_t bytes() const;
   int total_frames() const;
+  // False when the clips were mapped from a file another process of the machine derived (share_dir).
+  bool derived_here() const { return derived_here_; }
 
   MotionFrame MakeFrame() const;
   // The reference at time t (s, clamped to [0, duration]): linear interpolation between the two nearest
@@ -110,13 +111,17 @@ class MotionLibrary {
   SegmentSampler& segments() { return segments_; }
 
  private:
+  MotionLibrary(std::shared_ptr<const Robot> robot, const MotionLibraryOptions& options, LibraryClips clips);
+  void Init();
   void RebuildCdf();
   std::shared_ptr<const Robot> robot_;
+  BodyChain chain_;  // the reference's body positions (kBodies)
   MotionLibraryOptions options_;
   std::vector<ClipKinematics> clips_;
   std::vector<ClipInfo> infos_;
   std::vector<double> difficulty_, boost_, cdf_;
   SegmentSampler segments_;
+  bool derived_here_ = true;
 };
 
 }  // namespace mimicpool

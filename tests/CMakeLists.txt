@@ -25,7 +25,7 @@ target_link_libraries(render_tests PRIVATE mimicpool_render mimicpool_robot)
 
 mimicpool_test(motion_io_tests motion_data/motion_dataset_test.cc)
 target_link_libraries(motion_io_tests PRIVATE mimicpool_motion_io)
-mimicpool_test(motion_tests motion_data/motion_kinematics_test.cc motion_data/amo_test.cc motion_data/segment_sampler_test.cc
+mimicpool_test(motion_tests motion_data/motion_kinematics_test.cc motion_data/library_store_test.cc motion_data/amo_test.cc motion_data/segment_sampler_test.cc
   motion_data/motion_concat_test.cc)
 target_link_libraries(motion_tests PRIVATE mimicpool_motion)
 mimicpool_test(motion_check_tests motion_data/motion_check_test.cc)

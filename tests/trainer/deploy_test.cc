@@ -208,6 +208,31 @@ TEST_F(Deploy, RuntimeRefusesTeachersDamagedModulesAndBadInputs) {
             std::string::npos);
 }
 
+// The policies shipped in runs/pretrained (issue 44) load with this build and act: the student through the
+// deployment runtime (what serve runs), the teacher as the TorchScript module its policy.json describes.
+TEST(Pretrained, TheShippedPoliciesLoadAndAct) {
+  torch::NoGradGuard ng;
+  const std::string student = ResolveDataPath("runs/pretrained/bandai2_student/policy.pt");
+  std::unique_ptr<PolicyRuntime> rt = PolicyRuntime::Load(student);
+  const PolicySpec& spec = rt->spec();
+  ASSERT_EQ(rt->num_joints(), 29);
+  Proprioception p;
+  p.q = spec.default_pose;
+  p.qd.assign(29, 0.0);
+  const double pos[3] = {0, 0, 0.78}, quat[4] = {1, 0, 0, 0}, zero[3] = {0, 0, 0};
+  ReferenceFrame ref;
+  ToReferenceFrame(pos, quat, zero, zero, spec.default_pose, &ref);
+  rt->Reset();
+  for (int k = 0; k < 5; ++k)
+    for (double t : rt->Act(p, ref)) ASSERT_TRUE(std::isfinite(t));
+  const std::string teacher = ResolveDataPath("runs/pretrained/bandai2_teacher/policy.pt");
+  const PolicySpec ts = ReadPolicySpec(fs::path(teacher).replace_extension(".json").string());
+  torch::jit::Module module = torch::jit::load(teacher);
+  const at::Tensor out = module.forward({torch::zeros({1, ts.obs_dim})}).toTensor();
+  ASSERT_EQ(out.size(1), 29);
+  EXPECT_TRUE(torch::isfinite(out).all().item<bool>());
+}
+
 TEST(TwistMimic, ParsesFlatArraysAndNamesWhatIsWrong) {
   EXPECT_EQ(ParseMimicJson(" [1, -2.5e-1 ,3]\n", "k"), (std::vector<double>{1, -0.25, 3}));
   EXPECT_TRUE(ParseMimicJson("[]", "k").empty());

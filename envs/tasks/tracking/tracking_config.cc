@@ -40,6 +40,7 @@ TrackingConfig ParseTrackingConfig(const Config& config) {
   c.velocity_smoothing = m.GetInt("velocity_smoothing", c.velocity_smoothing);
   if (c.velocity_smoothing < 1 || c.velocity_smoothing % 2 == 0)
     throw Error(m.Where("velocity_smoothing") + ": expected an odd window >= 1");
+  c.share_dir = m.GetString("share_dir", c.share_dir);
   c.rsi_joint_noise = m.GetDouble("rsi_joint_noise", c.rsi_joint_noise);
   c.rsi_height_offset = m.GetDouble("rsi_height_offset", c.rsi_height_offset);
   SegmentOptions& so = c.segments;

@@ -48,6 +48,9 @@ struct TrackingConfig {
   std::vector<std::string> datasets;
   std::vector<std::string> splits;
   int velocity_smoothing = 1;
+  // Where the derived library is shared by the processes of a machine (library_store.h): "auto" is /dev/shm when
+  // it is a writable folder; "" derives a copy in every process.
+  std::string share_dir = "auto";
   double rsi_joint_noise = 0.05;    // rad, uniform +-, reference state initialisation
   double rsi_height_offset = 0.01;  // m added to the root height at reset (feet never start in the floor)
   SegmentOptions segments;          // where training episodes start within a clip (off: uniform)

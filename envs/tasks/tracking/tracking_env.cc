@@ -69,6 +69,7 @@ std::shared_ptr<TrackingShared> MakeTrackingShared(const TrackingConfig& config,
     mo.kinematics.fps = 1.0 / config.robot.control_dt();
     mo.kinematics.velocity_smoothing = config.velocity_smoothing;
     mo.splits = config.splits;
+    mo.share_dir = ResolveShareDir(config.share_dir);
     motions = MotionLibrary::Load(s->robot, config.datasets, mo);
   }
   if (std::abs(motions->fps() * config.robot.control_dt() - 1.0) > 1e-9)
@@ -188,10 +189,8 @@ const ReferenceState& TrackingEnv::ReadReference(double t, ReferenceState* r, un
     quat::RotateInverse(r->root_quat, frame_.root_lin_vel_w, r->lin_vel_b);
     quat::RotateInverse(r->root_quat, frame_.root_ang_vel_w, r->ang_vel_b);
   }
-  if (fields & kJoints) {
-    r->q = frame_.joint_pos;
-    r->qd = frame_.joint_vel;
-  }
+  if (fields & kJoints) r->q = frame_.joint_pos;
+  if (fields & kJointVel) r->qd = frame_.joint_vel;
   if (fields & kPoints) {
     r->point_w = frame_.point_pos_w;
     RelativeToHeading(r->root_pos, r->root_quat, r->point_w, &r->point_rel);
