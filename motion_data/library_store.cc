@@ -9,6 +9,7 @@
 
 #include <algorithm>
 #include <cerrno>
+#include <chrono>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
@@ -200,6 +201,9 @@ void RemoveUnheld(const std::string& dir, const std::string& keep) {
   for (const auto& entry : std::filesystem::directory_iterator(dir, ec)) {
     const std::string name = entry.path().filename().string();
     if (name.rfind(kPrefix, 0) != 0 || name == keep || name == keep + ".lock") continue;
+    // A writer locks its temporary file a moment after creating it: leave young ones alone.
+    const auto age = std::filesystem::file_time_type::clock::now() - std::filesystem::last_write_time(entry, ec);
+    if (ec || (name.find(".tmp.") != std::string::npos && age < std::chrono::minutes(1))) continue;
     LockedFile f(open(entry.path().c_str(), O_RDONLY | O_CLOEXEC));
     if (f.fd >= 0 && flock(f.fd, LOCK_EX | LOCK_NB) == 0) {
       struct stat mine, named;
