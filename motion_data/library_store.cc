@@ -176,19 +176,20 @@ std::shared_ptr<const Mapping> MapFile(const std::string& path, int fd = -1) {
 
 LibraryClips ReadMapping(const std::shared_ptr<const Mapping>& map, const std::string& path, uint64_t key) {
   ByteReader in(map->data(), map->size(), path);
-  char magic[8];
-  for (char& c : magic) c = 0;
-  std::memcpy(magic, map->data(), 8);
   in.Get<uint64_t>("magic");
-  if (std::memcmp(magic, kMagic, 8) != 0) throw Error(path + ": not a mimicpool motion library file of this version");
+  if (std::memcmp(map->data(), kMagic, 8) != 0)
+    throw Error(path + ": not a mimicpool motion library file of this version");
   if (in.Get<uint64_t>("key") != key) throw Error(path + ": its key does not match its name");
   const uint64_t clips = in.Get<uint64_t>("clip count");
   if (in.Get<uint64_t>("size") != map->size()) throw Error(path + ": truncated (its size differs from its header's)");
   LibraryClips out;
   for (uint64_t c = 0; c < clips; ++c) {
     out.infos.push_back(ReadInfo(&in));
-    in.Get<uint64_t>("record size");
+    const uint64_t record = in.Get<uint64_t>("record size");
+    const char* start = in.position();
     out.clips.push_back(ClipKinematics::Read(&in, map));
+    if (static_cast<uint64_t>(in.position() - start) != record)
+      throw Error(path + ": clip " + std::to_string(c) + ": its record is not the size its header gives");
     out.infos.back().Complete(out.clips.back());
   }
   return out;
