@@ -5,7 +5,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/install_deps.sh
-bash scripts/build.sh
+bash scripts/build.sh mimicpool
 BIN=./build/trainer/mimicpool
 RUN="${RUN:-teacher_quickstart}"
 # ITERATIONS=N changes the training's length (e.g. 5 to try the whole pipeline in a minute); MAX_MINUTES=M

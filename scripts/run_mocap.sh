@@ -33,7 +33,7 @@ STUDENT_MINUTES="${STUDENT_MINUTES:-60}"
 REFERENCE_ROBOT="${REFERENCE_ROBOT:-configs/robots/g1_reference.toml}"
 GROUP="${GROUP:-^dataset-[0-9]+_([a-z-]+)_}"
 BIN=./build/trainer/mimicpool
-[ -x "$BIN" ] || bash scripts/build.sh
+[ -x "$BIN" ] || bash scripts/build.sh mimicpool
 mkdir -p "$WORK/data"
 ABS_WORK="$(cd "$WORK" && pwd)"
 DATA="$WORK/data/all.h5"

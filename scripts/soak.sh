@@ -9,7 +9,7 @@ cd "$(dirname "$0")/.."
 MINUTES="${1:-120}"
 ENVS="${2:-64}"
 BIN=build/trainer/mimicpool
-[ -x "$BIN" ] || bash scripts/build.sh
+[ -x "$BIN" ] || bash scripts/build.sh mimicpool
 DATA=runs/data/g1_default.h5
 [ -f "$DATA" ] || "$BIN" motion synth --no-infeasible --out "$DATA"
 # Wider than configs/tasks/tracking_g1.toml's ranges: low friction, heavy pushes, weak and delayed motors.

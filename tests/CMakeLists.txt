@@ -72,6 +72,9 @@ target_link_libraries(cli_tests PRIVATE mimicpool_motion_io mimicpool_deploy nlo
 
 # Includes point one way (docs/architecture.md's layers).
 add_test(NAME Layers.IncludesPointOneWay COMMAND bash ${CMAKE_SOURCE_DIR}/scripts/check_layers.sh ${CMAKE_SOURCE_DIR})
+# No function over 80 lines outside tests (a "long-function:" comment with the reason exempts one).
+add_test(NAME Style.NoFunctionOver80Lines COMMAND /usr/bin/python3 ${CMAKE_SOURCE_DIR}/scripts/function_lengths.py --max 80
+         WORKING_DIRECTORY ${CMAKE_SOURCE_DIR})
 
 # Fuzz targets (tests/fuzz, docs/reliability.md): the normal build replays each over its seed corpus and the
 # inputs fuzzing found (tests/fuzz/regressions); scripts/fuzz.sh builds them for libFuzzer

@@ -5,91 +5,110 @@
 #include "envs/common/error.h"
 
 namespace mimicpool {
+namespace {
+
+// [network]: the actor's and critic's layers, activation, initial action std, normaliser freeze.
+void ReadNetwork(const ConfigSection& n, NetworkConfig* net) {
+  net->actor_hidden = n.GetPositiveInts("actor_hidden", net->actor_hidden, "layer sizes");
+  net->critic_hidden = n.GetPositiveInts("critic_hidden", net->critic_hidden, "layer sizes");
+  net->activation = n.GetString("activation", net->activation);
+  if (net->activation != "silu" && net->activation != "elu" && net->activation != "relu" &&
+      net->activation != "tanh")
+    throw Error(n.Where("activation") + ": expected silu, elu, relu or tanh, got \"" + net->activation + "\"");
+  net->layer_norm = n.GetBool("layer_norm", net->layer_norm);
+  net->init_std = n.GetDouble("init_std", net->init_std);
+  net->normalizer_freeze_iterations = n.GetInt("normalizer_freeze_iterations", net->normalizer_freeze_iterations);
+}
+
+// [ppo]: the rollout size, the update's epochs, minibatches and losses, the learning rate rule, symmetry.
+void ReadPpo(const ConfigSection& p, PpoConfig* o) {
+  o->num_envs = p.GetInt("num_envs", o->num_envs);
+  o->steps_per_env = p.GetInt("steps_per_env", o->steps_per_env);
+  o->epochs = p.GetInt("epochs", o->epochs);
+  o->minibatches = p.GetInt("minibatches", o->minibatches);
+  o->gamma = p.GetDouble("gamma", o->gamma);
+  o->lam = p.GetDouble("lam", o->lam);
+  o->clip = p.GetDouble("clip", o->clip);
+  o->clip_value = p.GetBool("clip_value", o->clip_value);
+  o->value_coef = p.GetDouble("value_coef", o->value_coef);
+  o->entropy_coef = p.GetDouble("entropy_coef", o->entropy_coef);
+  o->max_grad_norm = p.GetDouble("max_grad_norm", o->max_grad_norm);
+  o->learning_rate = p.GetDouble("learning_rate", o->learning_rate);
+  o->adaptive_lr = p.GetBool("adaptive_lr", o->adaptive_lr);
+  o->desired_kl = p.GetDouble("desired_kl", o->desired_kl);
+  o->lr_min = p.GetDouble("lr_min", o->lr_min);
+  o->lr_max = p.GetDouble("lr_max", o->lr_max);
+  o->lr_rule = p.GetString("lr_rule", o->lr_rule);
+  if (o->lr_rule != "minibatch" && o->lr_rule != "iteration")
+    throw Error(p.Where("lr_rule") + ": expected \"minibatch\" or \"iteration\", got \"" + o->lr_rule + "\"");
+  o->symmetry = p.GetString("symmetry", o->symmetry);
+  if (o->symmetry != "none" && o->symmetry != "augment" && o->symmetry != "loss" && o->symmetry != "both")
+    throw Error(p.Where("symmetry") + ": expected \"none\", \"augment\", \"loss\" or \"both\", got \"" + o->symmetry +
+                "\"");
+  o->symmetry_coef = p.GetDouble("symmetry_coef", o->symmetry_coef);
+  if (!(o->symmetry_coef >= 0)) throw Error(p.Where("symmetry_coef") + ": expected a weight >= 0");
+  o->max_bad_updates = p.GetInt("max_bad_updates", o->max_bad_updates);
+  if (o->num_envs < 1) throw Error(p.Where("num_envs") + ": expected >= 1");
+  if (o->steps_per_env < 1) throw Error(p.Where("steps_per_env") + ": expected >= 1");
+  if (o->epochs < 1) throw Error(p.Where("epochs") + ": expected >= 1");
+  if (o->minibatches < 1 || o->minibatches > o->num_envs * o->steps_per_env)
+    throw Error(p.Where("minibatches") + ": expected 1 .. num_envs x steps_per_env");
+}
+
+// [run]: iterations, seed, threads, checkpoints, time budget, snapshots, the run to start from, groups.
+void ReadRun(const ConfigSection& r, RunConfig* run) {
+  run->iterations = r.GetInt("iterations", run->iterations);
+  run->seed = static_cast<uint64_t>(r.GetInt("seed", static_cast<int>(run->seed)));
+  run->threads = r.GetInt("threads", run->threads);
+  run->checkpoint_every = r.GetInt("checkpoint_every", run->checkpoint_every);
+  run->max_minutes = r.GetDouble("max_minutes", run->max_minutes);
+  if (!(run->max_minutes >= 0) || !std::isfinite(run->max_minutes))
+    throw Error(r.Where("max_minutes") + ": expected minutes >= 0 (0: no time budget)");
+  run->snapshot_every = r.GetInt("snapshot_every", run->snapshot_every);
+  run->init_from = r.GetString("init_from", run->init_from);
+  if (run->snapshot_every < 0) throw Error(r.Where("snapshot_every") + ": expected iterations >= 0 (0: none)");
+  run->deterministic = r.GetBool("deterministic", run->deterministic);
+  run->actor_group = r.GetString("actor_group", run->actor_group);
+  run->critic_group = r.GetString("critic_group", run->critic_group);
+}
+
+// [distill]: the teacher, the method and the KL weight's schedule.
+void ReadDistill(const ConfigSection& d, DistillConfig* dc) {
+  dc->teacher = d.GetString("teacher", dc->teacher);
+  dc->method = d.GetString("method", dc->method);
+  dc->teacher_std = d.GetDouble("teacher_std", dc->teacher_std);
+  if (dc->teacher_std < 0) throw Error(d.Where("teacher_std") + ": expected a std > 0 (0: the teacher's own)");
+  if (dc->method != "rlkl" && dc->method != "rl" && dc->method != "dagger")
+    throw Error(d.Where("method") + ": expected rlkl, rl or dagger, got \"" + dc->method + "\"");
+  dc->lambda_start = d.GetDouble("lambda_start", dc->lambda_start);
+  dc->lambda_end = d.GetDouble("lambda_end", dc->lambda_end);
+  dc->lambda_iterations = d.GetInt("lambda_iterations", dc->lambda_iterations);
+  dc->lambda_schedule = d.GetString("lambda_schedule", dc->lambda_schedule);
+  if (dc->lambda_schedule != "cosine" && dc->lambda_schedule != "linear")
+    throw Error(d.Where("lambda_schedule") + ": expected cosine or linear, got \"" + dc->lambda_schedule + "\"");
+  if (dc->lambda_start < 0 || dc->lambda_end < 0) throw Error(d.Where("lambda_start") + ": lambda must be >= 0");
+  if (dc->lambda_iterations < 1) throw Error(d.Where("lambda_iterations") + ": expected >= 1");
+}
+
+// [mining]: how often the training clips are evaluated, the boost per failure, the evaluation's envs.
+void ReadMining(const ConfigSection& m, MiningConfig* mining) {
+  mining->eval_every = m.GetInt("eval_every", mining->eval_every);
+  mining->boost_per_failure = m.GetDouble("boost_per_failure", mining->boost_per_failure);
+  mining->num_envs = m.GetInt("num_envs", mining->num_envs);
+  if (mining->eval_every < 0) throw Error(m.Where("eval_every") + ": expected >= 0 (0: off)");
+  if (mining->boost_per_failure < 0) throw Error(m.Where("boost_per_failure") + ": expected >= 0");
+  if (mining->num_envs < 1) throw Error(m.Where("num_envs") + ": expected >= 1");
+}
+
+}  // namespace
 
 TrainConfig ParseTrainConfig(const Config& config) {
   TrainConfig c;
-  const ConfigSection n = config.Section("network");
-  c.network.actor_hidden = n.GetPositiveInts("actor_hidden", c.network.actor_hidden, "layer sizes");
-  c.network.critic_hidden = n.GetPositiveInts("critic_hidden", c.network.critic_hidden, "layer sizes");
-  c.network.activation = n.GetString("activation", c.network.activation);
-  if (c.network.activation != "silu" && c.network.activation != "elu" && c.network.activation != "relu" &&
-      c.network.activation != "tanh")
-    throw Error(n.Where("activation") + ": expected silu, elu, relu or tanh, got \"" + c.network.activation + "\"");
-  c.network.layer_norm = n.GetBool("layer_norm", c.network.layer_norm);
-  c.network.init_std = n.GetDouble("init_std", c.network.init_std);
-  c.network.normalizer_freeze_iterations = n.GetInt("normalizer_freeze_iterations", c.network.normalizer_freeze_iterations);
-
-  const ConfigSection p = config.Section("ppo");
-  PpoConfig& o = c.ppo;
-  o.num_envs = p.GetInt("num_envs", o.num_envs);
-  o.steps_per_env = p.GetInt("steps_per_env", o.steps_per_env);
-  o.epochs = p.GetInt("epochs", o.epochs);
-  o.minibatches = p.GetInt("minibatches", o.minibatches);
-  o.gamma = p.GetDouble("gamma", o.gamma);
-  o.lam = p.GetDouble("lam", o.lam);
-  o.clip = p.GetDouble("clip", o.clip);
-  o.clip_value = p.GetBool("clip_value", o.clip_value);
-  o.value_coef = p.GetDouble("value_coef", o.value_coef);
-  o.entropy_coef = p.GetDouble("entropy_coef", o.entropy_coef);
-  o.max_grad_norm = p.GetDouble("max_grad_norm", o.max_grad_norm);
-  o.learning_rate = p.GetDouble("learning_rate", o.learning_rate);
-  o.adaptive_lr = p.GetBool("adaptive_lr", o.adaptive_lr);
-  o.desired_kl = p.GetDouble("desired_kl", o.desired_kl);
-  o.lr_min = p.GetDouble("lr_min", o.lr_min);
-  o.lr_max = p.GetDouble("lr_max", o.lr_max);
-  o.lr_rule = p.GetString("lr_rule", o.lr_rule);
-  if (o.lr_rule != "minibatch" && o.lr_rule != "iteration")
-    throw Error(p.Where("lr_rule") + ": expected \"minibatch\" or \"iteration\", got \"" + o.lr_rule + "\"");
-  o.symmetry = p.GetString("symmetry", o.symmetry);
-  if (o.symmetry != "none" && o.symmetry != "augment" && o.symmetry != "loss" && o.symmetry != "both")
-    throw Error(p.Where("symmetry") + ": expected \"none\", \"augment\", \"loss\" or \"both\", got \"" + o.symmetry +
-                "\"");
-  o.symmetry_coef = p.GetDouble("symmetry_coef", o.symmetry_coef);
-  if (!(o.symmetry_coef >= 0)) throw Error(p.Where("symmetry_coef") + ": expected a weight >= 0");
-  o.max_bad_updates = p.GetInt("max_bad_updates", o.max_bad_updates);
-  if (o.num_envs < 1) throw Error(p.Where("num_envs") + ": expected >= 1");
-  if (o.steps_per_env < 1) throw Error(p.Where("steps_per_env") + ": expected >= 1");
-  if (o.epochs < 1) throw Error(p.Where("epochs") + ": expected >= 1");
-  if (o.minibatches < 1 || o.minibatches > o.num_envs * o.steps_per_env)
-    throw Error(p.Where("minibatches") + ": expected 1 .. num_envs x steps_per_env");
-
-  const ConfigSection r = config.Section("run");
-  c.run.iterations = r.GetInt("iterations", c.run.iterations);
-  c.run.seed = static_cast<uint64_t>(r.GetInt("seed", static_cast<int>(c.run.seed)));
-  c.run.threads = r.GetInt("threads", c.run.threads);
-  c.run.checkpoint_every = r.GetInt("checkpoint_every", c.run.checkpoint_every);
-  c.run.max_minutes = r.GetDouble("max_minutes", c.run.max_minutes);
-  if (!(c.run.max_minutes >= 0) || !std::isfinite(c.run.max_minutes))
-    throw Error(r.Where("max_minutes") + ": expected minutes >= 0 (0: no time budget)");
-  c.run.snapshot_every = r.GetInt("snapshot_every", c.run.snapshot_every);
-  c.run.init_from = r.GetString("init_from", c.run.init_from);
-  if (c.run.snapshot_every < 0) throw Error(r.Where("snapshot_every") + ": expected iterations >= 0 (0: none)");
-  c.run.deterministic = r.GetBool("deterministic", c.run.deterministic);
-  c.run.actor_group = r.GetString("actor_group", c.run.actor_group);
-  c.run.critic_group = r.GetString("critic_group", c.run.critic_group);
-
-  const ConfigSection d = config.Section("distill");
-  DistillConfig& dc = c.distill;
-  dc.teacher = d.GetString("teacher", dc.teacher);
-  dc.method = d.GetString("method", dc.method);
-  if (dc.method != "rlkl" && dc.method != "rl" && dc.method != "dagger")
-    throw Error(d.Where("method") + ": expected rlkl, rl or dagger, got \"" + dc.method + "\"");
-  dc.lambda_start = d.GetDouble("lambda_start", dc.lambda_start);
-  dc.lambda_end = d.GetDouble("lambda_end", dc.lambda_end);
-  dc.lambda_iterations = d.GetInt("lambda_iterations", dc.lambda_iterations);
-  dc.lambda_schedule = d.GetString("lambda_schedule", dc.lambda_schedule);
-  if (dc.lambda_schedule != "cosine" && dc.lambda_schedule != "linear")
-    throw Error(d.Where("lambda_schedule") + ": expected cosine or linear, got \"" + dc.lambda_schedule + "\"");
-  if (dc.lambda_start < 0 || dc.lambda_end < 0) throw Error(d.Where("lambda_start") + ": lambda must be >= 0");
-  if (dc.lambda_iterations < 1) throw Error(d.Where("lambda_iterations") + ": expected >= 1");
-
-  const ConfigSection m = config.Section("mining");
-  c.mining.eval_every = m.GetInt("eval_every", c.mining.eval_every);
-  c.mining.boost_per_failure = m.GetDouble("boost_per_failure", c.mining.boost_per_failure);
-  c.mining.num_envs = m.GetInt("num_envs", c.mining.num_envs);
-  if (c.mining.eval_every < 0) throw Error(m.Where("eval_every") + ": expected >= 0 (0: off)");
-  if (c.mining.boost_per_failure < 0) throw Error(m.Where("boost_per_failure") + ": expected >= 0");
-  if (c.mining.num_envs < 1) throw Error(m.Where("num_envs") + ": expected >= 1");
+  ReadNetwork(config.Section("network"), &c.network);
+  ReadPpo(config.Section("ppo"), &c.ppo);
+  ReadRun(config.Section("run"), &c.run);
+  ReadDistill(config.Section("distill"), &c.distill);
+  ReadMining(config.Section("mining"), &c.mining);
   return c;
 }
 

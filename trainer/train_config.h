@@ -73,7 +73,10 @@ struct RunConfig {
 // Student distillation ([distill]); an empty teacher means plain PPO. `mimicpool distill --teacher
 // --method` writes teacher and method here, so a resumed run keeps them.
 struct DistillConfig {
-  std::string teacher;              // the frozen teacher's run directory
+  std::string teacher;              // the frozen teacher: a run directory or an exported policy.pt
+  // The teacher's action std in the KL term, for an exported teacher whose policy.json has none (exports
+  // before action_std was written); 0: the teacher's own (its checkpoint's or its policy.json's).
+  double teacher_std = 0.0;
   std::string method = "rlkl";      // rlkl: PPO + lambda KL(student || teacher); rl: lambda = 0; dagger: MSE only
   // lambda(iteration) falls from lambda_start to lambda_end over lambda_iterations, then stays there.
   double lambda_start = 0.1, lambda_end = 0.01;

@@ -28,6 +28,47 @@ double GeomLowestZ(const mjModel* m, const mjData* d, int g) {
   }
 }
 
+// The actuator of joint j (robot.joints[i] of the config): a plain torque motor whose ctrlrange, if any,
+// allows the config's torque limit.
+int JointActuator(const mjModel* m, const RobotConfig& config, const std::string& where, int i, int j) {
+  const std::string& name = config.joint_names[i];
+  int act = -1;
+  for (int a = 0; a < m->nu; ++a)
+    if (m->actuator_trntype[a] == mjTRN_JOINT && m->actuator_trnid[2 * a] == j) act = a;
+  if (act < 0) throw Error(where + ": joint \"" + name + "\" has no actuator in the model (a motor is expected)");
+  if (m->actuator_gainprm[act * mjNGAIN] != 1 || m->actuator_biastype[act] != mjBIAS_NONE)
+    throw Error(where + ": actuator of \"" + name + "\" is not a plain torque motor (gear 1, no bias)");
+  if (m->actuator_ctrllimited[act] && m->actuator_ctrlrange[2 * act + 1] + 1e-9 < config.torque_limit[i])
+    throw Error(where + ": robot.torque_limit[" + std::to_string(i) +
+                "] = " + std::to_string(config.torque_limit[i]) + " N m exceeds the model's actuator ctrlrange " +
+                std::to_string(m->actuator_ctrlrange[2 * act + 1]) + " for \"" + name + "\"");
+  return act;
+}
+
+// Physics settings of the config win over the MJCF's <option>; with Kd as joint damping, the config's kd goes
+// to the joints' dofs (dof_adr) and their actuators (actuator) lose the ctrlrange.
+void ApplyPhysicsSettings(const RobotConfig& config, const std::vector<int>& dof_adr, const std::vector<int>& actuator,
+                          mjModel* m) {
+  m->opt.timestep = config.timestep;
+  if (!config.solver.empty())
+    m->opt.solver = config.solver == "newton" ? mjSOL_NEWTON : config.solver == "cg" ? mjSOL_CG : mjSOL_PGS;
+  if (!config.cone.empty()) m->opt.cone = config.cone == "elliptic" ? mjCONE_ELLIPTIC : mjCONE_PYRAMIDAL;
+  if (!config.jacobian.empty())
+    m->opt.jacobian =
+        config.jacobian == "dense" ? mjJAC_DENSE : config.jacobian == "sparse" ? mjJAC_SPARSE : mjJAC_AUTO;
+  if (config.solver_iterations > 0) m->opt.iterations = config.solver_iterations;
+  if (config.solver_tolerance > 0) m->opt.tolerance = config.solver_tolerance;
+  if (KdIsJointDamping(config.damping)) {
+    m->opt.integrator = config.damping == PdDamping::kImplicit ? mjINT_IMPLICIT : mjINT_EULER;
+    for (int i = 0; i < config.num_joints(); ++i) {
+      m->dof_damping[dof_adr[i]] = config.kd[i];
+      // The motor command is Kp e plus the damping MuJoCo takes off again, which may exceed the torque limit;
+      // ApplyPd bounds the whole PD torque instead of the ctrlrange.
+      m->actuator_ctrllimited[actuator[i]] = 0;
+    }
+  }
+}
+
 }  // namespace
 
 std::shared_ptr<const Robot> Robot::Load(const RobotConfig& config) {
@@ -58,17 +99,7 @@ void Robot::Resolve() {
     const bool limited = m->jnt_limited[j];
     range_low_.push_back(limited ? m->jnt_range[2 * j] : -mjMAXVAL);
     range_high_.push_back(limited ? m->jnt_range[2 * j + 1] : mjMAXVAL);
-    int act = -1;
-    for (int a = 0; a < m->nu; ++a)
-      if (m->actuator_trntype[a] == mjTRN_JOINT && m->actuator_trnid[2 * a] == j) act = a;
-    if (act < 0) throw Error(where + ": joint \"" + name + "\" has no actuator in the model (a motor is expected)");
-    if (m->actuator_gainprm[act * mjNGAIN] != 1 || m->actuator_biastype[act] != mjBIAS_NONE)
-      throw Error(where + ": actuator of \"" + name + "\" is not a plain torque motor (gear 1, no bias)");
-    if (m->actuator_ctrllimited[act] && m->actuator_ctrlrange[2 * act + 1] + 1e-9 < config_.torque_limit[i])
-      throw Error(where + ": robot.torque_limit[" + std::to_string(i) +
-                  "] = " + std::to_string(config_.torque_limit[i]) + " N m exceeds the model's actuator ctrlrange " +
-                  std::to_string(m->actuator_ctrlrange[2 * act + 1]) + " for \"" + name + "\"");
-    actuator_.push_back(act);
+    actuator_.push_back(JointActuator(m, config_, where, i, j));
   }
   if (m->nu != n)
     throw Error(where + ": the model has " + std::to_string(m->nu) + " actuators but robot.joints lists " +
@@ -106,24 +137,7 @@ void Robot::Resolve() {
       }
   for (const std::string& name : config_.hands) hands_.push_back(body(name, "robot.hands"));
 
-  // Physics settings of the config win over the MJCF's <option>.
-  m->opt.timestep = config_.timestep;
-  if (!config_.solver.empty())
-    m->opt.solver = config_.solver == "newton" ? mjSOL_NEWTON : config_.solver == "cg" ? mjSOL_CG : mjSOL_PGS;
-  if (!config_.cone.empty()) m->opt.cone = config_.cone == "elliptic" ? mjCONE_ELLIPTIC : mjCONE_PYRAMIDAL;
-  if (!config_.jacobian.empty())
-    m->opt.jacobian = config_.jacobian == "dense" ? mjJAC_DENSE : config_.jacobian == "sparse" ? mjJAC_SPARSE : mjJAC_AUTO;
-  if (config_.solver_iterations > 0) m->opt.iterations = config_.solver_iterations;
-  if (config_.solver_tolerance > 0) m->opt.tolerance = config_.solver_tolerance;
-  if (KdIsJointDamping(config_.damping)) {
-    m->opt.integrator = config_.damping == PdDamping::kImplicit ? mjINT_IMPLICIT : mjINT_EULER;
-    for (int i = 0; i < n; ++i) {
-      m->dof_damping[dof_adr_[i]] = config_.kd[i];
-      // The motor command is Kp e plus the damping MuJoCo takes off again, which may exceed the torque limit;
-      // ApplyPd bounds the whole PD torque instead of the ctrlrange.
-      m->actuator_ctrllimited[actuator_[i]] = 0;
-    }
-  }
+  ApplyPhysicsSettings(config_, dof_adr_, actuator_, m);
 }
 
 double Robot::total_mass() const {

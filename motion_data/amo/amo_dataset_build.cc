@@ -196,6 +196,61 @@ std::string Report(const AmoDataset& ds, const AmoSampler& sampler, const AmoDat
   return r.str();
 }
 
+// Throws Error naming the option that is out of range.
+void CheckOptions(const AmoDatasetOptions& o) {
+  if (o.samples < 1) throw Error("amo dataset --samples: expected at least 1, got " + std::to_string(o.samples));
+  if (!(o.hold_s >= 0)) throw Error("amo dataset --hold: expected seconds >= 0");
+  if (o.out.empty()) throw Error("amo dataset --out: expected a file name");
+  o.ranges.Check();
+}
+
+// The samples an interrupted run left in the journal; none when it starts a new journal (none there, or
+// --restart).
+std::vector<Record> OpenJournal(const std::string& journal, const std::string& key, int arms, bool restart) {
+  std::vector<Record> done;
+  if (!restart && std::filesystem::exists(journal)) {
+    done = ReadJournal(journal, key, arms);
+    std::fprintf(stderr, "amo dataset: resuming %s: %zu samples already solved\n", journal.c_str(), done.size());
+  } else {
+    std::ofstream j(journal, std::ios::binary | std::ios::trunc);
+    j << kJournalMagic << "\n" << key << "\n";
+    if (!j) throw Error(journal + ": cannot write the journal");
+  }
+  return done;
+}
+
+// The indices below `samples` that `done` lacks, in increasing order.
+std::vector<uint64_t> MissingSamples(const std::vector<Record>& done, int samples) {
+  std::vector<char> have(samples, 0);
+  for (const Record& r : done)
+    if (r.index < static_cast<uint64_t>(samples)) have[r.index] = 1;
+  std::vector<uint64_t> todo;
+  for (int i = 0; i < samples; ++i)
+    if (!have[i]) todo.push_back(i);
+  return todo;
+}
+
+// The dataset of the finished samples in index order; a journal's sample past --samples is left out.
+AmoDataset CollectDataset(const AmoSampler& sampler, const AmoDatasetOptions& o, std::vector<Record> done) {
+  std::sort(done.begin(), done.end(), [](const Record& a, const Record& b) { return a.index < b.index; });
+  AmoDataset ds;
+  ds.robot = sampler.robot().config().name;
+  ds.joint_names = sampler.robot().config().joint_names;
+  ds.seed = o.seed;
+  ds.arm_sources = sampler.arm_sources();
+  for (const Record& r : done) {
+    if (r.index >= static_cast<uint64_t>(o.samples)) continue;
+    const AmoSample& s = r.sample;
+    ds.inputs.insert(ds.inputs.end(), s.inputs.begin(), s.inputs.end());
+    ds.arm_q.insert(ds.arm_q.end(), s.arm_q.begin(), s.arm_q.end());
+    ds.lower.insert(ds.lower.end(), s.lower.begin(), s.lower.end());
+    ds.residuals.insert(ds.residuals.end(), s.residuals.begin(), s.residuals.end());
+    ds.solved.push_back(s.solved);
+    ds.held.push_back(s.held);
+  }
+  return ds;
+}
+
 }  // namespace
 
 void AmoCommandRanges::Check() const {
@@ -215,30 +270,14 @@ void AmoCommandRanges::Check() const {
 }
 
 int BuildAmoDataset(const AmoDatasetOptions& o) {
-  if (o.samples < 1) throw Error("amo dataset --samples: expected at least 1, got " + std::to_string(o.samples));
-  if (!(o.hold_s >= 0)) throw Error("amo dataset --hold: expected seconds >= 0");
-  if (o.out.empty()) throw Error("amo dataset --out: expected a file name");
-  o.ranges.Check();
+  CheckOptions(o);
   const AmoSampler sampler(o.robot_config, o.arm_motions, o.ranges, o.seed, o.hold_s);
   const int arms = sampler.arm_joints();
   const std::string journal = o.out + ".journal";
   const std::string key = sampler.Key();
 
-  std::vector<Record> done;
-  if (!o.restart && std::filesystem::exists(journal)) {
-    done = ReadJournal(journal, key, arms);
-    std::fprintf(stderr, "amo dataset: resuming %s: %zu samples already solved\n", journal.c_str(), done.size());
-  } else {
-    std::ofstream j(journal, std::ios::binary | std::ios::trunc);
-    j << kJournalMagic << "\n" << key << "\n";
-    if (!j) throw Error(journal + ": cannot write the journal");
-  }
-  std::vector<char> have(o.samples, 0);
-  for (const Record& r : done)
-    if (r.index < static_cast<uint64_t>(o.samples)) have[r.index] = 1;
-  std::vector<uint64_t> todo;
-  for (int i = 0; i < o.samples; ++i)
-    if (!have[i]) todo.push_back(i);
+  std::vector<Record> done = OpenJournal(journal, key, arms, o.restart);
+  const std::vector<uint64_t> todo = MissingSamples(done, o.samples);
 
   std::FILE* jf = std::fopen(journal.c_str(), "ab");
   if (!jf) throw Error(journal + ": cannot append to the journal");
@@ -278,22 +317,7 @@ int BuildAmoDataset(const AmoDatasetOptions& o) {
   progress.Finish();
   const double wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 
-  std::sort(done.begin(), done.end(), [](const Record& a, const Record& b) { return a.index < b.index; });
-  AmoDataset ds;
-  ds.robot = sampler.robot().config().name;
-  ds.joint_names = sampler.robot().config().joint_names;
-  ds.seed = o.seed;
-  ds.arm_sources = sampler.arm_sources();
-  for (const Record& r : done) {
-    if (r.index >= static_cast<uint64_t>(o.samples)) continue;
-    const AmoSample& s = r.sample;
-    ds.inputs.insert(ds.inputs.end(), s.inputs.begin(), s.inputs.end());
-    ds.arm_q.insert(ds.arm_q.end(), s.arm_q.begin(), s.arm_q.end());
-    ds.lower.insert(ds.lower.end(), s.lower.begin(), s.lower.end());
-    ds.residuals.insert(ds.residuals.end(), s.residuals.begin(), s.residuals.end());
-    ds.solved.push_back(s.solved);
-    ds.held.push_back(s.held);
-  }
+  const AmoDataset ds = CollectDataset(sampler, o, std::move(done));
   WriteAmoDataset(o.out, ds);
   const std::string report = Report(ds, sampler, o, wall_s, solve_s, finished);
   std::filesystem::path rp(o.out);

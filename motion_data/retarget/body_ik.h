@@ -62,6 +62,16 @@ class BodyIk {
   int Clamp(mjtNum* qpos) const;
 
  private:
+  // The steps of one iteration of Solve: each task adds its terms to H_ and g_ at d's kinematics.
+  void AddPoints(const mjData* d, const std::vector<IkPoint>& points);
+  void AddCom(mjData* d, const IkCom& com);  // com.weight > 0
+  void AddOrientations(const mjData* d, const std::vector<IkOrientation>& orientations);
+  void AddPostureAndRate(const mjData* d, const IkOptions& options);
+  // Takes the joints at a bound whose gradient points outwards out of the step.
+  void HoldAtBounds(const mjData* d);
+  // Solves for dq_, bounds it by the trust region and moves d->qpos; true when the step was below tolerance.
+  bool Step(mjData* d, const IkOptions& options);
+
   const Robot& robot_;
   int nv_;
   Eigen::MatrixXd H_, jac_;

@@ -65,6 +65,47 @@ bool BuildFrame(const FrameTarget& spec, const std::array<std::array<int, 2>, 3>
   return np > 1e-9 && ns > 1e-9;
 }
 
+// Mean hip-knee-ankle length of the legs ([hip, knee, ankle] joints) in one frame of joint positions (J, 3).
+double LegLength(const double* frame, const std::vector<std::array<int, 3>>& legs) {
+  double sum = 0;
+  for (const auto& l : legs)
+    sum += Dist(frame + 3 * l[0], frame + 3 * l[1]) + Dist(frame + 3 * l[1], frame + 3 * l[2]);
+  return sum / legs.size();
+}
+
+// Metres per file unit: the map's, else detected from the legs' length in file units.
+double LengthUnit(double leg_units, const BvhClip& bvh, const SkeletonMap& map) {
+  double unit = map.unit_m;
+  if (unit <= 0) {
+    // The unit that makes the performer closest to 1.7 m tall.
+    double best = 1e9;
+    for (double u : {1.0, 0.01, 0.001, 0.0254}) {
+      const double miss = std::abs(std::log(leg_units * u / kLegPerHeight / 1.7));
+      if (miss < best) best = miss, unit = u;
+    }
+    const double h = leg_units * unit / kLegPerHeight;
+    if (h < 0.8 || h > 2.5)
+      throw Error(bvh.source + ": cannot detect the length unit (the legs are " + std::to_string(leg_units) +
+                  " file units long); set skeleton.unit_m in " + map.path);
+  }
+  return unit;
+}
+
+// Largest root-relative joint displacement from the frame at `a` (J, 3) to the next one (m).
+double RootRelativeJump(const double* a, int J, int root) {
+  double worst = 0;
+  const double* b = a + static_cast<size_t>(J) * 3;
+  for (int j = 0; j < J; ++j) {
+    double d2 = 0;
+    for (int c = 0; c < 3; ++c) {
+      const double d = (b[3 * j + c] - b[3 * root + c]) - (a[3 * j + c] - a[3 * root + c]);
+      d2 += d * d;
+    }
+    worst = std::max(worst, std::sqrt(d2));
+  }
+  return worst;
+}
+
 }  // namespace
 
 Retargeter::Retargeter(std::shared_ptr<const Robot> robot, SkeletonMap map)
@@ -148,93 +189,156 @@ Retargeter::Retargeter(std::shared_ptr<const Robot> robot, SkeletonMap map)
                   std::string(mj_id2name(m, mjOBJ_BODY, robot_->root_body())) + "'");
 }
 
+// One Retarget call: the stages in the order Retarget runs them, each leaving its results in the members
+// below for the next. BVH joints are indices into bvh.joints; joint paths are (frames, J, 3).
+struct Retargeter::Call {
+  Call(const Retargeter& rt, const BvhClip& bvh, const RetargetOptions& options)
+      : rt(rt), map(rt.map_), robot(*rt.robot_), bvh(bvh), options(options), m(rt.robot_->model()),
+        J(static_cast<int>(bvh.joints.size())) {}
+
+  // Index of the BVH joint `joint` (the map's `key` names it); throws naming the file's joints.
+  int Need(const std::string& joint, const std::string& key) const;
+  void ResolveJoints();
+  void SourceInMetres();
+  void DropCalibrationFrame();
+  void Resample();
+  void ChooseScale();
+  void AnchorSegments();
+  void ScaleAboutRoot();
+  void Smooth();
+  void FindStance();
+  void PlanFootTargets();
+  void SolveIk();
+  void SolveFrame(BodyIk& ik, int f, bool cold);
+  void SetTargets(int f);
+  void SetFootTargets(int f);
+  void StartFromDefaultPose();
+  void LiftSwingFeet(BodyIk& ik, int f, const IkOptions& opt);
+  void FixRootHeight();
+  MotionClip Clip();
+  void TraceColumns();
+  void TraceFrame(int f, const double* q, int nj);
+  void AddErrors(int f, double* err_sum, long* err_count);
+
+  JointPaths Paths() const { return JointPaths{&P, n, stride}; }
+  const double* at(int k, int j) const { return P.data() + k * stride + 3 * j; }
+  double RootYaw(int f) const;
+
+  const Retargeter& rt;
+  const SkeletonMap& map;
+  const Robot& robot;
+  const BvhClip& bvh;
+  const RetargetOptions& options;
+  const mjModel* m;
+  const int J;
+  // The map's joints in the BVH.
+  int root = -1;
+  std::vector<int> target_joint;                               // per map target
+  std::vector<std::array<std::array<int, 2>, 3>> frame_joint;  // per map frame, per axis: from, to (-1: none)
+  std::vector<std::array<int, 2>> foot_joint;                  // per foot: ankle, toe
+  std::vector<std::array<int, 3>> leg_joint;                   // per leg: hip, knee, ankle
+  // Source frames: S in the file, the first `first` dropped; their joint positions (metres, z up).
+  int S = 0, first = 0, S_used = 0;
+  std::vector<double> src;
+  double leg_units = 0, unit = 0, src_fps = 0;
+  // The n output frames' joint paths: resampled, then scaled, smoothed and put on the robot's floor.
+  int n = 0;
+  size_t stride = 0;  // 3 J
+  std::vector<double> P;
+  double height = 0, scale = 0;
+  std::vector<int> joint_target, anchor;  // per joint: its map target (-1: none); the joint it hangs from
+  std::vector<double> mult;               // per joint: its segment's scale multiplier
+  // Per foot.
+  size_t nfeet = 0;
+  std::vector<std::vector<char>> stance;
+  FootPlan plan;
+  std::vector<double> toe_out;
+  // IK: the robot's poses (n, nq), the targets of the frame being solved, and the pose in d.
+  int nq = 0, root_qadr = 0;
+  DataPtr data;
+  mjData* d = nullptr;
+  std::vector<double> Q;
+  std::vector<IkPoint> points;
+  std::vector<IkOrientation> frames;
+  std::vector<double> previous;
+  long iterations = 0;
+  RetargetReport r;
+};
+
 MotionClip Retargeter::Retarget(const BvhClip& bvh, const RetargetOptions& options, RetargetReport* report) const {
-  const mjModel* m = robot_->model();
-  const int J = static_cast<int>(bvh.joints.size());
-  auto need = [&](const std::string& joint, const std::string& key) {
-    const int i = bvh.Find(joint);
-    if (i >= 0) return i;
-    std::string names;
-    for (const BvhJoint& j : bvh.joints)
-      if (!j.end_site) names += (names.empty() ? "" : ", ") + j.name;
-    throw Error(bvh.source + ": joint '" + joint + "' (" + map_.path + ": " + key +
-                ") is not in the file; its joints: " + names);
-  };
-  const int root = need(map_.root, "skeleton.root");
-  std::vector<int> target_joint;
-  for (const PositionTarget& t : map_.targets) target_joint.push_back(need(t.human, "targets." + t.name + ".human"));
-  std::vector<std::array<std::array<int, 2>, 3>> frame_joint(map_.frames.size());
-  for (size_t i = 0; i < map_.frames.size(); ++i)
+  Call call(*this, bvh, options);
+  call.ResolveJoints();
+  call.SourceInMetres();
+  call.DropCalibrationFrame();
+  call.Resample();
+  call.ChooseScale();
+  call.AnchorSegments();
+  call.ScaleAboutRoot();
+  call.Smooth();
+  call.FindStance();
+  call.PlanFootTargets();
+  call.SolveIk();
+  call.FixRootHeight();
+  MotionClip clip = call.Clip();
+  if (report) *report = call.r;
+  return clip;
+}
+
+int Retargeter::Call::Need(const std::string& joint, const std::string& key) const {
+  const int i = bvh.Find(joint);
+  if (i >= 0) return i;
+  std::string names;
+  for (const BvhJoint& j : bvh.joints)
+    if (!j.end_site) names += (names.empty() ? "" : ", ") + j.name;
+  throw Error(bvh.source + ": joint '" + joint + "' (" + map.path + ": " + key +
+              ") is not in the file; its joints: " + names);
+}
+
+void Retargeter::Call::ResolveJoints() {
+  root = Need(map.root, "skeleton.root");
+  for (const PositionTarget& t : map.targets) target_joint.push_back(Need(t.human, "targets." + t.name + ".human"));
+  frame_joint.resize(map.frames.size());
+  for (size_t i = 0; i < map.frames.size(); ++i)
     for (int a = 0; a < 3; ++a) {
       frame_joint[i][a] = {-1, -1};
-      const auto& ax = map_.frames[i].axes[a];
+      const auto& ax = map.frames[i].axes[a];
       if (ax[0].empty() || ax[0] == "world") continue;
-      const std::string key = "frames." + map_.frames[i].name + "." + std::string(1, "xyz"[a]);
-      frame_joint[i][a] = {need(ax[0], key), need(ax[1], key)};
+      const std::string key = "frames." + map.frames[i].name + "." + std::string(1, "xyz"[a]);
+      frame_joint[i][a] = {Need(ax[0], key), Need(ax[1], key)};
     }
-  std::vector<std::array<int, 2>> foot_joint;
-  for (const auto& f : map_.feet) foot_joint.push_back({need(f[0], "skeleton.*_foot"), need(f[1], "skeleton.*_foot")});
-  std::vector<std::array<int, 3>> leg_joint;
-  for (const auto& l : map_.legs)
-    leg_joint.push_back({need(l[0], "skeleton.*_leg"), need(l[1], "skeleton.*_leg"), need(l[2], "skeleton.*_leg")});
-  const int S = bvh.num_frames;
-  if (S < 2) throw Error(bvh.source + ": one frame; a clip needs at least 2");
+  for (const auto& f : map.feet) foot_joint.push_back({Need(f[0], "skeleton.*_foot"), Need(f[1], "skeleton.*_foot")});
+  for (const auto& l : map.legs)
+    leg_joint.push_back({Need(l[0], "skeleton.*_leg"), Need(l[1], "skeleton.*_leg"), Need(l[2], "skeleton.*_leg")});
+}
 
-  // 1. Forward kinematics of every source frame (file units), then metres and z up.
-  std::vector<double> src(static_cast<size_t>(S) * J * 3);
+// 1. Forward kinematics of every source frame (file units), then metres and z up.
+void Retargeter::Call::SourceInMetres() {
+  S = bvh.num_frames;
+  if (S < 2) throw Error(bvh.source + ": one frame; a clip needs at least 2");
+  src.assign(static_cast<size_t>(S) * J * 3, 0.0);
   BvhPose pose;
   for (int f = 0; f < S; ++f) {
     BvhForward(bvh, bvh.values.data() + static_cast<size_t>(f) * bvh.num_channels, &pose);
     std::copy(pose.pos.begin(), pose.pos.end(), src.begin() + static_cast<size_t>(f) * J * 3);
   }
-  auto leg_length = [&](const double* frame) {
-    double sum = 0;
-    for (const auto& l : leg_joint)
-      sum += Dist(frame + 3 * l[0], frame + 3 * l[1]) + Dist(frame + 3 * l[1], frame + 3 * l[2]);
-    return sum / leg_joint.size();
-  };
-  const double leg_units = leg_length(src.data());
-  if (!(leg_units > 0)) throw Error(bvh.source + ": the legs (" + map_.path + ": skeleton.*_leg) have zero length");
-  double unit = map_.unit_m;
-  if (unit <= 0) {
-    // The unit that makes the performer closest to 1.7 m tall.
-    double best = 1e9;
-    for (double u : {1.0, 0.01, 0.001, 0.0254}) {
-      const double miss = std::abs(std::log(leg_units * u / kLegPerHeight / 1.7));
-      if (miss < best) best = miss, unit = u;
-    }
-    const double h = leg_units * unit / kLegPerHeight;
-    if (h < 0.8 || h > 2.5)
-      throw Error(bvh.source + ": cannot detect the length unit (the legs are " + std::to_string(leg_units) +
-                  " file units long); set skeleton.unit_m in " + map_.path);
-  }
+  leg_units = LegLength(src.data(), leg_joint);
+  if (!(leg_units > 0)) throw Error(bvh.source + ": the legs (" + map.path + ": skeleton.*_leg) have zero length");
+  unit = LengthUnit(leg_units, bvh, map);
   for (size_t i = 0; i < src.size(); i += 3) {
     const double x = src[i] * unit, y = src[i + 1] * unit, z = src[i + 2] * unit;
-    if (map_.up_axis == 1) {  // Y up (x right, z forward) -> z up: (x, y, z) -> (z, x, y), a proper rotation
+    if (map.up_axis == 1) {  // Y up (x right, z forward) -> z up: (x, y, z) -> (z, x, y), a proper rotation
       src[i] = z, src[i + 1] = x, src[i + 2] = y;
     } else {
       src[i] = x, src[i + 1] = y, src[i + 2] = z;
     }
   }
+}
 
-  // A first frame that jumps far more than any motion does is a calibration pose (CMU's conversions
-  // start with the skeleton's rest pose): it is dropped.
-  int first = 0;
+// A first frame that jumps far more than any motion does is a calibration pose (CMU's conversions
+// start with the skeleton's rest pose): it is dropped.
+void Retargeter::Call::DropCalibrationFrame() {
   if (S > 3) {
-    auto jump = [&](int f) {  // largest root-relative joint displacement from frame f to f + 1 (m)
-      double worst = 0;
-      const double* a = src.data() + static_cast<size_t>(f) * J * 3;
-      const double* b = a + static_cast<size_t>(J) * 3;
-      for (int j = 0; j < J; ++j) {
-        double d2 = 0;
-        for (int c = 0; c < 3; ++c) {
-          const double d = (b[3 * j + c] - b[3 * root + c]) - (a[3 * j + c] - a[3 * root + c]);
-          d2 += d * d;
-        }
-        worst = std::max(worst, std::sqrt(d2));
-      }
-      return worst;
-    };
+    auto jump = [&](int f) { return RootRelativeJump(src.data() + static_cast<size_t>(f) * J * 3, J, root); };
     std::vector<double> later;
     for (int f = 1; f + 1 < S; ++f) later.push_back(jump(f));
     std::sort(later.begin(), later.end());
@@ -242,13 +346,16 @@ MotionClip Retargeter::Retarget(const BvhClip& bvh, const RetargetOptions& optio
     if (jump(0) > 0.1 && jump(0) > 5 * typical) first = 1;
   }
   if (first > 0) src.erase(src.begin(), src.begin() + static_cast<size_t>(first) * J * 3);
-  const int S_used = S - first;
+  S_used = S - first;
+}
 
-  // 2. Resampling to the output rate: frames at k / fps, the last one at or past the clip's end.
-  const double src_fps = bvh.fps(), duration = (S_used - 1) * bvh.frame_time;
-  const int n = static_cast<int>(std::ceil(duration * options.fps - 1e-9)) + 1;
-  const size_t stride = static_cast<size_t>(J) * 3;
-  std::vector<double> P(static_cast<size_t>(n) * stride);
+// 2. Resampling to the output rate: frames at k / fps, the last one at or past the clip's end.
+void Retargeter::Call::Resample() {
+  src_fps = bvh.fps();
+  const double duration = (S_used - 1) * bvh.frame_time;
+  n = static_cast<int>(std::ceil(duration * options.fps - 1e-9)) + 1;
+  stride = static_cast<size_t>(J) * 3;
+  P.assign(static_cast<size_t>(n) * stride, 0.0);
   for (int k = 0; k < n; ++k) {
     const double t = std::min(static_cast<double>(S_used - 1), k / options.fps * src_fps);
     const int a = std::min(S_used - 2, static_cast<int>(std::floor(t)));
@@ -256,54 +363,65 @@ MotionClip Retargeter::Retarget(const BvhClip& bvh, const RetargetOptions& optio
     for (size_t c = 0; c < stride; ++c)
       P[k * stride + c] = (1 - s) * src[a * stride + c] + s * src[(a + 1) * stride + c];
   }
+}
 
-  // 3. Scaling: rigid targets sit on the root frame at the robot's own offsets; every other joint is its
-  // anchor's target plus the human segment scaled (auto: to the robot's segment length).
+// 3. Scaling. The scale: robot over human height (height rule) or leg length.
+void Retargeter::Call::ChooseScale() {
   const double leg_m = leg_units * unit;
-  const bool height_rule = options.height_m > 0 || map_.scale_rule == "height";
-  const double height = options.height_m > 0 ? options.height_m
-                        : map_.height_m > 0  ? map_.height_m
-                                             : leg_m / kLegPerHeight;
-  const double scale = height_rule ? map_.robot_height_m / height : robot_leg_m_ / leg_m;
-  std::vector<int> joint_target(J, -1), anchor(J, -1);
-  for (size_t i = 0; i < map_.targets.size(); ++i) joint_target[target_joint[i]] = static_cast<int>(i);
+  const bool height_rule = options.height_m > 0 || map.scale_rule == "height";
+  height = options.height_m > 0 ? options.height_m
+           : map.height_m > 0   ? map.height_m
+                                : leg_m / kLegPerHeight;
+  scale = height_rule ? map.robot_height_m / height : rt.robot_leg_m_ / leg_m;
+}
+
+// Each joint's anchor (the nearest ancestor with a target, or the root) and its segment's multiplier.
+void Retargeter::Call::AnchorSegments() {
+  joint_target.assign(J, -1);
+  anchor.assign(J, -1);
+  for (size_t i = 0; i < map.targets.size(); ++i) joint_target[target_joint[i]] = static_cast<int>(i);
   for (int j = 0; j < J; ++j) {
     int a = bvh.joints[j].parent;
     while (a >= 0 && a != root && joint_target[a] < 0) a = bvh.joints[a].parent;
     anchor[j] = a;  // -1 only for the root
   }
   auto robot_point_zero = [&](int joint) {  // robot point of a target joint (or the root body) at the zero pose
-    return joint_target[joint] >= 0 ? target_zero_[joint_target[joint]].data() : root_zero_.data();
+    return joint_target[joint] >= 0 ? rt.target_zero_[joint_target[joint]].data() : rt.root_zero_.data();
   };
-  std::vector<double> mult(J, 1.0);
+  mult.assign(J, 1.0);
   for (int j = 0; j < J; ++j) {
     const int i = joint_target[j];
     if (i < 0 || anchor[j] < 0) continue;
-    if (map_.targets[i].scale > 0) {
-      mult[j] = map_.targets[i].scale;
+    if (map.targets[i].scale > 0) {
+      mult[j] = map.targets[i].scale;
       continue;
     }
-    const double human = Dist(src.data() + 3 * j, src.data() + 3 * anchor[j]) * scale;
-    const double robot = Dist(robot_point_zero(j), robot_point_zero(anchor[j]));
-    mult[j] = human > 1e-6 ? robot / human : 1.0;
+    const double human_len = Dist(src.data() + 3 * j, src.data() + 3 * anchor[j]) * scale;
+    const double robot_len = Dist(robot_point_zero(j), robot_point_zero(anchor[j]));
+    mult[j] = human_len > 1e-6 ? robot_len / human_len : 1.0;
     for (const auto& leg : leg_joint)
-      if (j == leg[1] || j == leg[2]) mult[j] *= map_.leg_reach;
+      if (j == leg[1] || j == leg[2]) mult[j] *= map.leg_reach;
   }
+}
+
+// Rigid targets sit on the root frame at the robot's own offsets; every other joint is its anchor's target
+// plus the human segment scaled (auto: to the robot's segment length).
+void Retargeter::Call::ScaleAboutRoot() {
   const int hip_l = leg_joint[0][0], hip_r = leg_joint[1][0];
   std::vector<double> T(P.size());
   for (int k = 0; k < n; ++k) {
     const double* in = P.data() + k * stride;
     double* out = T.data() + k * stride;
     double rot[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1};
-    if (root_frame_ >= 0) BuildFrame(map_.frames[root_frame_], frame_joint[root_frame_], in, 0, rot);
+    if (rt.root_frame_ >= 0) BuildFrame(map.frames[rt.root_frame_], frame_joint[rt.root_frame_], in, 0, rot);
     double mid[3];
     for (int c = 0; c < 3; ++c) mid[c] = scale * (in[3 * hip_l + c] + in[3 * hip_r + c]) / 2;
     for (int j = 0; j < J; ++j) {
       const int i = joint_target[j];
       double* o = out + 3 * j;
-      if (i >= 0 && map_.targets[i].rigid) {
+      if (i >= 0 && map.targets[i].rigid) {
         double off[3];
-        for (int c = 0; c < 3; ++c) off[c] = target_zero_[i][c] - hip_mid_zero_[c];
+        for (int c = 0; c < 3; ++c) off[c] = rt.target_zero_[i][c] - rt.hip_mid_zero_[c];
         mju_mulMatVec(o, rot, off, 3, 3);
         for (int c = 0; c < 3; ++c) o[c] += mid[c];
       } else if (anchor[j] < 0) {
@@ -315,207 +433,219 @@ MotionClip Retargeter::Retarget(const BvhClip& bvh, const RetargetOptions& optio
     }
   }
   P.swap(T);
-  // 4. Zero-lag smoothing of the joint paths.
-  SmoothGaussian(&P, n, static_cast<int>(stride), map_.smoothing_sigma_frames);
-  auto at = [&](int k, int j) { return P.data() + k * stride + 3 * j; };
+}
 
-  // 5. Stance phases per foot (foot_contacts.h).
-  const size_t nfeet = foot_joint.size();
-  const JointPaths paths{&P, n, stride};
-  const Stance found = DetectStance(paths, foot_joint, map_, options.fps, options.contacts);
-  const std::vector<std::vector<char>>& stance = found.phases;
+// 4. Zero-lag smoothing of the joint paths.
+void Retargeter::Call::Smooth() { SmoothGaussian(&P, n, static_cast<int>(stride), map.smoothing_sigma_frames); }
+
+// 5. Stance phases per foot (foot_contacts.h).
+void Retargeter::Call::FindStance() {
+  nfeet = foot_joint.size();
+  Stance found = DetectStance(Paths(), foot_joint, map, options.fps, options.contacts);
+  stance = std::move(found.phases);
   // Vertical frame: the human's stance ankle height goes to the robot's flat-foot ankle height.
   const double ankle_level = found.ankle_level;
   const double dz =
-      std::accumulate(ankle_flat_z_.begin(), ankle_flat_z_.end(), 0.0) / ankle_flat_z_.size() - ankle_level;
+      std::accumulate(rt.ankle_flat_z_.begin(), rt.ankle_flat_z_.end(), 0.0) / rt.ankle_flat_z_.size() - ankle_level;
   for (size_t i = 2; i < P.size(); i += 3) P[i] += dz;
+}
 
-  // The stance feet's pins, blend weights, headings and stance pitch (foot_contacts.h).
-  const FootPlan feet_plan = PlanFeet(paths, foot_joint, stance, map_);
-  const std::vector<std::vector<double>>& alpha = feet_plan.alpha;
-  const std::vector<std::vector<double>>& pin = feet_plan.pin;
-  const std::vector<double>& stance_pitch = feet_plan.stance_pitch;
-  const std::vector<std::vector<double>>& foot_yaw = feet_plan.yaw;
-  // Heading of the root frame per frame, and each foot's toe-out against it in stance (circular mean).
-  auto RootYaw = [&](int f) {
-    if (root_frame_ < 0) return 0.0;
-    double mat[9];
-    BuildFrame(map_.frames[root_frame_], frame_joint[root_frame_], P.data() + f * stride, 0, mat);
-    return std::atan2(mat[3], mat[0]);  // the frame's x axis in the world
-  };
-  std::vector<double> toe_out(nfeet, 0.0);
+// The stance feet's pins, blend weights, headings and stance pitch (foot_contacts.h), and each foot's toe-out
+// against the root frame's heading in stance (circular mean).
+void Retargeter::Call::PlanFootTargets() {
+  plan = PlanFeet(Paths(), foot_joint, stance, map);
+  toe_out.assign(nfeet, 0.0);
   for (size_t k = 0; k < nfeet; ++k) {
     double c = 0, sn = 0;
     for (int f = 0; f < n; ++f) {
       if (!stance[k][f]) continue;
       const double* an = at(f, foot_joint[k][0]);
       const double* to = at(f, foot_joint[k][1]);
-      const double d = std::atan2(to[1] - an[1], to[0] - an[0]) - RootYaw(f);
-      c += std::cos(d), sn += std::sin(d);
+      const double turn = std::atan2(to[1] - an[1], to[0] - an[0]) - RootYaw(f);
+      c += std::cos(turn), sn += std::sin(turn);
     }
     if (c != 0 || sn != 0) toe_out[k] = std::atan2(sn, c);
   }
+}
 
-  // 6. IK, frame by frame, warm-started.
-  const int nq = m->nq;
-  const int root_qadr = m->jnt_qposadr[m->body_jntadr[robot_->root_body()]];
-  BodyIk ik(*robot_);
-  for (const auto& [joint, range] : map_.ranges) ik.Restrict(joint_index_.at(joint), range[0], range[1]);
-  DataPtr data = MakeData(m);
-  mjData* d = data.get();
-  std::vector<double> Q(static_cast<size_t>(n) * nq);
-  std::vector<IkPoint> points(map_.targets.size());
-  std::vector<IkOrientation> frames;
-  std::vector<double> previous(nq);
-  long iterations = 0;
-  // Solves frame f from the pose in d (from the default pose when `cold`).
-  auto solve_frame = [&](int f, bool cold) {
-    for (size_t i = 0; i < map_.targets.size(); ++i) {
-      points[i].body = target_points_[i].body;
-      points[i].site = target_points_[i].site;
-      std::copy(at(f, target_joint[i]), at(f, target_joint[i]) + 3, points[i].target);
-      points[i].weight = map_.targets[i].weight;
-    }
-    frames.clear();
-    for (size_t i = 0; i < map_.frames.size(); ++i) {
-      double pitch = 0;
-      for (size_t k = 0; k < nfeet; ++k)
-        if (foot_frame_[k] == static_cast<int>(i)) pitch = stance_pitch[k];
-      double mat[9];
-      IkOrientation o;
-      o.body = frame_bodies_[i];
-      // Degenerate directions: no orientation target this frame.
-      o.weight =
-          BuildFrame(map_.frames[i], frame_joint[i], P.data() + f * stride, pitch, mat) ? map_.frames[i].weight : 0.0;
-      mju_mat2Quat(o.target, mat);
-      frames.push_back(o);
-    }
-    // Feet: held flat at the human foot's heading while they swing (weakly), pinned in stance.
-    for (size_t k = 0; k < nfeet; ++k) {
-      const double w = alpha[k][f];
-      double free_q[4], pinned_q[4], q[4];
-      // A swinging foot's own heading is unreliable (a steeply pointed foot's toe can be behind its
-      // ankle): it turns with the root frame, at the foot's toe-out measured in stance.
-      YawQuat(RootYaw(f) + toe_out[k], free_q);
-      // In stance the foot may pivot about its pinned ankle (a turn on the spot): the heading follows
-      // the human foot, the position does not.
-      YawQuat(foot_yaw[k][f], pinned_q);
-      quat::Slerp(free_q, pinned_q, w, q);
-      IkOrientation o;
-      o.body = robot_->feet()[k];
-      std::copy(q, q + 4, o.target);
-      o.weight = (1 - w) * map_.swing_foot_weight + w * map_.foot_weight;
-      if (foot_frame_[k] >= 0) frames[foot_frame_[k]].weight *= 1 - w;  // the map's own foot frame yields to the pin
-      frames.push_back(o);
-      if (w <= 0) continue;
-      IkPoint& p = points[foot_target_[k]];
-      const double pinned[3] = {pin[k][2 * f], pin[k][2 * f + 1], ankle_flat_z_[k]};
-      for (int c = 0; c < 3; ++c) p.target[c] = (1 - w) * p.target[c] + w * pinned[c];
-      p.weight = (1 - w) * p.weight + w * map_.foot_weight;
-    }
-    IkOptions opt;
-    opt.posture_weight = map_.posture_weight;
-    opt.iterations = map_.iterations;
-    opt.damping = map_.damping;
-    opt.tolerance = map_.tolerance;
-    // The pose d holds is the neighbouring frame's solution (the warm start): the rate task's anchor. (Pulling
-    // toward the last two frames' extrapolation instead, which spares steady fast motion, oscillated: at 0.2,
-    // 10 clips of 420 warned against 3; at 0.5 the mean error rose from 22 to 28 mm.)
-    std::copy(d->qpos, d->qpos + nq, previous.begin());
-    opt.rate_weight = map_.rate_weight;
-    opt.rate_qpos = cold ? nullptr : previous.data();
-    if (cold) {
-      // From the default pose at the root's target, facing the pelvis frame's heading.
-      mj_resetData(m, d);
-      for (int j = 0; j < robot_->num_joints(); ++j) d->qpos[robot_->qpos_adr()[j]] = robot_->config().default_pose[j];
-      for (size_t i = 0; i < map_.targets.size(); ++i)
-        if (target_points_[i].body == robot_->root_body() && target_points_[i].site < 0)
-          std::copy(points[i].target, points[i].target + 3, d->qpos + root_qadr);
-      for (const IkOrientation& o : frames)
-        if (o.body == robot_->root_body()) quat::Heading(o.target, d->qpos + root_qadr + 3);
-      opt.iterations *= 50;  // from the default pose: to convergence (tolerance), not just a few steps
-    }
-    // Optional first stage (GMR): orientations with the positions at a tenth of their weight; then everything.
-    if (map_.orientation_iterations > 0) {
-      std::vector<IkPoint> light = points;
-      for (IkPoint& p : light) p.weight *= 0.1;
-      IkOptions stage1 = opt;
-      stage1.iterations = cold ? 50 * map_.orientation_iterations : map_.orientation_iterations;
-      iterations += ik.Solve(d, light, frames, stage1);
-    }
-    iterations += ik.Solve(d, points, frames, opt);
-    // Swing clearance: a foot that is not pinned keeps its lowest point at least the clearance above the
-    // floor, so it neither penetrates nor drags along it; it touches down when its stance begins.
-    for (int pass = 0; pass < 3 && options.contacts; ++pass) {
-      bool raised = false;
-      for (size_t k = 0; k < nfeet; ++k) {
-        const double need = map_.swing_clearance_m;
-        const double low = robot_->FootLowestZ(d, static_cast<int>(k));
-        if (alpha[k][f] >= 1 || low >= need - 1e-4) continue;
-        IkPoint& p = points[foot_target_[k]];
-        p.target[2] += need - low;
-        p.weight = std::max(p.weight, map_.foot_weight);  // the lift outranks the human's ankle path
-        raised = true;
-      }
-      if (!raised) break;
-      iterations += ik.Solve(d, points, frames, opt);
-    }
-  };
+// Heading of the root frame in frame f.
+double Retargeter::Call::RootYaw(int f) const {
+  if (rt.root_frame_ < 0) return 0.0;
+  double mat[9];
+  BuildFrame(map.frames[rt.root_frame_], frame_joint[rt.root_frame_], P.data() + f * stride, 0, mat);
+  return std::atan2(mat[3], mat[0]);  // the frame's x axis in the world
+}
+
+// 6. IK, frame by frame, warm-started.
+void Retargeter::Call::SolveIk() {
+  nq = m->nq;
+  root_qadr = m->jnt_qposadr[m->body_jntadr[robot.root_body()]];
+  BodyIk ik(robot);
+  for (const auto& [joint, range] : map.ranges) ik.Restrict(rt.joint_index_.at(joint), range[0], range[1]);
+  data = MakeData(m);
+  d = data.get();
+  Q.assign(static_cast<size_t>(n) * nq, 0.0);
+  points.resize(map.targets.size());
+  previous.assign(nq, 0.0);
   // Warm-up: forward over the first second and back, so that frame 0 starts from the branch the motion
   // settles in rather than wherever the default pose's descent stopped.
   const int warm = std::min(n - 1, static_cast<int>(options.fps));
-  solve_frame(0, true);
-  for (int f = 1; f <= warm; ++f) solve_frame(f, false);
-  for (int f = warm - 1; f >= 0; --f) solve_frame(f, false);
+  SolveFrame(ik, 0, true);
+  for (int f = 1; f <= warm; ++f) SolveFrame(ik, f, false);
+  for (int f = warm - 1; f >= 0; --f) SolveFrame(ik, f, false);
   iterations = 0;
   for (int f = 0; f < n; ++f) {
-    solve_frame(f, false);
+    SolveFrame(ik, f, false);
     std::copy(d->qpos, d->qpos + nq, Q.begin() + static_cast<size_t>(f) * nq);
   }
+}
 
-  // 7. Root height: the stance foot on the floor, no foot below it; the correction smoothed without lag.
+// Solves frame f from the pose in d (from the default pose when `cold`).
+void Retargeter::Call::SolveFrame(BodyIk& ik, int f, bool cold) {
+  SetTargets(f);
+  SetFootTargets(f);
+  IkOptions opt;
+  opt.posture_weight = map.posture_weight;
+  opt.iterations = map.iterations;
+  opt.damping = map.damping;
+  opt.tolerance = map.tolerance;
+  // The pose d holds is the neighbouring frame's solution (the warm start): the rate task's anchor. (Pulling
+  // toward the last two frames' extrapolation instead, which spares steady fast motion, oscillated: at 0.2,
+  // 10 clips of 420 warned against 3; at 0.5 the mean error rose from 22 to 28 mm.)
+  std::copy(d->qpos, d->qpos + nq, previous.begin());
+  opt.rate_weight = map.rate_weight;
+  opt.rate_qpos = cold ? nullptr : previous.data();
+  if (cold) {
+    StartFromDefaultPose();
+    opt.iterations *= 50;  // from the default pose: to convergence (tolerance), not just a few steps
+  }
+  // Optional first stage (GMR): orientations with the positions at a tenth of their weight; then everything.
+  if (map.orientation_iterations > 0) {
+    std::vector<IkPoint> light = points;
+    for (IkPoint& p : light) p.weight *= 0.1;
+    IkOptions stage1 = opt;
+    stage1.iterations = cold ? 50 * map.orientation_iterations : map.orientation_iterations;
+    iterations += ik.Solve(d, light, frames, stage1);
+  }
+  iterations += ik.Solve(d, points, frames, opt);
+  LiftSwingFeet(ik, f, opt);
+}
+
+// The human's joints and frames of frame f as the IK's position and orientation targets.
+void Retargeter::Call::SetTargets(int f) {
+  for (size_t i = 0; i < map.targets.size(); ++i) {
+    points[i].body = rt.target_points_[i].body;
+    points[i].site = rt.target_points_[i].site;
+    std::copy(at(f, target_joint[i]), at(f, target_joint[i]) + 3, points[i].target);
+    points[i].weight = map.targets[i].weight;
+  }
+  frames.clear();
+  for (size_t i = 0; i < map.frames.size(); ++i) {
+    double pitch = 0;
+    for (size_t k = 0; k < nfeet; ++k)
+      if (rt.foot_frame_[k] == static_cast<int>(i)) pitch = plan.stance_pitch[k];
+    double mat[9];
+    IkOrientation o;
+    o.body = rt.frame_bodies_[i];
+    // Degenerate directions: no orientation target this frame.
+    o.weight =
+        BuildFrame(map.frames[i], frame_joint[i], P.data() + f * stride, pitch, mat) ? map.frames[i].weight : 0.0;
+    mju_mat2Quat(o.target, mat);
+    frames.push_back(o);
+  }
+}
+
+// Feet: held flat at the human foot's heading while they swing (weakly), pinned in stance.
+void Retargeter::Call::SetFootTargets(int f) {
+  for (size_t k = 0; k < nfeet; ++k) {
+    const double w = plan.alpha[k][f];
+    double free_q[4], pinned_q[4], q[4];
+    // A swinging foot's own heading is unreliable (a steeply pointed foot's toe can be behind its
+    // ankle): it turns with the root frame, at the foot's toe-out measured in stance.
+    YawQuat(RootYaw(f) + toe_out[k], free_q);
+    // In stance the foot may pivot about its pinned ankle (a turn on the spot): the heading follows
+    // the human foot, the position does not.
+    YawQuat(plan.yaw[k][f], pinned_q);
+    quat::Slerp(free_q, pinned_q, w, q);
+    IkOrientation o;
+    o.body = robot.feet()[k];
+    std::copy(q, q + 4, o.target);
+    o.weight = (1 - w) * map.swing_foot_weight + w * map.foot_weight;
+    // The map's own foot frame yields to the pin.
+    if (rt.foot_frame_[k] >= 0) frames[rt.foot_frame_[k]].weight *= 1 - w;
+    frames.push_back(o);
+    if (w <= 0) continue;
+    IkPoint& p = points[rt.foot_target_[k]];
+    const double pinned[3] = {plan.pin[k][2 * f], plan.pin[k][2 * f + 1], rt.ankle_flat_z_[k]};
+    for (int c = 0; c < 3; ++c) p.target[c] = (1 - w) * p.target[c] + w * pinned[c];
+    p.weight = (1 - w) * p.weight + w * map.foot_weight;
+  }
+}
+
+// From the default pose at the root's target, facing the pelvis frame's heading.
+void Retargeter::Call::StartFromDefaultPose() {
+  mj_resetData(m, d);
+  for (int j = 0; j < robot.num_joints(); ++j) d->qpos[robot.qpos_adr()[j]] = robot.config().default_pose[j];
+  for (size_t i = 0; i < map.targets.size(); ++i)
+    if (rt.target_points_[i].body == robot.root_body() && rt.target_points_[i].site < 0)
+      std::copy(points[i].target, points[i].target + 3, d->qpos + root_qadr);
+  for (const IkOrientation& o : frames)
+    if (o.body == robot.root_body()) quat::Heading(o.target, d->qpos + root_qadr + 3);
+}
+
+// Swing clearance: a foot that is not pinned keeps its lowest point at least the clearance above the
+// floor, so it neither penetrates nor drags along it; it touches down when its stance begins.
+void Retargeter::Call::LiftSwingFeet(BodyIk& ik, int f, const IkOptions& opt) {
+  for (int pass = 0; pass < 3 && options.contacts; ++pass) {
+    bool raised = false;
+    for (size_t k = 0; k < nfeet; ++k) {
+      const double need = map.swing_clearance_m;
+      const double low = robot.FootLowestZ(d, static_cast<int>(k));
+      if (plan.alpha[k][f] >= 1 || low >= need - 1e-4) continue;
+      IkPoint& p = points[rt.foot_target_[k]];
+      p.target[2] += need - low;
+      p.weight = std::max(p.weight, map.foot_weight);  // the lift outranks the human's ankle path
+      raised = true;
+    }
+    if (!raised) break;
+    iterations += ik.Solve(d, points, frames, opt);
+  }
+}
+
+// 7. Root height: the stance foot on the floor, no foot below it; the correction smoothed without lag.
+void Retargeter::Call::FixRootHeight() {
   std::vector<double> fix(n, 0.0), lowest(n, 0.0);
   for (int f = 0; f < n; ++f) {
     std::copy(Q.begin() + static_cast<size_t>(f) * nq, Q.begin() + static_cast<size_t>(f + 1) * nq, d->qpos);
     mj_kinematics(m, d);
-    lowest[f] = robot_->LowestFootZ(d);
+    lowest[f] = robot.LowestFootZ(d);
     double stance_low = 1e9;
     for (size_t k = 0; k < nfeet; ++k)
-      if (stance[k][f]) stance_low = std::min(stance_low, robot_->FootLowestZ(d, static_cast<int>(k)));
+      if (stance[k][f]) stance_low = std::min(stance_low, robot.FootLowestZ(d, static_cast<int>(k)));
     fix[f] = stance_low < 1e8 ? -stance_low : std::max(0.0, -lowest[f]);
   }
   if (options.contacts) {
-    SmoothGaussian(&fix, n, 1, 2 * map_.smoothing_sigma_frames);
+    SmoothGaussian(&fix, n, 1, 2 * map.smoothing_sigma_frames);
   } else {
     std::fill(fix.begin(), fix.end(), 0.0);
   }
-  RetargetReport r;
   for (int f = 0; f < n; ++f) {
     if (options.contacts) fix[f] = std::max(fix[f], -lowest[f]);
     Q[static_cast<size_t>(f) * nq + root_qadr + 2] += fix[f];
     if (std::abs(fix[f]) > 1e-3) ++r.height_fixes;
     r.max_height_fix_m = std::max(r.max_height_fix_m, std::abs(fix[f]));
   }
+}
 
-  // 8. The clip and its report.
+// 8. The clip and its report.
+MotionClip Retargeter::Call::Clip() {
   MotionClip clip;
   clip.name = std::filesystem::path(bvh.source).stem().string();
   clip.fps = options.fps;
   clip.source = bvh.source;
-  clip.tags = {"bvh", map_.name};
-  const int nj = robot_->num_joints();
-  if (options.trace) {
-    r.trace_columns = {"t_s"};
-    for (size_t k = 0; k < nfeet; ++k) {
-      const std::string f = "foot" + std::to_string(k);
-      for (const char* c : {"_human_z", "_human_speed", "_stance", "_robot_lowest_z", "_robot_x", "_robot_y"})
-        r.trace_columns.push_back(f + c);
-    }
-    for (const PositionTarget& t : map_.targets)
-      for (const char* c : {"_human_x", "_human_y", "_human_z", "_robot_x", "_robot_y", "_robot_z"})
-        r.trace_columns.push_back(t.name + c);
-    for (const std::string& j : robot_->config().joint_names) r.trace_columns.push_back(j);
-  }
+  clip.tags = {"bvh", map.name};
+  const int nj = robot.num_joints();
+  if (options.trace) TraceColumns();
   double err_sum = 0;
   long err_count = 0;
   for (int f = 0; f < n; ++f) {
@@ -524,42 +654,11 @@ MotionClip Retargeter::Retarget(const BvhClip& bvh, const RetargetOptions& optio
     double quat[4] = {q[root_qadr + 3], q[root_qadr + 4], q[root_qadr + 5], q[root_qadr + 6]};
     mju_normalize4(quat);
     clip.root_quat.insert(clip.root_quat.end(), quat, quat + 4);
-    for (int j = 0; j < nj; ++j) clip.joint_pos.push_back(q[robot_->qpos_adr()[j]]);
+    for (int j = 0; j < nj; ++j) clip.joint_pos.push_back(q[robot.qpos_adr()[j]]);
     std::copy(q, q + nq, d->qpos);
     mj_kinematics(m, d);
-    if (options.trace) {
-      r.trace.push_back(f / options.fps);
-      for (size_t k = 0; k < nfeet; ++k) {
-        const double* an = at(f, foot_joint[k][0]);
-        const double* to = at(f, foot_joint[k][1]);
-        const int a = std::max(0, f - 1), b = std::min(n - 1, f + 1);
-        const double* a0 = at(a, foot_joint[k][0]);
-        const double* a1 = at(b, foot_joint[k][0]);
-        const int body = robot_->feet()[k];
-        r.trace.insert(r.trace.end(),
-                       {std::min(an[2], to[2]), std::hypot(a1[0] - a0[0], a1[1] - a0[1]) * options.fps / (b - a),
-                        static_cast<double>(stance[k][f]), robot_->FootLowestZ(d, static_cast<int>(k)),
-                        d->xpos[3 * body], d->xpos[3 * body + 1]});
-      }
-      for (size_t i = 0; i < map_.targets.size(); ++i) {
-        const RobotPoint& p = target_points_[i];
-        const double* x = p.site >= 0 ? d->site_xpos + 3 * p.site : d->xpos + 3 * p.body;
-        const double* h = at(f, target_joint[i]);
-        r.trace.insert(r.trace.end(), {h[0], h[1], h[2], x[0], x[1], x[2]});
-      }
-      for (int j = 0; j < nj; ++j) r.trace.push_back(q[robot_->qpos_adr()[j]]);
-    }
-    for (size_t i = 0; i < map_.targets.size(); ++i) {
-      if (!map_.targets[i].key_point) continue;
-      const RobotPoint& p = target_points_[i];
-      const double e = Dist(p.site >= 0 ? d->site_xpos + 3 * p.site : d->xpos + 3 * p.body, at(f, target_joint[i]));
-      err_sum += e;
-      ++err_count;
-      if (e > r.max_error_m) {
-        r.max_error_m = e;
-        r.worst_point = map_.targets[i].name;
-      }
-    }
+    if (options.trace) TraceFrame(f, q, nj);
+    AddErrors(f, &err_sum, &err_count);
   }
   r.source_frames = S;
   r.dropped_first_frame = first > 0;
@@ -572,11 +671,62 @@ MotionClip Retargeter::Retarget(const BvhClip& bvh, const RetargetOptions& optio
   r.mean_iterations = static_cast<double>(iterations) / n;
   for (const auto& s : stance) r.stance_frames += static_cast<int>(std::count(s.begin(), s.end(), 1));
   std::ostringstream prov;
-  prov << "skeleton=" << map_.path << ";unit_m=" << unit << ";height_m=" << height << ";scale=" << scale
+  prov << "skeleton=" << map.path << ";unit_m=" << unit << ";height_m=" << height << ";scale=" << scale
        << ";source_fps=" << src_fps;
   clip.retarget = prov.str();
-  if (report) *report = r;
   return clip;
+}
+
+void Retargeter::Call::TraceColumns() {
+  r.trace_columns = {"t_s"};
+  for (size_t k = 0; k < nfeet; ++k) {
+    const std::string f = "foot" + std::to_string(k);
+    for (const char* c : {"_human_z", "_human_speed", "_stance", "_robot_lowest_z", "_robot_x", "_robot_y"})
+      r.trace_columns.push_back(f + c);
+  }
+  for (const PositionTarget& t : map.targets)
+    for (const char* c : {"_human_x", "_human_y", "_human_z", "_robot_x", "_robot_y", "_robot_z"})
+      r.trace_columns.push_back(t.name + c);
+  for (const std::string& j : robot.config().joint_names) r.trace_columns.push_back(j);
+}
+
+// One trace row: frame f's feet (human and robot), targets (human and robot) and joint angles, with d at q.
+void Retargeter::Call::TraceFrame(int f, const double* q, int nj) {
+  r.trace.push_back(f / options.fps);
+  for (size_t k = 0; k < nfeet; ++k) {
+    const double* an = at(f, foot_joint[k][0]);
+    const double* to = at(f, foot_joint[k][1]);
+    const int a = std::max(0, f - 1), b = std::min(n - 1, f + 1);
+    const double* a0 = at(a, foot_joint[k][0]);
+    const double* a1 = at(b, foot_joint[k][0]);
+    const int body = robot.feet()[k];
+    r.trace.insert(r.trace.end(),
+                   {std::min(an[2], to[2]), std::hypot(a1[0] - a0[0], a1[1] - a0[1]) * options.fps / (b - a),
+                    static_cast<double>(stance[k][f]), robot.FootLowestZ(d, static_cast<int>(k)),
+                    d->xpos[3 * body], d->xpos[3 * body + 1]});
+  }
+  for (size_t i = 0; i < map.targets.size(); ++i) {
+    const RobotPoint& p = rt.target_points_[i];
+    const double* x = p.site >= 0 ? d->site_xpos + 3 * p.site : d->xpos + 3 * p.body;
+    const double* h = at(f, target_joint[i]);
+    r.trace.insert(r.trace.end(), {h[0], h[1], h[2], x[0], x[1], x[2]});
+  }
+  for (int j = 0; j < nj; ++j) r.trace.push_back(q[robot.qpos_adr()[j]]);
+}
+
+// Adds frame f's key-point errors (robot point to scaled human joint, d at the frame's pose); keeps the worst.
+void Retargeter::Call::AddErrors(int f, double* err_sum, long* err_count) {
+  for (size_t i = 0; i < map.targets.size(); ++i) {
+    if (!map.targets[i].key_point) continue;
+    const RobotPoint& p = rt.target_points_[i];
+    const double e = Dist(p.site >= 0 ? d->site_xpos + 3 * p.site : d->xpos + 3 * p.body, at(f, target_joint[i]));
+    *err_sum += e;
+    ++*err_count;
+    if (e > r.max_error_m) {
+      r.max_error_m = e;
+      r.worst_point = map.targets[i].name;
+    }
+  }
 }
 
 }  // namespace mimicpool

@@ -60,6 +60,7 @@ class Retargeter {
   struct RobotPoint {
     int body = -1, site = -1;
   };
+  struct Call;  // one Retarget call, stage by stage (retargeter.cc)
   std::shared_ptr<const Robot> robot_;
   SkeletonMap map_;
   std::vector<RobotPoint> target_points_;  // per map target

@@ -38,64 +38,52 @@ double ReadScale(const ConfigSection& t) {
   }
 }
 
-}  // namespace
-
-double UnitMetres(const std::string& unit, const std::string& where) {
-  if (unit == "m") return 1.0;
-  if (unit == "cm") return 0.01;
-  if (unit == "mm") return 0.001;
-  if (unit == "inch") return 0.0254;
-  throw Error(where +
-              ": expected a unit (\"m\", \"cm\", \"mm\", \"inch\", \"auto\") or metres per unit (a number), got \"" +
-              unit + "\"");
-}
-
-SkeletonMap LoadSkeletonMap(const std::string& path, const std::vector<std::string>& overrides) {
-  Config config = Config::Load(path);
-  config.ApplyOverrides(overrides);
-  SkeletonMap m;
-  m.path = path;
-  const ConfigSection sk = config.Section("skeleton");
-  m.name = sk.GetString("name");
+// [skeleton]: the map's name, the file's up axis and unit, the root, feet and legs.
+void ReadSkeleton(const ConfigSection& sk, SkeletonMap* m) {
+  m->name = sk.GetString("name");
   const std::string up = sk.GetString("up_axis", "y");
   if (up == "y")
-    m.up_axis = 1;
+    m->up_axis = 1;
   else if (up == "z")
-    m.up_axis = 2;
+    m->up_axis = 2;
   else
     throw Error(sk.Where("up_axis") + ": expected \"y\" or \"z\", got \"" + up + "\"");
   if (sk.Has("unit") && !sk.Has("unit_m")) {
     const std::string unit = sk.GetString("unit");
-    m.unit_m = unit == "auto" ? 0.0 : UnitMetres(unit, sk.Where("unit"));
+    m->unit_m = unit == "auto" ? 0.0 : UnitMetres(unit, sk.Where("unit"));
   } else {
-    m.unit_m = sk.GetDouble("unit_m", 0.0);
-    if (m.unit_m < 0) throw Error(sk.Where("unit_m") + ": expected metres per file unit > 0 (or 0 to detect it)");
+    m->unit_m = sk.GetDouble("unit_m", 0.0);
+    if (m->unit_m < 0) throw Error(sk.Where("unit_m") + ": expected metres per file unit > 0 (or 0 to detect it)");
   }
-  m.root = sk.GetString("root");
+  m->root = sk.GetString("root");
   for (const std::string key : {"left_foot", "right_foot"}) {
     const std::vector<std::string> v = sk.GetStrings(key);
     if (v.size() != 2) throw Error(sk.Where(key) + ": expected [ankle joint, toe joint]");
-    m.feet.push_back({v[0], v[1]});
+    m->feet.push_back({v[0], v[1]});
   }
   for (const std::string key : {"left_leg", "right_leg"}) {
     const std::vector<std::string> v = sk.GetStrings(key);
     if (v.size() != 3) throw Error(sk.Where(key) + ": expected [hip joint, knee joint, ankle joint]");
-    m.legs.push_back({v[0], v[1], v[2]});
+    m->legs.push_back({v[0], v[1], v[2]});
   }
+}
 
-  const ConfigSection sc = config.Section("scale");
-  m.scale_rule = sc.GetString("rule", m.scale_rule);
-  if (m.scale_rule != "leg" && m.scale_rule != "height")
-    throw Error(sc.Where("rule") + ": expected \"leg\" or \"height\", got \"" + m.scale_rule + "\"");
-  m.height_m = sc.GetDouble("height_m", m.height_m);
-  m.robot_height_m = sc.GetDouble("robot_height_m", m.robot_height_m);
-  m.leg_reach = sc.GetDouble("leg_reach", m.leg_reach);
-  if (!(m.leg_reach > 0.5 && m.leg_reach <= 1.0))
+// [scale]: the scaling rule, the heights and the legs' reach.
+void ReadScaling(const ConfigSection& sc, SkeletonMap* m) {
+  m->scale_rule = sc.GetString("rule", m->scale_rule);
+  if (m->scale_rule != "leg" && m->scale_rule != "height")
+    throw Error(sc.Where("rule") + ": expected \"leg\" or \"height\", got \"" + m->scale_rule + "\"");
+  m->height_m = sc.GetDouble("height_m", m->height_m);
+  m->robot_height_m = sc.GetDouble("robot_height_m", m->robot_height_m);
+  m->leg_reach = sc.GetDouble("leg_reach", m->leg_reach);
+  if (!(m->leg_reach > 0.5 && m->leg_reach <= 1.0))
     throw Error(sc.Where("leg_reach") + ": expected a fraction in (0.5, 1]");
-  if (m.height_m < 0 || !(m.robot_height_m > 0))
+  if (m->height_m < 0 || !(m->robot_height_m > 0))
     throw Error(sc.Where("height_m") + ": heights must be > 0 (height_m = 0 estimates it)");
+}
 
-  const ConfigSection targets = config.Section("targets");
+// [targets.<name>] tables: the position targets (at least one; `path` names the file when none is given).
+void ReadTargets(const ConfigSection& targets, const std::string& path, SkeletonMap* m) {
   for (const std::string& name : targets.SubNames()) {
     const ConfigSection t = targets.Sub(name);
     PositionTarget p;
@@ -107,10 +95,13 @@ SkeletonMap LoadSkeletonMap(const std::string& path, const std::vector<std::stri
     p.rigid = t.GetBool("rigid", false);
     p.key_point = t.GetBool("key_point", false);
     if (p.weight < 0) throw Error(t.Where("weight") + ": expected a weight >= 0");
-    m.targets.push_back(p);
+    m->targets.push_back(p);
   }
-  if (m.targets.empty()) throw Error(path + ": [targets.<name>] tables: none given; the IK needs position targets");
-  const ConfigSection frames = config.Section("frames");
+  if (m->targets.empty()) throw Error(path + ": [targets.<name>] tables: none given; the IK needs position targets");
+}
+
+// [frames.<name>] tables: the orientation targets.
+void ReadFrames(const ConfigSection& frames, SkeletonMap* m) {
   for (const std::string& name : frames.SubNames()) {
     const ConfigSection t = frames.Sub(name);
     FrameTarget f;
@@ -130,42 +121,72 @@ SkeletonMap LoadSkeletonMap(const std::string& path, const std::vector<std::stri
     f.primary = primary[0] - 'x';
     if (f.axes[f.primary][0].empty() || f.axes[f.primary][0] == "world")
       throw Error(t.Where("primary") + ": the primary axis must be one given by two joints");
-    m.frames.push_back(f);
+    m->frames.push_back(f);
   }
+}
 
-  const ConfigSection ik = config.Section("ik");
-  m.iterations = ik.GetInt("iterations", m.iterations);
-  m.orientation_iterations = ik.GetInt("orientation_iterations", m.orientation_iterations);
-  m.damping = ik.GetDouble("damping", m.damping);
-  m.tolerance = ik.GetDouble("tolerance", m.tolerance);
-  m.posture_weight = ik.GetDouble("posture_weight", m.posture_weight);
-  if (m.posture_weight < 0) throw Error(ik.Where("posture_weight") + ": expected a weight >= 0");
-  m.rate_weight = ik.GetDouble("rate_weight", m.rate_weight);
-  if (m.rate_weight < 0) throw Error(ik.Where("rate_weight") + ": expected a weight >= 0");
-  if (m.iterations < 1 || m.orientation_iterations < 0 || !(m.damping > 0))
+// [ik]: iterations, damping, tolerance, the posture and rate weights and the IK's joint ranges.
+void ReadIk(const ConfigSection& ik, SkeletonMap* m) {
+  m->iterations = ik.GetInt("iterations", m->iterations);
+  m->orientation_iterations = ik.GetInt("orientation_iterations", m->orientation_iterations);
+  m->damping = ik.GetDouble("damping", m->damping);
+  m->tolerance = ik.GetDouble("tolerance", m->tolerance);
+  m->posture_weight = ik.GetDouble("posture_weight", m->posture_weight);
+  if (m->posture_weight < 0) throw Error(ik.Where("posture_weight") + ": expected a weight >= 0");
+  m->rate_weight = ik.GetDouble("rate_weight", m->rate_weight);
+  if (m->rate_weight < 0) throw Error(ik.Where("rate_weight") + ": expected a weight >= 0");
+  if (m->iterations < 1 || m->orientation_iterations < 0 || !(m->damping > 0))
     throw Error(ik.Where("iterations") + ": expected iterations >= 1, damping > 0");
   if (ik.HasSub("ranges")) {
     const ConfigSection r = ik.Sub("ranges");
     for (const std::string& joint : r.Keys()) {
       const std::vector<double> v = r.GetDoubles(joint, 2, "[low, high] in rad");
       if (!(v[0] < v[1])) throw Error(r.Where(joint) + ": expected low < high");
-      m.ranges.push_back({joint, {v[0], v[1]}});
+      m->ranges.push_back({joint, {v[0], v[1]}});
     }
   }
-  const ConfigSection c = config.Section("contact");
-  m.stance_height_m = c.GetDouble("stance_height_m", m.stance_height_m);
-  m.stance_speed_mps = c.GetDouble("stance_speed_mps", m.stance_speed_mps);
-  m.min_phase_frames = c.GetInt("min_phase_frames", m.min_phase_frames);
-  m.blend_frames = c.GetInt("blend_frames", m.blend_frames);
-  m.swing_clearance_m = c.GetDouble("swing_clearance_m", m.swing_clearance_m);
-  m.foot_weight = c.GetDouble("foot_weight", m.foot_weight);
-  m.swing_foot_weight = c.GetDouble("swing_foot_weight", m.swing_foot_weight);
-  m.smoothing_sigma_frames = c.GetDouble("smoothing_sigma_frames", m.smoothing_sigma_frames);
-  if (m.min_phase_frames < 1 || m.blend_frames < 0 || m.smoothing_sigma_frames < 0 || m.swing_clearance_m < 0 ||
-      !(m.stance_height_m > 0) || !(m.stance_speed_mps > 0))
+}
+
+// [contact]: stance detection, foot pinning and the targets' smoothing.
+void ReadContact(const ConfigSection& c, SkeletonMap* m) {
+  m->stance_height_m = c.GetDouble("stance_height_m", m->stance_height_m);
+  m->stance_speed_mps = c.GetDouble("stance_speed_mps", m->stance_speed_mps);
+  m->min_phase_frames = c.GetInt("min_phase_frames", m->min_phase_frames);
+  m->blend_frames = c.GetInt("blend_frames", m->blend_frames);
+  m->swing_clearance_m = c.GetDouble("swing_clearance_m", m->swing_clearance_m);
+  m->foot_weight = c.GetDouble("foot_weight", m->foot_weight);
+  m->swing_foot_weight = c.GetDouble("swing_foot_weight", m->swing_foot_weight);
+  m->smoothing_sigma_frames = c.GetDouble("smoothing_sigma_frames", m->smoothing_sigma_frames);
+  if (m->min_phase_frames < 1 || m->blend_frames < 0 || m->smoothing_sigma_frames < 0 || m->swing_clearance_m < 0 ||
+      !(m->stance_height_m > 0) || !(m->stance_speed_mps > 0))
     throw Error(c.Where("stance_height_m") +
                 ": expected positive thresholds, min_phase_frames >= 1, blend_frames >= 0, "
                 "smoothing_sigma_frames >= 0");
+}
+
+}  // namespace
+
+double UnitMetres(const std::string& unit, const std::string& where) {
+  if (unit == "m") return 1.0;
+  if (unit == "cm") return 0.01;
+  if (unit == "mm") return 0.001;
+  if (unit == "inch") return 0.0254;
+  throw Error(where +
+              ": expected a unit (\"m\", \"cm\", \"mm\", \"inch\", \"auto\") or metres per unit (a number), got \"" +
+              unit + "\"");
+}
+
+SkeletonMap LoadSkeletonMap(const std::string& path, const std::vector<std::string>& overrides) {
+  Config config = Config::Load(path);
+  config.ApplyOverrides(overrides);
+  SkeletonMap m;
+  m.path = path;
+  ReadSkeleton(config.Section("skeleton"), &m);
+  ReadScaling(config.Section("scale"), &m);
+  ReadTargets(config.Section("targets"), path, &m);
+  ReadFrames(config.Section("frames"), &m);
+  ReadIk(config.Section("ik"), &m);
+  ReadContact(config.Section("contact"), &m);
   config.CheckAllUsed();
   return m;
 }

@@ -38,187 +38,265 @@ struct Gait {
   double target_duration = 6;           // s
 };
 
-Plan MakeGait(const Context& c, const Gait& g, double fps) {
+namespace {
+
+// When each part of a gait clip happens, and where the feet go.
+struct GaitSchedule {
+  double period = 1, swing = 0;  // s: a full cycle; one swing (half a cycle less the double support)
+  double t_start = 0;            // s, first lift
+  double t_after = 0;            // s of standing after the last landing
+  double t_stop = 0;             // s, last landing
+  double duration = 0;           // s
+  int cycles = 0;
+  // Progress of the nominal path, sampled every dt (IntegrateProgress); ramp: rise and fall of its speed.
+  double ramp = 0, dt = 1e-3;
+  int steps = 0;
+  std::vector<double> progress;
+  // Lift times of each foot, and each stance (x, y, yaw): before the first swing, between two, after the last.
+  std::vector<double> lifts[2];
+  std::vector<std::array<double, 3>> stance[2];
+};
+
+// The timing of the steps: at least 3 cycles and 4 s; about the sampled duration otherwise.
+GaitSchedule ScheduleGait(const Gait& g) {
   const double period = g.period, swing = period / 2 - g.double_support;
   const double t_start = 0.75 * period + 0.4;  // first lift: after the knees bend and the weight shifts
   const double t_after = t_start;              // standing after the last landing
   const double fixed = t_start + t_after + period / 2 + swing;
-  // At least 3 cycles and 4 s; about the sampled duration otherwise.
   int cycles = std::max(3, static_cast<int>(std::floor((g.target_duration - fixed) / period)) + 1);
   while (fixed + (cycles - 1) * period < 4) ++cycles;
-  const double t_stop = t_start + (cycles - 1) * period + period / 2 + swing;  // last landing
-  const double duration = t_stop + t_after;
-  Plan plan = NewPlan(c, duration, fps);
-  plan.balance = true;
+  GaitSchedule sc;
+  sc.period = period;
+  sc.swing = swing;
+  sc.t_start = t_start;
+  sc.t_after = t_after;
+  sc.cycles = cycles;
+  sc.t_stop = t_start + (cycles - 1) * period + period / 2 + swing;
+  sc.duration = sc.t_stop + t_after;
+  return sc;
+}
 
-  // Progress of the nominal path: the integral of a speed envelope that is 0 before the first lift and
-  // after the last landing (so the first and last steps are shorter), smooth in between.
-  const double ramp = std::min(period, (t_stop - t_start) / 2);
-  auto speed = [&](double t) { return Smooth((t - t_start) / ramp) * (1 - Smooth((t - (t_stop - ramp)) / ramp)); };
-  const double dt = 1e-3;
-  const int steps = static_cast<int>(std::ceil(duration / dt)) + 2;
-  std::vector<double> progress(steps + 1, 0.0);
-  for (int k = 0; k < steps; ++k) progress[k + 1] = progress[k] + 0.5 * dt * (speed(k * dt) + speed((k + 1) * dt));
-  auto progress_at = [&](double t) {
-    const double x = std::clamp(t / dt, 0.0, static_cast<double>(steps));
-    const int i = std::min(static_cast<int>(x), steps - 1);
-    return progress[i] + (x - i) * (progress[i + 1] - progress[i]);
-  };
-  // Nominal path: straight lines (vx, vy from heading 0) or turning in place.
-  auto path = [&](double t, double* xy_yaw) {
-    const double p = progress_at(t);
-    xy_yaw[0] = g.vx * p;
-    xy_yaw[1] = g.vy * p;
-    xy_yaw[2] = g.yaw_rate * p;
-  };
-  auto rotate = [](double yaw, const double* v, double* out) {
-    out[0] = std::cos(yaw) * v[0] - std::sin(yaw) * v[1];
-    out[1] = std::sin(yaw) * v[0] + std::cos(yaw) * v[1];
-  };
-  std::vector<double> lifts[2];
-  for (int k = 0; k < cycles; ++k) {
-    lifts[g.first].push_back(t_start + k * period);
-    lifts[1 - g.first].push_back(t_start + k * period + period / 2);
+// Speed envelope of the nominal path: 0 before the first lift and after the last landing (so the first
+// and last steps are shorter), smooth in between.
+double Speed(const GaitSchedule& sc, double t) {
+  return Smooth((t - sc.t_start) / sc.ramp) * (1 - Smooth((t - (sc.t_stop - sc.ramp)) / sc.ramp));
+}
+
+// Progress of the nominal path: the integral of Speed (trapezoids).
+void IntegrateProgress(GaitSchedule* sc) {
+  sc->ramp = std::min(sc->period, (sc->t_stop - sc->t_start) / 2);
+  sc->steps = static_cast<int>(std::ceil(sc->duration / sc->dt)) + 2;
+  sc->progress.assign(sc->steps + 1, 0.0);
+  for (int k = 0; k < sc->steps; ++k)
+    sc->progress[k + 1] = sc->progress[k] + 0.5 * sc->dt * (Speed(*sc, k * sc->dt) + Speed(*sc, (k + 1) * sc->dt));
+}
+
+// Progress at t, linear between the samples.
+double ProgressAt(const GaitSchedule& sc, double t) {
+  const double x = std::clamp(t / sc.dt, 0.0, static_cast<double>(sc.steps));
+  const int i = std::min(static_cast<int>(x), sc.steps - 1);
+  return sc.progress[i] + (x - i) * (sc.progress[i + 1] - sc.progress[i]);
+}
+
+// Nominal path: straight lines (vx, vy from heading 0) or turning in place.
+void PathAt(const Gait& g, const GaitSchedule& sc, double t, double* xy_yaw) {
+  const double p = ProgressAt(sc, t);
+  xy_yaw[0] = g.vx * p;
+  xy_yaw[1] = g.vy * p;
+  xy_yaw[2] = g.yaw_rate * p;
+}
+
+// out = R(yaw) v in the horizontal plane.
+void Rotate(double yaw, const double* v, double* out) {
+  out[0] = std::cos(yaw) * v[0] - std::sin(yaw) * v[1];
+  out[1] = std::sin(yaw) * v[0] + std::cos(yaw) * v[1];
+}
+
+// Lifts alternate between the feet, half a cycle apart. Each stance phase puts the foot where the nominal
+// path is at the middle of that stance.
+void PlaceFootsteps(const Context& c, const Gait& g, GaitSchedule* sc) {
+  for (int k = 0; k < sc->cycles; ++k) {
+    sc->lifts[g.first].push_back(sc->t_start + k * sc->period);
+    sc->lifts[1 - g.first].push_back(sc->t_start + k * sc->period + sc->period / 2);
   }
-  // Each stance phase puts the foot where the nominal path is at the middle of that stance.
-  std::vector<std::array<double, 3>> stance[2];
   for (int side = 0; side < 2; ++side) {
-    for (int k = 0; k <= cycles; ++k) {
-      const double begin = k == 0 ? 0.0 : lifts[side][k - 1] + swing;
-      const double end = k == cycles ? duration : lifts[side][k];
+    for (int k = 0; k <= sc->cycles; ++k) {
+      const double begin = k == 0 ? 0.0 : sc->lifts[side][k - 1] + sc->swing;
+      const double end = k == sc->cycles ? sc->duration : sc->lifts[side][k];
       double pose[3], off[2];
-      path(std::clamp(0.5 * (begin + end), t_start, t_stop), pose);
-      rotate(pose[2], c.home[side], off);
-      stance[side].push_back({pose[0] + off[0], pose[1] + off[1], pose[2]});
+      PathAt(g, *sc, std::clamp(0.5 * (begin + end), sc->t_start, sc->t_stop), pose);
+      Rotate(pose[2], c.home[side], off);
+      sc->stance[side].push_back({pose[0] + off[0], pose[1] + off[1], pose[2]});
     }
   }
-  // Stance index of a foot at t: its swings completed by then.
-  auto stance_of = [&](int side, double t) -> const std::array<double, 3>& {
-    int k = 0;
-    while (k < cycles && lifts[side][k] + swing <= t) ++k;
-    return stance[side][k];
-  };
-  auto sole = [&](int side, const std::array<double, 3>& foot, double* out) {
-    double off[2];
-    rotate(foot[2], c.sole[side], off);
-    out[0] = foot[0] + off[0];
-    out[1] = foot[1] + off[1];
-  };
-  auto rest = [&](double t, double* out) {  // where the centre of mass sits standing still
-    double pose[3], off[2];
-    path(t, pose);
-    rotate(pose[2], c.com_home, off);
-    out[0] = pose[0] + off[0];
-    out[1] = pose[1] + off[1];
-  };
-  // ZMP reference: at the centre of mass standing, on the stance sole in single support, moving across
-  // (smoothly) in double support, and back to the middle after the last landing.
+}
+
+// Stance of a foot at t: the one after its swings completed by then.
+const std::array<double, 3>& StanceOf(const GaitSchedule& sc, int side, double t) {
+  int k = 0;
+  while (k < sc.cycles && sc.lifts[side][k] + sc.swing <= t) ++k;
+  return sc.stance[side][k];
+}
+
+// Centre of the sole of a foot standing at `foot`.
+void SoleAt(const Context& c, int side, const std::array<double, 3>& foot, double* out) {
+  double off[2];
+  Rotate(foot[2], c.sole[side], off);
+  out[0] = foot[0] + off[0];
+  out[1] = foot[1] + off[1];
+}
+
+// Where the centre of mass sits standing still at t.
+void RestAt(const Context& c, const Gait& g, const GaitSchedule& sc, double t, double* out) {
+  double pose[3], off[2];
+  PathAt(g, sc, t, pose);
+  Rotate(pose[2], c.com_home, off);
+  out[0] = pose[0] + off[0];
+  out[1] = pose[1] + off[1];
+}
+
+// The swings in time order: when the i-th begins, and which foot makes it.
+double LiftOf(const GaitSchedule& sc, int i) { return sc.t_start + (i / 2) * sc.period + (i % 2) * sc.period / 2; }
+int FootOf(const Gait& g, int i) { return i % 2 == 0 ? g.first : 1 - g.first; }
+
+// ZMP reference: at the centre of mass standing, on the stance sole in single support, moving across
+// (smoothly) in double support, and back to the middle after the last landing.
+void ZmpAt(const Context& c, const Gait& g, const GaitSchedule& sc, double t, double* out) {
   const double shift = 0.5;  // s to move the ZMP onto the first stance foot, and back at the end
-  auto lift_of = [&](int i) { return t_start + (i / 2) * period + (i % 2) * period / 2; };  // swings in time order
-  auto foot_of = [&](int i) { return i % 2 == 0 ? g.first : 1 - g.first; };
-  auto zmp = [&](double t, double* out) {
-    const int last = 2 * cycles - 1;
-    int j = -1;  // the last swing begun by t
-    while (j < last && lift_of(j + 1) <= t) ++j;
-    double a[2], b[2];
-    if (j < 0) {
-      rest(0, a);
-      sole(1 - foot_of(0), stance_of(1 - foot_of(0), t), b);
-      const double w = Smooth((t - (t_start - shift)) / shift);
-      out[0] = a[0] + w * (b[0] - a[0]);
-      out[1] = a[1] + w * (b[1] - a[1]);
-      return;
-    }
-    const int sw = foot_of(j), st = 1 - sw;
-    sole(st, stance_of(st, t), a);
-    if (t < lift_of(j) + swing) {
-      out[0] = a[0];
-      out[1] = a[1];
-      return;
-    }
-    double w;
-    if (j < last) {
-      sole(sw, stance_of(sw, t), b);
-      w = Smooth((t - (lift_of(j) + swing)) / (lift_of(j + 1) - lift_of(j) - swing));
-    } else {
-      rest(t_stop, b);
-      w = Smooth((t - t_stop) / shift);
-    }
+  const int last = 2 * sc.cycles - 1;
+  int j = -1;  // the last swing begun by t
+  while (j < last && LiftOf(sc, j + 1) <= t) ++j;
+  double a[2], b[2];
+  if (j < 0) {
+    RestAt(c, g, sc, 0, a);
+    SoleAt(c, 1 - FootOf(g, 0), StanceOf(sc, 1 - FootOf(g, 0), t), b);
+    const double w = Smooth((t - (sc.t_start - shift)) / shift);
     out[0] = a[0] + w * (b[0] - a[0]);
     out[1] = a[1] + w * (b[1] - a[1]);
-  };
-  const double h = 0.002;
-  const int grid = static_cast<int>(std::ceil(duration / h)) + 1;
-  std::vector<double> zx(grid), zy(grid);
-  for (int i = 0; i < grid; ++i) {
+    return;
+  }
+  const int sw = FootOf(g, j), st = 1 - sw;
+  SoleAt(c, st, StanceOf(sc, st, t), a);
+  if (t < LiftOf(sc, j) + sc.swing) {
+    out[0] = a[0];
+    out[1] = a[1];
+    return;
+  }
+  double w;
+  if (j < last) {
+    SoleAt(c, sw, StanceOf(sc, sw, t), b);
+    w = Smooth((t - (LiftOf(sc, j) + sc.swing)) / (LiftOf(sc, j + 1) - LiftOf(sc, j) - sc.swing));
+  } else {
+    RestAt(c, g, sc, sc.t_stop, b);
+    w = Smooth((t - sc.t_stop) / shift);
+  }
+  out[0] = a[0] + w * (b[0] - a[0]);
+  out[1] = a[1] + w * (b[1] - a[1]);
+}
+
+// The ZMP reference and the centre of mass of the pendulum over it (x, y), sampled every h.
+struct ComPath {
+  double h = 0.002;  // s
+  int grid = 0;
+  std::vector<double> zx, zy, cx, cy;
+};
+
+ComPath PlanComPath(const Context& c, const Gait& g, const GaitSchedule& sc) {
+  ComPath path;
+  path.grid = static_cast<int>(std::ceil(sc.duration / path.h)) + 1;
+  path.zx.resize(path.grid);
+  path.zy.resize(path.grid);
+  for (int i = 0; i < path.grid; ++i) {
     double z[2];
-    zmp(std::min(i * h, duration), z);
-    zx[i] = z[0];
-    zy[i] = z[1];
+    ZmpAt(c, g, sc, std::min(i * path.h, sc.duration), z);
+    path.zx[i] = z[0];
+    path.zy[i] = z[1];
   }
   const double omega = std::sqrt(kGravity / (c.com_height - g.drop));
-  const std::vector<double> cx = PendulumPath(zx, h, omega), cy = PendulumPath(zy, h, omega);
-  auto com_at = [&](double t, double* out) {
-    const double x = std::clamp(t / h, 0.0, grid - 1.0);
-    const int i = std::min(static_cast<int>(x), grid - 2);
-    const double u = x - i;
-    // The pendulum starts and ends nearly at rest; the window makes it exactly so (C1 at the ends).
-    const double w = Window(t, 0, 0.3, duration, 0.3);
-    const double* zmp_path[2] = {zx.data(), zy.data()};
-    const double* com_path[2] = {cx.data(), cy.data()};
-    for (int k = 0; k < 2; ++k) {
-      const double* z = zmp_path[k];
-      const double* x_com = com_path[k];
-      const double dev = (1 - u) * (x_com[i] - z[i]) + u * (x_com[i + 1] - z[i + 1]);
-      out[k] = (1 - u) * z[i] + u * z[i + 1] + w * dev;
-    }
-  };
+  path.cx = PendulumPath(path.zx, path.h, omega);
+  path.cy = PendulumPath(path.zy, path.h, omega);
+  return path;
+}
 
-  const double t_mid = t_start + swing / 2;  // middle of the first swing
-  const double walk_sign = g.vx < 0 ? -1.0 : 1.0;
+// Centre of mass at t, linear between the samples.
+void ComAt(const ComPath& path, double duration, double t, double* out) {
+  const double x = std::clamp(t / path.h, 0.0, path.grid - 1.0);
+  const int i = std::min(static_cast<int>(x), path.grid - 2);
+  const double u = x - i;
+  // The pendulum starts and ends nearly at rest; the window makes it exactly so (C1 at the ends).
+  const double w = Window(t, 0, 0.3, duration, 0.3);
+  const double* zmp_path[2] = {path.zx.data(), path.zy.data()};
+  const double* com_path[2] = {path.cx.data(), path.cy.data()};
+  for (int k = 0; k < 2; ++k) {
+    const double* z = zmp_path[k];
+    const double* x_com = com_path[k];
+    const double dev = (1 - u) * (x_com[i] - z[i]) + u * (x_com[i + 1] - z[i + 1]);
+    out[k] = (1 - u) * z[i] + u * z[i + 1] + w * dev;
+  }
+}
+
+// One foot at t: on its stance, or on the way from one stance to the next.
+void PlaceFoot(const Context& c, const Gait& g, const GaitSchedule& sc, int side, double t, double* foot) {
   const double edge = 0.15;  // fraction of the swing spent lifting straight up (and coming straight down)
-  for (int f = 0; f < plan.frames; ++f) {
-    const double t = plan.time(f);
+  const std::vector<double>& lifts = sc.lifts[side];
+  const int k = static_cast<int>(std::upper_bound(lifts.begin(), lifts.end(), t) - lifts.begin());
+  if (k > 0 && t < lifts[k - 1] + sc.swing) {
+    const double tau = (t - lifts[k - 1]) / sc.swing;
+    const double s = Smooth((tau - edge) / (1 - 2 * edge));
+    const auto& a = sc.stance[side][k - 1];
+    const auto& b = sc.stance[side][k];
+    foot[0] = a[0] + s * (b[0] - a[0]);
+    foot[1] = a[1] + s * (b[1] - a[1]);
+    foot[2] = c.home[side][2] + g.lift * std::pow(std::sin(kPi * tau), 2);
+    foot[3] = a[2] + s * (b[2] - a[2]);
+  } else {
+    const auto& a = sc.stance[side][k];
+    foot[0] = a[0];
+    foot[1] = a[1];
+    foot[2] = c.home[side][2];
+    foot[3] = a[2];
+  }
+}
+
+// Every frame of the plan: pelvis, feet and arm swing.
+void FillFrames(const Context& c, const Gait& g, const GaitSchedule& sc, const ComPath& pendulum, Plan* plan) {
+  const double t_mid = sc.t_start + sc.swing / 2;  // middle of the first swing
+  const double walk_sign = g.vx < 0 ? -1.0 : 1.0;
+  for (int f = 0; f < plan->frames; ++f) {
+    const double t = plan->time(f);
     double pose[3], com[2], off[2];
-    path(t, pose);
-    com_at(t, com);
-    rotate(pose[2], c.com_home, off);
-    double* p = plan.pelvis_at(f);
+    PathAt(g, sc, t, pose);
+    ComAt(pendulum, sc.duration, t, com);
+    Rotate(pose[2], c.com_home, off);
+    double* p = plan->pelvis_at(f);
     // The balance shift of the solve puts the centre of mass at pelvis + R(yaw) com_home: this pelvis
     // puts it on the pendulum.
     p[0] = com[0] - off[0];
     p[1] = com[1] - off[1];
-    p[2] = c.z_stand - g.drop * Window(t, 0, t_start - 0.2, duration, t_after - 0.2);
+    p[2] = c.z_stand - g.drop * Window(t, 0, sc.t_start - 0.2, sc.duration, sc.t_after - 0.2);
     p[5] = pose[2];
-    for (int side = 0; side < 2; ++side) {
-      const int k = static_cast<int>(std::upper_bound(lifts[side].begin(), lifts[side].end(), t) - lifts[side].begin());
-      double* foot = plan.foot_at(f, side);
-      if (k > 0 && t < lifts[side][k - 1] + swing) {
-        const double tau = (t - lifts[side][k - 1]) / swing;
-        const double s = Smooth((tau - edge) / (1 - 2 * edge));
-        const auto& a = stance[side][k - 1];
-        const auto& b = stance[side][k];
-        foot[0] = a[0] + s * (b[0] - a[0]);
-        foot[1] = a[1] + s * (b[1] - a[1]);
-        foot[2] = c.home[side][2] + g.lift * std::pow(std::sin(kPi * tau), 2);
-        foot[3] = a[2] + s * (b[2] - a[2]);
-      } else {
-        const auto& a = stance[side][k];
-        foot[0] = a[0];
-        foot[1] = a[1];
-        foot[2] = c.home[side][2];
-        foot[3] = a[2];
-      }
-    }
+    for (int side = 0; side < 2; ++side) PlaceFoot(c, g, sc, side, t, plan->foot_at(f, side));
     // Arms swing against the legs: the left arm forward (negative pitch) while the right foot is ahead.
-    const double arm =
-        g.arm_swing * speed(t) * std::sin(kTwoPi * (t - t_mid) / period) * walk_sign * (g.first == kRight ? 1.0 : -1.0);
+    const double arm = g.arm_swing * Speed(sc, t) * std::sin(kTwoPi * (t - t_mid) / sc.period) * walk_sign *
+                       (g.first == kRight ? 1.0 : -1.0);
     ArmPose swing_delta{};
     swing_delta[kShPitch] = arm;
-    double* row = plan.joints_at(f);
+    double* row = plan->joints_at(f);
     AddArm(c, row, kLeft, swing_delta, -1.0);
     AddArm(c, row, kRight, swing_delta, 1.0);
   }
+}
+
+}  // namespace
+
+Plan MakeGait(const Context& c, const Gait& g, double fps) {
+  GaitSchedule sc = ScheduleGait(g);
+  Plan plan = NewPlan(c, sc.duration, fps);
+  plan.balance = true;
+  IntegrateProgress(&sc);
+  PlaceFootsteps(c, g, &sc);
+  const ComPath pendulum = PlanComPath(c, g, sc);
+  FillFrames(c, g, sc, pendulum, &plan);
   return plan;
 }
 

@@ -20,6 +20,87 @@ Pulses SamplePulses(std::mt19937_64& rng, double rise_lo, double rise_hi, double
   return p;
 }
 
+namespace {
+
+// Each foot's collision geoms, sole centre, home position and orientation in the default pose (d), and the
+// support polygon's edges. Needs c->foot_body.
+void MeasureFeet(const Robot& robot, const mjData* d, const std::string& where, Context* c) {
+  const mjModel* m = robot.model();
+  c->toe_x = -1e9;
+  c->heel_x = 1e9;
+  c->outer_y[kLeft] = -1e9;
+  c->outer_y[kRight] = 1e9;
+  for (int side = 0; side < 2; ++side) {
+    const int body = c->foot_body[side];
+    for (int g : robot.foot_geoms()) {
+      if (m->geom_bodyid[g] != body) continue;
+      c->foot_geoms[side].push_back(g);
+      const mjtNum* p = d->geom_xpos + 3 * g;
+      const mjtNum* r = d->geom_xmat + 9 * g;
+      const mjtNum* s = m->geom_size + 3 * g;
+      const double ext_x = m->geom_type[g] == mjGEOM_BOX
+                               ? std::abs(r[0]) * s[0] + std::abs(r[1]) * s[1] + std::abs(r[2]) * s[2]
+                               : m->geom_rbound[g];
+      const double ext_y = m->geom_type[g] == mjGEOM_BOX
+                               ? std::abs(r[3]) * s[0] + std::abs(r[4]) * s[1] + std::abs(r[5]) * s[2]
+                               : m->geom_rbound[g];
+      c->sole[side][0] = p[0] - d->xpos[3 * body];  // one geom per foot (the G1's box); the last one wins
+      c->sole[side][1] = p[1] - d->xpos[3 * body + 1];
+      c->toe_x = std::max(c->toe_x, p[0] + ext_x);
+      c->heel_x = std::min(c->heel_x, p[0] - ext_x);
+      if (side == kLeft) c->outer_y[kLeft] = std::max(c->outer_y[kLeft], p[1] + ext_y);
+      if (side == kRight) c->outer_y[kRight] = std::min(c->outer_y[kRight], p[1] - ext_y);
+    }
+    if (c->foot_geoms[side].empty()) throw Error(where + "a foot body has no collision geom");
+    for (int k = 0; k < 3; ++k) c->home[side][k] = d->xpos[3 * body + k];
+    for (int k = 0; k < 4; ++k) c->foot_quat[side][k] = d->xquat[4 * body + k];
+  }
+}
+
+// Leg joints: the joints on the chain from each foot up to the root. Needs c->nj and c->foot_body.
+void FindLegJoints(const Robot& robot, const std::string& where, Context* c) {
+  const mjModel* m = robot.model();
+  std::vector<int> joint_at_qpos(m->nq, -1);
+  for (int i = 0; i < c->nj; ++i) joint_at_qpos[robot.qpos_adr()[i]] = i;
+  c->is_leg.assign(c->nj, false);
+  for (int side = 0; side < 2; ++side) {
+    std::vector<int> chain;
+    for (int body = c->foot_body[side]; body > 0 && body != robot.root_body(); body = m->body_parentid[body])
+      for (int j = m->body_jntadr[body]; j < m->body_jntadr[body] + m->body_jntnum[body]; ++j)
+        if (joint_at_qpos[m->jnt_qposadr[j]] >= 0) chain.push_back(joint_at_qpos[m->jnt_qposadr[j]]);
+    std::reverse(chain.begin(), chain.end());  // hip to ankle, as the config orders them
+    if (chain.size() != 6)
+      throw Error(where + "expected 6 joints between the root and each foot, found " + std::to_string(chain.size()));
+    for (int k = 0; k < 6; ++k) {
+      c->leg[side][k] = chain[k];
+      c->is_leg[chain[k]] = true;
+    }
+  }
+}
+
+// The waist and arm joints, by the G1's joint names.
+void FindNamedJoints(const Robot& robot, const std::string& where, Context* c) {
+  const std::vector<std::string>& names = robot.config().joint_names;
+  auto joint = [&](const std::string& name) {
+    const auto it = std::find(names.begin(), names.end(), name);
+    if (it == names.end())
+      throw Error(where + "the robot has no joint \"" + name +
+                  "\" (the generated motions are written for the Unitree G1's 29 joints)");
+    return static_cast<int>(it - names.begin());
+  };
+  c->waist_yaw = joint("waist_yaw_joint");
+  c->waist_roll = joint("waist_roll_joint");
+  c->waist_pitch = joint("waist_pitch_joint");
+  const char* arm_names[kArmJoints] = {"shoulder_pitch", "shoulder_roll", "shoulder_yaw", "elbow",
+                                       "wrist_roll",     "wrist_pitch",   "wrist_yaw"};
+  for (int k = 0; k < kArmJoints; ++k) {
+    c->arm[kLeft][k] = joint(std::string("left_") + arm_names[k] + "_joint");
+    c->arm[kRight][k] = joint(std::string("right_") + arm_names[k] + "_joint");
+  }
+}
+
+}  // namespace
+
 Context MakeContext(const Robot& robot) {
   const std::string where = "motion synth: ";
   Context c;
@@ -41,74 +122,12 @@ Context MakeContext(const Robot& robot) {
   if (d->xpos[3 * a + 1] < d->xpos[3 * b + 1]) std::swap(a, b);  // left = the one at +y
   c.foot_body[kLeft] = a;
   c.foot_body[kRight] = b;
-  c.toe_x = -1e9;
-  c.heel_x = 1e9;
-  c.outer_y[kLeft] = -1e9;
-  c.outer_y[kRight] = 1e9;
-  for (int side = 0; side < 2; ++side) {
-    const int body = c.foot_body[side];
-    for (int g : robot.foot_geoms()) {
-      if (m->geom_bodyid[g] != body) continue;
-      c.foot_geoms[side].push_back(g);
-      const mjtNum* p = d->geom_xpos + 3 * g;
-      const mjtNum* r = d->geom_xmat + 9 * g;
-      const mjtNum* s = m->geom_size + 3 * g;
-      const double ext_x = m->geom_type[g] == mjGEOM_BOX
-                               ? std::abs(r[0]) * s[0] + std::abs(r[1]) * s[1] + std::abs(r[2]) * s[2]
-                               : m->geom_rbound[g];
-      const double ext_y = m->geom_type[g] == mjGEOM_BOX
-                               ? std::abs(r[3]) * s[0] + std::abs(r[4]) * s[1] + std::abs(r[5]) * s[2]
-                               : m->geom_rbound[g];
-      c.sole[side][0] = p[0] - d->xpos[3 * body];  // one geom per foot (the G1's box); the last one wins
-      c.sole[side][1] = p[1] - d->xpos[3 * body + 1];
-      c.toe_x = std::max(c.toe_x, p[0] + ext_x);
-      c.heel_x = std::min(c.heel_x, p[0] - ext_x);
-      if (side == kLeft) c.outer_y[kLeft] = std::max(c.outer_y[kLeft], p[1] + ext_y);
-      if (side == kRight) c.outer_y[kRight] = std::min(c.outer_y[kRight], p[1] - ext_y);
-    }
-    if (c.foot_geoms[side].empty()) throw Error(where + "a foot body has no collision geom");
-    for (int k = 0; k < 3; ++k) c.home[side][k] = d->xpos[3 * body + k];
-    for (int k = 0; k < 4; ++k) c.foot_quat[side][k] = d->xquat[4 * body + k];
-  }
+  MeasureFeet(robot, d, where, &c);
   c.com_height = d->subtree_com[3 * robot.root_body() + 2];
   c.com_home[0] = d->subtree_com[3 * robot.root_body()];
   c.com_home[1] = d->subtree_com[3 * robot.root_body() + 1];
-
-  // Leg joints: the joints on the chain from each foot up to the root.
-  std::vector<int> joint_at_qpos(m->nq, -1);
-  for (int i = 0; i < c.nj; ++i) joint_at_qpos[robot.qpos_adr()[i]] = i;
-  c.is_leg.assign(c.nj, false);
-  for (int side = 0; side < 2; ++side) {
-    std::vector<int> chain;
-    for (int body = c.foot_body[side]; body > 0 && body != robot.root_body(); body = m->body_parentid[body])
-      for (int j = m->body_jntadr[body]; j < m->body_jntadr[body] + m->body_jntnum[body]; ++j)
-        if (joint_at_qpos[m->jnt_qposadr[j]] >= 0) chain.push_back(joint_at_qpos[m->jnt_qposadr[j]]);
-    std::reverse(chain.begin(), chain.end());  // hip to ankle, as the config orders them
-    if (chain.size() != 6)
-      throw Error(where + "expected 6 joints between the root and each foot, found " + std::to_string(chain.size()));
-    for (int k = 0; k < 6; ++k) {
-      c.leg[side][k] = chain[k];
-      c.is_leg[chain[k]] = true;
-    }
-  }
-
-  const std::vector<std::string>& names = robot.config().joint_names;
-  auto joint = [&](const std::string& name) {
-    const auto it = std::find(names.begin(), names.end(), name);
-    if (it == names.end())
-      throw Error(where + "the robot has no joint \"" + name +
-                  "\" (the generated motions are written for the Unitree G1's 29 joints)");
-    return static_cast<int>(it - names.begin());
-  };
-  c.waist_yaw = joint("waist_yaw_joint");
-  c.waist_roll = joint("waist_roll_joint");
-  c.waist_pitch = joint("waist_pitch_joint");
-  const char* arm_names[kArmJoints] = {"shoulder_pitch", "shoulder_roll", "shoulder_yaw", "elbow",
-                                       "wrist_roll",     "wrist_pitch",   "wrist_yaw"};
-  for (int k = 0; k < kArmJoints; ++k) {
-    c.arm[kLeft][k] = joint(std::string("left_") + arm_names[k] + "_joint");
-    c.arm[kRight][k] = joint(std::string("right_") + arm_names[k] + "_joint");
-  }
+  FindLegJoints(robot, where, &c);
+  FindNamedJoints(robot, where, &c);
   return c;
 }
 

@@ -65,7 +65,8 @@ class Deploy : public ::testing::Test {
     WriteTextAtomically(pt, bytes.str());
     WriteTextAtomically(
         fs::path(pt).replace_extension(".json").string(),
-        DeploymentJson(*task, "student", 0, cfg.Dump(), ChecksumHex(bytes.str().data(), bytes.str().size())));
+        DeploymentJson(*task, "student", 0, ActionStd(model), cfg.Dump(),
+                       ChecksumHex(bytes.str().data(), bytes.str().size())));
     return task;
   }
   static std::string root_, dataset_;

@@ -161,6 +161,36 @@ TEST_F(Distill, BadArgumentsGiveClearErrors) {
   EXPECT_NE(out.find("use the teacher's robot.action_scale and task.action_base"), std::string::npos) << out;
 }
 
+// A teacher exported to policy.pt teaches exactly as its run directory does (the same labels and std, so the
+// same student, number for number); an export that does not record its std needs distill.teacher_std.
+TEST_F(Distill, AnExportedTeacherTeachesAsItsRunDirectoryDoes) {
+  std::string out;
+  const std::string pt = root_ + "/teacher_export/policy.pt", json_path = root_ + "/teacher_export/policy.json";
+  fs::create_directories(root_ + "/teacher_export");
+  ASSERT_EQ(RunCommand(Bin() + " export " + root_ + "/teacher --out " + pt, &out), 0) << out;
+  ASSERT_NE(ReadText(json_path).find("\"action_std\""), std::string::npos);
+  const std::string from_pt = Bin() + " -j2 distill --teacher " + pt + " --method rlkl --config " +
+                              Data("student_smoke.toml") + " --runs-root " + root_ + " " + Motions() +
+                              " run.iterations=20 --run ";
+  ASSERT_EQ(RunCommand(from_pt + "rlkl_from_pt", &out), 0) << out;
+  for (const char* col : {"teacher_kl", "imitation_mse", "mean_reward", "value_loss"}) {
+    const auto dir = Column("rlkl", col), exported = Column("rlkl_from_pt", col);
+    ASSERT_EQ(dir.size(), exported.size()) << col;
+    for (size_t i = 0; i < dir.size(); ++i) EXPECT_EQ(dir[i], exported[i]) << col << " row " << i;
+  }
+  // An older export: no action_std in its policy.json.
+  std::string text = ReadText(json_path);
+  const size_t at = text.find("\"action_std\"");
+  text.erase(at, text.find(']', at) + 2 - at);  // the key, its array and the comma after it
+  WriteTextAtomically(json_path, text);
+  EXPECT_EQ(RunCommand(from_pt + "no_std", &out), 1);
+  EXPECT_NE(out.find("does not record its action std"), std::string::npos) << out;
+  EXPECT_NE(out.find("distill.teacher_std"), std::string::npos) << out;
+  ASSERT_EQ(RunCommand(from_pt + "given_std distill.teacher_std=0.5 run.iterations=2", &out), 0) << out;
+  EXPECT_EQ(RunCommand(from_pt + "bad_std distill.teacher_std=-1", &out), 1);
+  EXPECT_NE(out.find("teacher_std"), std::string::npos) << out;
+}
+
 // The exported student with its history kept by the caller, as policy.json describes: fed frame by frame
 // (reference frame + current proprioception), it reproduces the trainer's observations and actions.
 TEST_F(Distill, ExportedStudentDrivenFrameByFrameMatchesTheTrainer) {

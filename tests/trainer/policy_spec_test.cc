@@ -40,6 +40,10 @@ TEST(PolicySpec, ReadsWhatExportWritesAndOlderExports) {
   EXPECT_EQ(ParsePolicySpec(residual.dump(), "r.json").action_base, "reference");
   residual["action_lead_s"] = 0.04;  // eval reads it; the runtime refuses it (deploy_test)
   EXPECT_DOUBLE_EQ(ParsePolicySpec(residual.dump(), "r.json").action_lead_s, 0.04);
+  // The action std (what a student distilled from the export needs): older exports have none.
+  EXPECT_TRUE(o.action_std.empty());
+  residual["action_std"] = {0.3, 0.4, 0.5};
+  EXPECT_EQ(ParsePolicySpec(residual.dump(), "r.json").action_std, (std::vector<double>{0.3, 0.4, 0.5}));
 }
 
 TEST(PolicySpec, BadFieldsAreNamedWithWhatWasExpected) {
@@ -63,6 +67,10 @@ TEST(PolicySpec, BadFieldsAreNamedWithWhatWasExpected) {
       {[](nlohmann::json& j) { j["action_base"] = "ref"; },
        "p.json: field 'action_base' must be \"default\" or \"reference\", got \"ref\""},
       {[](nlohmann::json& j) { j["action_lead_s"] = -0.04; }, "p.json: field 'action_lead_s' must be seconds >= 0"},
+      {[](nlohmann::json& j) { j["action_std"] = nlohmann::json::array(); }, "p.json: field 'action_std' is empty"},
+      {[](nlohmann::json& j) { j["action_std"] = "0.3"; },
+       "p.json: field 'action_std' must be an array of numbers, got string"},
+      {[](nlohmann::json& j) { j["action_std"] = {0.3, 0.0, 0.5}; }, "p.json: action_std[1] must be > 0, got 0"},
   };
   for (const Case& c : cases) {
     nlohmann::json j = Small();

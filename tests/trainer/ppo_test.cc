@@ -1,10 +1,12 @@
-// PPO pieces on hand-computed cases: GAE, the normaliser, the Gaussian KL, the KL weight schedule, the rate rules.
+// PPO pieces on hand-computed cases: GAE, the normaliser, the Gaussian KL, the KL weight schedule, the loss
+// terms, the rate rules.
 #include "trainer/torch/ppo.h"
 
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <utility>
+#include <vector>
 
 #include "envs/common/config.h"
 #include "envs/common/error.h"
@@ -113,6 +115,112 @@ TEST(KlLambda, ScheduleValues) {
   EXPECT_NEAR(KlLambda(d, 250), 0.1 - 0.09 * 0.25, 1e-12);
   d.method = "rl";
   EXPECT_EQ(KlLambda(d, 0), 0.0);
+}
+
+// Expects the entries of `t` (row-major) to be `want`.
+void ExpectEntries(const torch::Tensor& t, const std::vector<double>& want) {
+  const torch::Tensor flat = t.reshape({-1}).to(torch::kFloat64);
+  ASSERT_EQ(flat.numel(), static_cast<int64_t>(want.size()));
+  for (size_t i = 0; i < want.size(); ++i)
+    EXPECT_NEAR(flat[static_cast<int64_t>(i)].item<double>(), want[i], 1e-12) << "entry " << i;
+}
+
+TEST(PpoLosses, SurrogateKeepsThePessimisticTermOfTheClippedRatio) {
+  // clip 0.2: the ratio is clamped to [0.8, 1.2]. Per sample (A, r): min(A r, A clamp(r)).
+  //   (1, 1.5):  min(1.5, 1.2)   =  1.2   clipped (the ratio overshot in the advantage's favour)
+  //   (2, 0.5):  min(1.0, 1.6)   =  1.0   unclipped
+  //   (-1, 1.5): min(-1.5, -1.2) = -1.5   unclipped
+  //   (-2, 0.5): min(-1.0, -1.6) = -1.6   clipped
+  //   (3, 1.1):  min(3.3, 3.3)   =  3.3   inside the range
+  // The sum is 2.4, the mean 0.48, the loss -0.48. Without the clip it would be -0.66, with max for min
+  // -0.84, as a sum -2.4; with the ratio inverted (exp(old - new)) about -0.199.
+  const std::vector<double> old_lp = {-0.5, -1.0, 0.3, -2.0, 0.0}, r = {1.5, 0.5, 1.5, 0.5, 1.1};
+  std::vector<double> lp;
+  for (size_t i = 0; i < r.size(); ++i) lp.push_back(old_lp[i] + std::log(r[i]));
+  const torch::Tensor log_prob = torch::tensor(lp, torch::kFloat64).requires_grad_(true);
+  const torch::Tensor advantages = torch::tensor({1.0, 2.0, -1.0, -2.0, 3.0}, torch::kFloat64);
+  const torch::Tensor loss = SurrogateLoss(log_prob, torch::tensor(old_lp, torch::kFloat64), advantages, 0.2);
+  EXPECT_NEAR(loss.item<double>(), -0.48, 1e-12);
+  // d loss / d log_prob = -A r / 5 where the unclipped term is taken, 0 where the clipped one is (its ratio
+  // no longer moves it). The in-range sample ties the two terms and is left out.
+  loss.backward();
+  const torch::Tensor g = log_prob.grad();
+  EXPECT_NEAR(g[0].item<double>(), 0.0, 1e-12);
+  EXPECT_NEAR(g[1].item<double>(), -2.0 * 0.5 / 5, 1e-12);
+  EXPECT_NEAR(g[2].item<double>(), 1.0 * 1.5 / 5, 1e-12);
+  EXPECT_NEAR(g[3].item<double>(), 0.0, 1e-12);
+}
+
+TEST(PpoLosses, ClippedValueLossTakesTheLargerOfTheClippedAndUnclippedErrors) {
+  // clip 0.2; per sample (V, V_old, R) -> V_c = V_old + clamp(V - V_old, -0.2, 0.2), max((V - R)^2, (V_c - R)^2):
+  //   (1.1, 1.0, 2.0):   V_c = 1.1,  max(0.81, 0.81) = 0.81  inside the range: both the same
+  //   (1.0, 0.0, 1.0):   V_c = 0.2,  max(0, 0.64)    = 0.64  the clipped error counts
+  //   (-1.0, 0.0, 1.0):  V_c = -0.2, max(4, 1.44)    = 4     the unclipped error counts
+  //   (-0.5, 0.5, -0.5): V_c = 0.3,  max(0, 0.64)    = 0.64  the clipped error counts (lower bound)
+  // The mean is 6.09 / 4 = 1.5225. Unclipped (plain MSE) it is 4.81 / 4 = 1.2025; with min for max 0.5625,
+  // the clipped error alone 0.8825, without the lower bound 1.3625, as a sum 6.09.
+  const torch::Tensor value = torch::tensor({1.1, 1.0, -1.0, -0.5}, torch::kFloat64).requires_grad_(true);
+  const torch::Tensor old_value = torch::tensor({1.0, 0.0, 0.0, 0.5}, torch::kFloat64);
+  const torch::Tensor returns = torch::tensor({2.0, 1.0, 1.0, -0.5}, torch::kFloat64);
+  const torch::Tensor loss = ClippedValueLoss(value, old_value, returns, 0.2);
+  EXPECT_NEAR(loss.item<double>(), 1.5225, 1e-12);
+  // Where the clipped error counts, the value has left the range and gets no gradient; where the unclipped
+  // one does, 2 (V - R) / 4. (The first sample ties the two and is left out.)
+  loss.backward();
+  const torch::Tensor g = value.grad();
+  EXPECT_NEAR(g[1].item<double>(), 0.0, 1e-12);
+  EXPECT_NEAR(g[2].item<double>(), 2.0 * (-1.0 - 1.0) / 4, 1e-12);
+  EXPECT_NEAR(g[3].item<double>(), 0.0, 1e-12);
+
+  // The unclipped loss: mean((V - R)^2) = (0.81 + 0 + 4 + 0) / 4, gradient (V - R) / 2.
+  const torch::Tensor v = value.detach().clone().requires_grad_(true);
+  const torch::Tensor mse = ValueLoss(v, returns);
+  EXPECT_NEAR(mse.item<double>(), 1.2025, 1e-12);
+  mse.backward();
+  ExpectEntries(v.grad(), {-0.45, 0.0, -1.0, 0.0});
+}
+
+TEST(PpoLosses, MirrorLossPullsOnlyTheMirroredRows) {
+  // The action mirror swaps the two entries and flips the sign of the new second one: (a, b) -> (b, -a).
+  const TensorMirror mirror(SignedPermutation{{1, 0}, {1, -1}});
+  const torch::Tensor mean = torch::tensor({{1.0, 2.0}, {0.0, -1.0}}, torch::kFloat64).requires_grad_(true);
+  const torch::Tensor mirrored = torch::tensor({{3.0, 5.0}, {0.5, 0.0}}, torch::kFloat64).requires_grad_(true);
+  // mirror(mean) = [[2, -1], [-1, 0]]; mirrored - mirror(mean) = [[1, 6], [1.5, 0]]; the squares 1, 36, 2.25, 0
+  // sum to 39.25, their mean over the 4 entries is 9.8125 (over the rows of per-row sums: 19.625).
+  const torch::Tensor loss = MirrorLoss(mirrored, mean, mirror);
+  EXPECT_NEAR(loss.item<double>(), 9.8125, 1e-12);
+  // Gradient 2 x difference / 4 into the mirrored rows, none into the target.
+  loss.backward();
+  ExpectEntries(mirrored.grad(), {0.5, 3.0, 0.75, 0.0});
+  EXPECT_FALSE(mean.grad().defined()) << "the target mirror(mean(obs)) is detached";
+}
+
+TEST(PpoLosses, PpoLossWeighsItsTermsAndTheEntropyIsABonus) {
+  PpoConfig pc;
+  pc.value_coef = 0.5;
+  pc.entropy_coef = 0.1;
+  const torch::Tensor surrogate = torch::tensor(0.5, torch::kFloat64), value = torch::tensor(2.0, torch::kFloat64);
+  const torch::Tensor entropy = torch::tensor(3.0, torch::kFloat64);
+  // 2 x (0.5 + 0.5 x 2 - 0.1 x 3) = 2.4 (a penalty on the entropy would give 3.6).
+  EXPECT_NEAR(PpoLoss(surrogate, value, entropy, pc, 2.0).item<double>(), 2.4, 1e-12);
+  EXPECT_EQ(PpoLoss(surrogate, value, entropy, pc, 0.0).item<double>(), 0.0) << "rl_scale 0 turns PPO off";
+}
+
+TEST(PpoLosses, EntropyIsThatOfTheDiagonalGaussian) {
+  NetworkConfig nc;
+  nc.actor_hidden = {4};
+  nc.critic_hidden = {4};
+  ActorCritic model(3, 3, 2, nc);
+  {
+    torch::NoGradGuard ng;
+    model->log_std.copy_(torch::tensor({0.0f, std::log(2.0f)}));
+  }
+  // Per dimension 0.5 log(2 pi e) + log std: with std 1 and 2 the sum is log(2 pi e) + log 2 = log(4 pi e).
+  const torch::Tensor entropy = model->Entropy();
+  EXPECT_NEAR(entropy.item<double>(), std::log(4 * M_PI * M_E), 1e-5);
+  // d entropy / d log std = 1 in every dimension.
+  entropy.backward();
+  ExpectEntries(model->log_std.grad(), {1.0, 1.0});
 }
 
 // The clipped surrogate and the value loss of `model` on the whole batch of `s` (advantages normalised as

@@ -6,8 +6,9 @@
 #include "trainer/deploy/serve.h"
 
 namespace mimicpool {
+namespace {
 
-void AddDeployCommands(CLI::App& app, CLI::App& bench, Commands& commands) {
+void AddServeCommand(CLI::App& app, Commands& commands) {
   auto s = std::make_shared<ServeOptions>();
   auto no_realtime = std::make_shared<bool>(false);
   auto no_align = std::make_shared<bool>(false);
@@ -63,11 +64,13 @@ void AddDeployCommands(CLI::App& app, CLI::App& bench, Commands& commands) {
                         s->align_yaw = !*no_align;
                         return Serve(*s);
                       }});
+}
 
+void AddStreamCommand(CLI::App& app, Commands& commands) {
   auto st = std::make_shared<StreamOptions>();
   auto all_joints = std::make_shared<bool>(false);
-  c = app.add_subcommand("stream",
-                         "publish a clip to Redis every 20 ms, one step ahead, as TWIST's or TWIST2's high level does");
+  CLI::App* c = app.add_subcommand(
+      "stream", "publish a clip to Redis every 20 ms, one step ahead, as TWIST's or TWIST2's high level does");
   c->add_option("--motions", st->motions, "dataset (.h5)")->required();
   c->add_option("--clip", st->clip, "clip name")->required();
   c->add_option("--redis", st->redis, "HOST:PORT")->required();
@@ -87,13 +90,23 @@ void AddDeployCommands(CLI::App& app, CLI::App& bench, Commands& commands) {
                         if (*all_joints) st->form = "full";
                         return Stream(*st);
                       }});
+}
 
+void AddBenchDeployCommand(CLI::App& bench, Commands& commands) {
   auto policy = std::make_shared<std::string>();
   auto steps = std::make_shared<int>(5000);
-  c = bench.add_subcommand("deploy", "latency of the deployment runtime per control step, one thread");
+  CLI::App* c = bench.add_subcommand("deploy", "latency of the deployment runtime per control step, one thread");
   c->add_option("--policy", *policy, "exported student policy.pt")->required();
   c->add_option("--steps", *steps, "timed control steps")->capture_default_str();
   commands.push_back({c, [policy, steps] { return BenchDeploy(*policy, *steps); }});
+}
+
+}  // namespace
+
+void AddDeployCommands(CLI::App& app, CLI::App& bench, Commands& commands) {
+  AddServeCommand(app, commands);
+  AddStreamCommand(app, commands);
+  AddBenchDeployCommand(bench, commands);
 }
 
 }  // namespace mimicpool

@@ -332,12 +332,11 @@ void AddSplitOptions(CLI::App* cmd, SplitRule* rule) {
                   "a file naming the test takes, one file name per line ('#' comments); each must name an input");
 }
 
-void AddMotionCommands(CLI::App& app, CLI::App& bench, Commands& commands) {
-  CLI::App* motion = app.add_subcommand("motion", "motion datasets: import, retarget, inspect, check, generate, merge, concat");
-  motion->require_subcommand(1);
+namespace {
 
+void AddImportCommand(CLI::App& motion, Commands& commands) {
   auto imp = std::make_shared<ImportArgs>();
-  CLI::App* c = motion->add_subcommand("import", "import motion files into an HDF5 dataset");
+  CLI::App* c = motion.add_subcommand("import", "import motion files into an HDF5 dataset");
   imp->robot.Add(c);
   c->add_option("--format", imp->format, "input format: g1csv (36 columns, quaternion x y z w)")->capture_default_str();
   c->add_option("--fps", imp->fps, "frame rate of the input files")->required();
@@ -345,14 +344,19 @@ void AddMotionCommands(CLI::App& app, CLI::App& bench, Commands& commands) {
   c->add_option("--out", imp->out, "output dataset (.h5)")->required();
   c->add_option("inputs", imp->inputs, "files or folders")->required();
   commands.push_back({c, [imp] { return RunImport(*imp); }});
+}
 
+void AddInfoCommand(CLI::App& motion, Commands& commands) {
   auto info_path = std::make_shared<std::string>();
-  c = motion->add_subcommand("info", "clips, frames, duration, fps, splits and tags of a dataset");
+  CLI::App* c = motion.add_subcommand("info", "clips, frames, duration, fps, splits and tags of a dataset");
   c->add_option("dataset", *info_path, "dataset (.h5)")->required();
   commands.push_back({c, [info_path] { return RunInfo(*info_path); }});
+}
 
+void AddRestampCommand(CLI::App& motion, Commands& commands) {
   auto restamp = std::make_shared<std::vector<std::string>>();
-  c = motion->add_subcommand("restamp", "accept edits another HDF5 program made to datasets (rewrites their checksum)");
+  CLI::App* c = motion.add_subcommand(
+      "restamp", "accept edits another HDF5 program made to datasets (rewrites their checksum)");
   c->add_option("datasets", *restamp, "datasets (.h5)")->required();
   commands.push_back({c, [restamp] {
                         for (const std::string& path : *restamp) {
@@ -364,16 +368,20 @@ void AddMotionCommands(CLI::App& app, CLI::App& bench, Commands& commands) {
                         }
                         return 0;
                       }});
+}
 
+void AddCheckCommand(CLI::App& motion, Commands& commands) {
   auto check_robot = std::make_shared<RobotOptions>();
   auto check_path = std::make_shared<std::string>();
-  c = motion->add_subcommand("check", "validate every clip against the robot (exit 1 if a clip is broken)");
+  CLI::App* c = motion.add_subcommand("check", "validate every clip against the robot (exit 1 if a clip is broken)");
   check_robot->Add(c);
   c->add_option("dataset", *check_path, "dataset (.h5)")->required();
   commands.push_back({c, [check_robot, check_path] { return RunCheck(*check_robot, *check_path); }});
+}
 
+void AddSynthCommand(CLI::App& motion, Commands& commands) {
   auto synth = std::make_shared<SynthArgs>();
-  c = motion->add_subcommand("synth", "generate the default dataset (deterministic for a seed)");
+  CLI::App* c = motion.add_subcommand("synth", "generate the default dataset (deterministic for a seed)");
   synth->robot.Add(c);
   c->add_option("--out", synth->out, "output dataset (.h5)")->required();
   c->add_option("--seed", synth->options.seed, "random seed")->capture_default_str();
@@ -385,9 +393,12 @@ void AddMotionCommands(CLI::App& app, CLI::App& bench, Commands& commands) {
   for (const auto& k : SynthKinds()) kinds_help += " " + k;
   c->add_option("--kinds", synth->options.kinds, kinds_help);
   commands.push_back({c, [synth] { return RunSynth(*synth); }});
+}
 
+void AddConcatCommand(CLI::App& motion, Commands& commands) {
   auto concat = std::make_shared<ConcatArgs>();
-  c = motion->add_subcommand("concat", "play a dataset's clips back to back as one clip (a teleoperation session)");
+  CLI::App* c = motion.add_subcommand(
+      "concat", "play a dataset's clips back to back as one clip (a teleoperation session)");
   c->add_option("input", concat->input, "dataset (.h5)")->required();
   c->add_option("--out", concat->out, "output dataset (.h5) with the one clip")->required();
   c->add_option("--split", concat->split, "only the clips of this split (default: all)");
@@ -395,19 +406,22 @@ void AddMotionCommands(CLI::App& app, CLI::App& bench, Commands& commands) {
   c->add_option("--blend", concat->blend_s, "s of blend from one clip's last pose to the next one's first")
       ->capture_default_str();
   commands.push_back({c, [concat] { return RunConcat(*concat); }});
+}
 
+void AddMergeCommand(CLI::App& motion, Commands& commands) {
   auto merge = std::make_shared<MergeArgs>();
-  c = motion->add_subcommand("merge", "join datasets, e.g. the outputs of clean --shard i/n (with their reports)");
+  CLI::App* c = motion.add_subcommand(
+      "merge", "join datasets, e.g. the outputs of clean --shard i/n (with their reports)");
   c->add_option("inputs", merge->inputs, "datasets (.h5)")->required();
   c->add_option("--out", merge->out, "output dataset (.h5)")->required();
   c->add_option("--reports", merge->reports, "the shards' report folders (clean --report), to join them too");
   c->add_option("--report-out", merge->report_out, "where the joined report goes");
   commands.push_back({c, [merge] { return RunMerge(*merge); }});
+}
 
-  AddRetargetCommands(*motion, bench, commands);
-
+void AddBenchMotionCommand(CLI::App& bench, Commands& commands) {
   auto b = std::make_shared<BenchArgs>();
-  c = bench.add_subcommand("motion", "import/derivation rate and batched reference-query rate");
+  CLI::App* c = bench.add_subcommand("motion", "import/derivation rate and batched reference-query rate");
   b->robot.Add(c);
   c->add_option("dataset", b->dataset, "dataset (.h5)")->required();
   c->add_option("--envs", b->envs, "batch size of the queries")->capture_default_str();
@@ -415,16 +429,37 @@ void AddMotionCommands(CLI::App& app, CLI::App& bench, Commands& commands) {
   c->add_option("--repeat", b->repeat, "hold the dataset's clips this many times over (a large library)")
       ->capture_default_str();
   commands.push_back({c, [b] { return RunBench(*b); }});
+}
 
+void AddBenchAmoCommand(CLI::App& bench, Commands& commands) {
   auto amo_motions = std::make_shared<std::string>("runs/data/g1_default.h5");
   auto amo_samples = std::make_shared<int>(200);
   auto amo_seed = std::make_shared<unsigned long>(1);
-  c = bench.add_subcommand("amo", "AMO's double-support solve: time per sample, share solved and held, reach");
+  CLI::App* c = bench.add_subcommand(
+      "amo", "AMO's double-support solve: time per sample, share solved and held, reach");
   c->add_option("--arm-motions", *amo_motions, "dataset whose frames give the arm poses")->capture_default_str();
   c->add_option("--samples", *amo_samples, "commands drawn from AMO's ranges")->capture_default_str();
   c->add_option("--seed", *amo_seed, "random seed")->capture_default_str();
   commands.push_back(
       {c, [amo_motions, amo_samples, amo_seed] { return BenchDoubleSupport(*amo_motions, *amo_samples, *amo_seed); }});
+}
+
+}  // namespace
+
+void AddMotionCommands(CLI::App& app, CLI::App& bench, Commands& commands) {
+  CLI::App* motion = app.add_subcommand("motion", "motion datasets: import, retarget, inspect, check, generate, merge, concat");
+  motion->require_subcommand(1);
+
+  AddImportCommand(*motion, commands);
+  AddInfoCommand(*motion, commands);
+  AddRestampCommand(*motion, commands);
+  AddCheckCommand(*motion, commands);
+  AddSynthCommand(*motion, commands);
+  AddConcatCommand(*motion, commands);
+  AddMergeCommand(*motion, commands);
+  AddRetargetCommands(*motion, bench, commands);
+  AddBenchMotionCommand(bench, commands);
+  AddBenchAmoCommand(bench, commands);
 }
 
 }  // namespace mimicpool

@@ -96,6 +96,53 @@ std::vector<ClipResult> RetargetFiles(const Retargeter& retargeter, const std::v
   return results;
 }
 
+// What the summary of a retarget run counts.
+struct RetargetTally {
+  int failed = 0, warned = 0;
+  std::map<std::string, int> split_clips;
+  long frames = 0, source_frames = 0;
+};
+
+// Prints the table of the retargeted clips (a row each, with its notes and check warnings) and moves each
+// clip into `ds` with its split and a name unique in it, writing its trace when `options.trace`.
+RetargetTally AddRetargetedClips(const std::vector<std::string>& splits, const RetargetOptions& options,
+                                 const std::string& trace_dir, std::vector<ClipResult>* results, MotionDataset* ds) {
+  RetargetTally tally;
+  std::set<std::string> names;
+  std::printf("%-40s %7s %7s %6s %6s %8s %8s %7s %7s %s\n", "clip", "source", "frames", "scale", "height", "err_mean",
+              "err_max", "stance", "h_fixes", "check");
+  for (size_t i = 0; i < results->size(); ++i) {
+    ClipResult& r = (*results)[i];
+    if (!r.clip) {
+      ++tally.failed;
+      continue;
+    }
+    MotionClip& c = *r.clip;
+    c.split = splits[i];
+    ++tally.split_clips[c.split];
+    std::string name = c.name;
+    for (int k = 2; names.count(name); ++k) name = c.name + "_" + std::to_string(k);
+    c.name = name;
+    names.insert(name);
+    tally.frames += r.report.frames;
+    tally.source_frames += r.report.source_frames;
+    tally.warned += !r.check.warnings.empty();
+    std::printf("%-40s %7d %7d %6.3f %5.2fm %6.1fmm %6.1fmm %7d %7d %s (%s)\n", c.name.c_str(), r.report.source_frames,
+                r.report.frames, r.report.scale, r.report.height_m, 1e3 * r.report.mean_error_m,
+                1e3 * r.report.max_error_m, r.report.stance_frames, r.report.height_fixes,
+                r.check.broken             ? "BROKEN"
+                : r.check.warnings.empty() ? "OK"
+                                           : "WARN",
+                r.report.worst_point.c_str());
+    if (r.report.dropped_first_frame)
+      std::printf("    note: frame 0 is a calibration pose (it jumps to frame 1); dropped\n");
+    for (const std::string& w : r.check.warnings) std::printf("    warning: %s\n", w.c_str());
+    if (options.trace) WriteTrace(trace_dir, c.name, r.report);
+    ds->clips.push_back(std::move(c));
+  }
+  return tally;
+}
+
 int RunRetarget(const RetargetArgs& a) {
   if (a.format != "bvh") throw Error("--format: only 'bvh' is supported, got '" + a.format + "'");
   if (!(a.options.fps > 0)) throw Error("--fps: expected a frame rate > 0");
@@ -116,48 +163,15 @@ int RunRetarget(const RetargetArgs& a) {
   MotionDataset ds;
   ds.robot = robot->config().name;
   ds.joint_names = robot->config().joint_names;
-  std::set<std::string> names;
-  int failed = 0, warned = 0;
-  std::map<std::string, int> split_clips;
-  long frames = 0, source_frames = 0;
-  std::printf("%-40s %7s %7s %6s %6s %8s %8s %7s %7s %s\n", "clip", "source", "frames", "scale", "height", "err_mean",
-              "err_max", "stance", "h_fixes", "check");
-  for (size_t i = 0; i < results.size(); ++i) {
-    ClipResult& r = results[i];
-    if (!r.clip) {
-      ++failed;
-      continue;
-    }
-    MotionClip& c = *r.clip;
-    c.split = splits[i];
-    ++split_clips[c.split];
-    std::string name = c.name;
-    for (int k = 2; names.count(name); ++k) name = c.name + "_" + std::to_string(k);
-    c.name = name;
-    names.insert(name);
-    frames += r.report.frames;
-    source_frames += r.report.source_frames;
-    warned += !r.check.warnings.empty();
-    std::printf("%-40s %7d %7d %6.3f %5.2fm %6.1fmm %6.1fmm %7d %7d %s (%s)\n", c.name.c_str(), r.report.source_frames,
-                r.report.frames, r.report.scale, r.report.height_m, 1e3 * r.report.mean_error_m,
-                1e3 * r.report.max_error_m, r.report.stance_frames, r.report.height_fixes,
-                r.check.broken             ? "BROKEN"
-                : r.check.warnings.empty() ? "OK"
-                                           : "WARN",
-                r.report.worst_point.c_str());
-    if (r.report.dropped_first_frame)
-      std::printf("    note: frame 0 is a calibration pose (it jumps to frame 1); dropped\n");
-    for (const std::string& w : r.check.warnings) std::printf("    warning: %s\n", w.c_str());
-    if (options.trace) WriteTrace(a.trace_dir, c.name, r.report);
-    ds.clips.push_back(std::move(c));
-  }
+  const RetargetTally tally = AddRetargetedClips(splits, options, a.trace_dir, &results, &ds);
   std::printf(
       "\n%zu of %zu clips retargeted (%d with check warnings), %ld source frames -> %ld frames at %.0f fps, "
       "in %.1f s (%.0f frames/s on %d threads)\n",
-      ds.clips.size(), results.size(), warned, source_frames, frames, options.fps, seconds, frames / seconds,
-      ConfiguredThreads());
+      ds.clips.size(), results.size(), tally.warned, tally.source_frames, tally.frames, options.fps, seconds,
+      tally.frames / seconds, ConfiguredThreads());
   std::string by_split;
-  for (const auto& [name, count] : split_clips) by_split += (by_split.empty() ? "" : ", ") + std::to_string(count) + " " + name;
+  for (const auto& [name, count] : tally.split_clips)
+    by_split += (by_split.empty() ? "" : ", ") + std::to_string(count) + " " + name;
   if (!by_split.empty()) std::printf("splits: %s\n", by_split.c_str());
   std::vector<ClipCheck> checks;
   for (const ClipResult& r : results)
@@ -172,8 +186,8 @@ int RunRetarget(const RetargetArgs& a) {
   } else {
     std::fprintf(stderr, "mimicpool motion retarget: no clip converted; %s not written\n", a.out.c_str());
   }
-  if (failed > 0) {
-    std::fprintf(stderr, "mimicpool motion retarget: %d of %zu files failed\n", failed, results.size());
+  if (tally.failed > 0) {
+    std::fprintf(stderr, "mimicpool motion retarget: %d of %zu files failed\n", tally.failed, results.size());
     return 1;
   }
   return 0;

@@ -18,9 +18,7 @@ void AddDistributedOptions(CLI::App* c, TrainOptions& o) {
       ->capture_default_str();
 }
 
-}  // namespace
-
-void AddTrainerCommands(CLI::App& app, CLI::App& bench, Commands& commands) {
+void AddTrainCommand(CLI::App& app, Commands& commands) {
   auto train = std::make_shared<TrainOptions>();
   CLI::App* c = app.add_subcommand("train", "train a tracking policy with PPO (the privileged teacher by default)");
   c->add_option("--config", train->config, "task + trainer config (TOML), e.g. configs/tasks/teacher_quickstart.toml");
@@ -34,10 +32,13 @@ void AddTrainerCommands(CLI::App& app, CLI::App& bench, Commands& commands) {
                           throw Error("train: give exactly one of --config (a new run) or --resume RUN_DIR");
                         return Train(*train);
                       }});
+}
 
+void AddDistillCommand(CLI::App& app, Commands& commands) {
   auto distill = std::make_shared<TrainOptions>();
-  c = app.add_subcommand("distill", "train the deployable student from a teacher run (RL + KL, RL only, DAgger)");
-  c->add_option("--teacher", distill->teacher_dir, "the teacher's run directory (a new run)");
+  CLI::App* c = app.add_subcommand(
+      "distill", "train the deployable student from a teacher run (RL + KL, RL only, DAgger)");
+  c->add_option("--teacher", distill->teacher_dir, "the teacher: its run directory, or an exported policy.pt with its policy.json (a new run)");
   c->add_option("--config", distill->config, "student config (TOML), e.g. configs/tasks/student_quickstart.toml");
   c->add_option("--method", distill->method, "rlkl (PPO + KL to the teacher, TWIST), rl (PPO only) or dagger");
   c->add_option("--run", distill->run_name, "run name: the run is written to runs/<name>/ (an absolute path as it is)");
@@ -56,10 +57,13 @@ void AddTrainerCommands(CLI::App& app, CLI::App& bench, Commands& commands) {
                         }
                         return Train(*distill);
                       }});
+}
 
+void AddEvalCommand(CLI::App& app, Commands& commands) {
   auto eval = std::make_shared<EvalOptions>();
   auto dr = std::make_shared<std::string>("off");
-  c = app.add_subcommand("eval", "play every clip with deterministic actions; H2O's metrics per clip and over the set");
+  CLI::App* c = app.add_subcommand(
+      "eval", "play every clip with deterministic actions; H2O's metrics per clip and over the set");
   c->add_option("--policy", eval->policy, "a run directory or an exported policy.pt")->required();
   c->add_option("--motions", eval->motions,
                 "motion datasets (.h5): the clips to play (tracking; required) or the arm motions (amo)");
@@ -80,12 +84,14 @@ void AddTrainerCommands(CLI::App& app, CLI::App& bench, Commands& commands) {
                         eval->dr = *dr == "on";
                         return Evaluate(*eval);
                       }});
+}
 
+void AddPlayCommand(CLI::App& app, Commands& commands) {
   auto play = std::make_shared<PlayOptions>();
   auto play_dr = std::make_shared<std::string>("off");
-  c = app.add_subcommand("play",
-                         "play one clip as eval does (or a command task's commands) and render it offscreen: "
-                         "MP4 video, contact sheet and/or a per-step CSV trace");
+  CLI::App* c = app.add_subcommand("play",
+                                   "play one clip as eval does (or a command task's commands) and render it "
+                                   "offscreen: MP4 video, contact sheet and/or a per-step CSV trace");
   c->add_option("--policy", play->policy, "a run directory or an exported policy.pt")->required();
   c->add_option("--motions", play->motions, "motion datasets (.h5): the clips (tracking) or arm motions (amo)");
   c->add_option("--clip", play->clip, "the clip's name (`motion info` lists them); tracking tasks");
@@ -112,9 +118,12 @@ void AddTrainerCommands(CLI::App& app, CLI::App& bench, Commands& commands) {
                         play->dr = *play_dr == "on";
                         return Play(*play);
                       }});
+}
 
+void AddExportCommand(CLI::App& app, Commands& commands) {
   auto exp = std::make_shared<ExportOptions>();
-  c = app.add_subcommand("export", "write the policy as TorchScript (normaliser inside) plus a JSON for deployment");
+  CLI::App* c = app.add_subcommand(
+      "export", "write the policy as TorchScript (normaliser inside) plus a JSON for deployment");
   c->add_option("run_dir", exp->run_dir, "the run directory")->required();
   c->add_option("--out", exp->out, "output .pt (default: RUN_DIR/policy.pt; the .json goes beside it)");
   c->add_option("--group", exp->group, "observation group of the actor: teacher or student (default: the run's)");
@@ -122,9 +131,12 @@ void AddTrainerCommands(CLI::App& app, CLI::App& bench, Commands& commands) {
                 "export this checkpoint of the run (e.g. RUN_DIR/snapshots/iteration_N.pt; default: the latest), "
                 "to <its name>_policy.pt unless --out");
   commands.push_back({c, [exp] { return Export(*exp); }});
+}
 
+void AddCleanCommand(CLI::App& app, Commands& commands) {
   auto cl = std::make_shared<CleanOptions>();
-  c = app.add_subcommand("clean", "H2O sim-to-data filter: drop the clips a privileged imitator cannot track");
+  CLI::App* c = app.add_subcommand(
+      "clean", "H2O sim-to-data filter: drop the clips a privileged imitator cannot track");
   c->add_option("--motions", cl->motions, "input dataset IN.h5 (never modified)")->required();
   c->add_option("--split", cl->split, "only this split's clips (e.g. train: the held-out takes are never cleaned with)");
   c->add_option("--out", cl->out, "output dataset with the clips that pass (written atomically)")->required();
@@ -142,24 +154,42 @@ void AddTrainerCommands(CLI::App& app, CLI::App& bench, Commands& commands) {
                 "s: launched as ranks (torchrun, srun), a rank waiting longer for a peer ends the job naming it")
       ->capture_default_str();
   commands.push_back({c, [cl] { return Clean(*cl); }});
+}
 
+void AddBenchTrainCommand(CLI::App& bench, Commands& commands) {
   auto bt = std::make_shared<BenchTrainOptions>();
-  c = bench.add_subcommand("train", "samples/s of collection, update and the whole loop; update GFLOP/s vs matmul");
+  CLI::App* c = bench.add_subcommand(
+      "train", "samples/s of collection, update and the whole loop; update GFLOP/s vs matmul");
   c->add_option("--config", bt->config, "task + trainer config")->required();
   c->add_option("--motions", bt->motions, "motion datasets instead of the config's");
   c->add_option("--iterations", bt->iterations, "measured iterations")->capture_default_str();
   c->add_option("--set", bt->overrides, "config overrides KEY=VALUE (repeatable)");
   c->add_option("--profile", bt->profile, "write a Chrome trace (chrome://tracing) of one more, untimed update here");
   commands.push_back({c, [bt] { return BenchTrain(*bt); }});
+}
 
+void AddBenchDistCommand(CLI::App& bench, Commands& commands) {
   auto bd = std::make_shared<BenchDistOptions>();
-  c = bench.add_subcommand(
+  CLI::App* c = bench.add_subcommand(
       "dist", "whole-loop samples/s on K local processes; cost of the gradient and normaliser all-reduces");
   c->add_option("--config", bd->config, "task + trainer config")->required();
   c->add_option("--processes", bd->processes, "local ranks (each gets -j / K threads)")->capture_default_str();
   c->add_option("--iterations", bd->iterations, "measured iterations")->capture_default_str();
   c->add_option("--set", bd->overrides, "config overrides KEY=VALUE (repeatable)");
   commands.push_back({c, [bd] { return BenchDist(*bd); }});
+}
+
+}  // namespace
+
+void AddTrainerCommands(CLI::App& app, CLI::App& bench, Commands& commands) {
+  AddTrainCommand(app, commands);
+  AddDistillCommand(app, commands);
+  AddEvalCommand(app, commands);
+  AddPlayCommand(app, commands);
+  AddExportCommand(app, commands);
+  AddCleanCommand(app, commands);
+  AddBenchTrainCommand(bench, commands);
+  AddBenchDistCommand(bench, commands);
 }
 
 }  // namespace mimicpool

@@ -30,6 +30,9 @@ struct PolicySpec {
   double action_clip = 0;                    // actions are clipped to +-action_clip (policy units); 0 = no clip
   std::vector<std::string> fixed_joints;     // held at the default pose: their actions are zeroed
   std::vector<double> kp, kd, torque_limit;  // N m/rad, N m s/rad, N m; one per joint
+  // The Gaussian policy's std per action (policy units): what a student's KL term needs of an exported
+  // teacher; empty in files of older exports.
+  std::vector<double> action_std;
   double control_period_s = 0, physics_timestep_s = 0;
   std::string quaternion_convention;  // "wxyz" (MuJoCo's, w first)
   int obs_dim = 0;                    // floats the module reads per row

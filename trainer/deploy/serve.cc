@@ -195,190 +195,326 @@ void WriteSummary(const ServeOptions& o, const Served& v, const ReferenceStream*
   std::printf("\n");
 }
 
+// File mode's clip (none in Redis mode), and how many control steps the session runs (0: until stopped).
+struct ClipSource {
+  std::shared_ptr<MotionLibrary> lib;
+  int clip = -1;
+  long steps = 0;
+};
+
+ClipSource OpenClip(const ServeOptions& o, const Served& v) {
+  ClipSource c;
+  if (o.redis.empty()) {
+    c.lib = LoadClips(v.robot, o.motions, v.tc.velocity_smoothing);
+    c.clip = FindClipByName(*c.lib, o.clip, "serve --clip '" + o.clip + "'", o.motions);
+    c.steps = c.lib->info(c.clip).num_frames - 1;
+  }
+  if (o.duration_s > 0) {
+    const long d = std::lround(o.duration_s / v.robot->config().control_dt());
+    c.steps = c.steps > 0 ? std::min(c.steps, d) : d;
+  }
+  return c;
+}
+
+// Redis mode's connection, the reference stream read from it and the state published to it (none in file
+// mode). The stream keeps `codec` by reference.
+struct RedisSide {
+  std::unique_ptr<RedisLink> redis;
+  std::unique_ptr<ReferenceStream> stream;
+  std::unique_ptr<StatePublisher> publisher;
+};
+
+RedisSide ConnectRedis(const ServeOptions& o, const Robot& robot, const PolicySpec& spec, const MimicCodec& codec) {
+  RedisSide r;
+  if (!o.redis.empty()) {
+    r.redis = std::make_unique<RedisLink>(o.redis, ReadRedisAuth(o.redis_auth_file));
+    r.stream = std::make_unique<ReferenceStream>(r.redis.get(), codec, robot.config(), StreamSettingsFor(o, robot));
+    r.publisher = std::make_unique<StatePublisher>(o.wire, o.key_prefix, o.twist2_robot, spec.joint_names,
+                                                   spec.default_pose);
+  }
+  return r;
+}
+
+// Start: on the clip's first frame (as eval does), or standing in the default pose. Returns the frame buffer
+// the loop queries the clip into.
+MotionFrame PlaceAtStart(const MotionLibrary* lib, int clip, const Robot& robot, RobotSim* sim, PolicyRuntime* rt) {
+  MotionFrame mf = lib ? lib->MakeFrame() : MotionFrame{};
+  if (lib) {
+    lib->Query(clip, 0.0, &mf);
+    sim->StartAt(mf.root_pos, mf.root_quat, mf.root_lin_vel_w, mf.root_ang_vel_w, mf.joint_pos, mf.joint_vel,
+                 nullptr);
+  } else {
+    robot.SetDefaultState(sim->data());
+    sim->FinishReset();
+  }
+  rt->Reset();
+  return mf;
+}
+
+RobotState ReadStartState(const RobotSim& sim) {
+  RobotState s;
+  sim.SizeState(&s);
+  sim.ReadState(&s);
+  return s;
+}
+
+H2oMetrics StartMetrics(bool scored, const RobotState& s, const MotionFrame& mf, const Robot& robot) {
+  H2oMetrics metrics;
+  if (scored) metrics.Start(s.body_w, mf.body_pos_w, static_cast<size_t>(robot.root_body() - 1));
+  return metrics;
+}
+
+// The control loop of one session and its state, from the robot's start to the summary.
+class ServeLoop {
+ public:
+  // Places the robot at the start; `o`, `v`, `clip` and `io` must outlive the loop.
+  ServeLoop(const ServeOptions& o, Served& v, const ClipSource& clip, RedisSide& io);
+  // Until the clip's end, --duration or a stop signal; then the trace and the summary.
+  void Run();
+
+ private:
+  struct StepErrors {
+    double joint_sum;  // rad, summed over the joints
+    double height;     // m, the root's
+  };
+
+  void Step(long k);
+  const char* ReadReference(double t, Clock::time_point step_start);  // returns the step's status
+  double RunPolicy();                                                 // returns its time (s)
+  void StepPhysics(double t);
+  StepErrors Score(double t, const char* status);
+  void Publish(double t, const char* status);
+  void TraceStep(long k, double t, const char* status, const StepErrors& e, double act_s, double step_ms);
+  void OnFall(double t);
+  void WaitForTick(long k);
+  void StandUp();
+
+  // Initialised in this order, which is the order the session is set up in.
+  const ServeOptions& o_;
+  const Served& v_;
+  PolicyRuntime& rt_;
+  RobotSim& sim_;
+  const Robot& robot_;
+  const RobotConfig& rc_;
+  const PolicySpec& spec_;
+  const double dt_;
+  const int nj_;
+  const bool file_mode_;
+  const MotionLibrary* const lib_;  // null in Redis mode
+  const int clip_;
+  const long steps_;  // 0: unbounded
+  RedisLink* const redis_;  // these three: null in file mode
+  ReferenceStream* const stream_;
+  const StatePublisher* const publisher_;
+  MotionFrame mf_;
+  RobotState s_;
+  H2oMetrics metrics_;
+  bool failed_ = false;
+  std::string trace_;
+  Warnings warn_;
+  Tally tally_;
+  StepTimes times_;
+  ReferenceFrame ref_;
+  std::vector<double> prev_action_, sim_action_, targets_, prev_targets_;
+  SessionMonitor monitor_;
+  Clock::time_point start_, next_tick_;
+};
+
+ServeLoop::ServeLoop(const ServeOptions& o, Served& v, const ClipSource& clip, RedisSide& io)
+    : o_(o),
+      v_(v),
+      rt_(*v.rt),
+      sim_(*v.sim),
+      robot_(*v.robot),
+      rc_(robot_.config()),
+      spec_(rt_.spec()),
+      dt_(rc_.control_dt()),
+      nj_(robot_.num_joints()),
+      file_mode_(o.redis.empty()),
+      lib_(clip.lib.get()),
+      clip_(clip.clip),
+      steps_(clip.steps),
+      redis_(io.redis.get()),
+      stream_(io.stream.get()),
+      publisher_(io.publisher.get()),
+      mf_(PlaceAtStart(lib_, clip_, robot_, &sim_, &rt_)),
+      s_(ReadStartState(sim_)),
+      metrics_(StartMetrics(lib_ != nullptr, s_, mf_, robot_)),
+      trace_(o.trace.empty()
+                 ? ""
+                 : "step,time_s,status,joint_error_rad,height_error_m,body_error_m,fallen,act_ms,step_ms\n"),
+      prev_action_(nj_, 0.0),
+      sim_action_(nj_, 0.0),
+      targets_(spec_.default_pose),
+      prev_targets_(spec_.default_pose),
+      monitor_(robot_, o.fall, dt_) {}
+
+void ServeLoop::Run() {
+  std::printf("serve: %s on %s, %s, control %.0f Hz%s\n", o_.policy.c_str(), rc_.mjcf_path.c_str(),
+              file_mode_ ? ("clip " + o_.clip + " of " + o_.motions).c_str()
+                         : ("reading " + o_.wire + "'s stream from redis " + o_.redis).c_str(),
+              1.0 / dt_, o_.realtime ? ", real time" : ", as fast as possible");
+  std::fflush(stdout);
+  if (redis_ && publisher_ && !publisher_->Signals(true).empty() && !redis_->Set(publisher_->Signals(true)))
+    warn_.Warn("redis", "publishing the start signal: " + redis_->error());
+
+  StopOnSignal stop_on_signal;
+  start_ = Clock::now();
+  next_tick_ = start_;
+  long k = 0;
+  for (; (steps_ == 0 || k < steps_) && !StopOnSignal::requested(); ++k) Step(k);
+  tally_.steps = k;
+  if (redis_ && publisher_ && !publisher_->Signals(false).empty() && !redis_->Set(publisher_->Signals(false)))
+    warn_.Warn("redis", "publishing the exit signal: " + redis_->error());
+  if (!o_.trace.empty()) WriteTextAtomically(o_.trace, trace_);
+  WriteSummary(o_, v_, stream_, warn_, tally_, times_, Seconds(Clock::now() - start_), lib_ ? &metrics_ : nullptr,
+               monitor_);
+}
+
+void ServeLoop::Step(long k) {
+  const Clock::time_point step_start = Clock::now();
+  const double t = k * dt_;
+  const char* status = ReadReference(t, step_start);
+  const double act_s = RunPolicy();
+  StepPhysics(t);
+  sim_.ReadState(&s_);
+  const bool fell = monitor_.Step(t + dt_, s_, ref_);
+  const StepErrors e = Score(t, status);
+  if (publisher_) Publish(t, status);
+  const double step_ms = 1e3 * Seconds(Clock::now() - step_start);
+  times_.Add(step_ms);
+  if (!trace_.empty()) TraceStep(k, t, status, e, act_s, step_ms);
+  if (fell) OnFall(t);
+  if (o_.realtime) WaitForTick(k);
+}
+
+const char* ServeLoop::ReadReference(double t, Clock::time_point step_start) {
+  if (file_mode_) {
+    lib_->Query(clip_, t + dt_, &mf_, kRoot | kJoints);
+    ToReferenceFrame(mf_.root_pos, mf_.root_quat, mf_.root_lin_vel_w, mf_.root_ang_vel_w, mf_.joint_pos, &ref_);
+    return "tracking";
+  }
+  return stream_->Next(Seconds(step_start - start_), s_.rpy[2], &ref_, &warn_);
+}
+
+double ServeLoop::RunPolicy() {
+  Proprioception p;
+  std::copy(s_.root_quat, s_.root_quat + 4, p.root_quat);
+  std::copy(s_.ang_vel_b, s_.ang_vel_b + 3, p.ang_vel_b);
+  p.q = s_.q;
+  p.qd = s_.qd;
+  prev_action_ = rt_.action();
+  const Clock::time_point act_start = Clock::now();
+  try {
+    targets_ = rt_.Act(p, ref_);
+  } catch (const Error& e) {
+    warn_.Warn("policy input", std::string(e.what()) + " (keeping the previous action)");
+  }
+  const double act_s = Seconds(Clock::now() - act_start);
+  tally_.act_s += act_s;
+  tally_.act_s_max = std::max(tally_.act_s_max, act_s);
+  return act_s;
+}
+
+void ServeLoop::StepPhysics(double t) {
+  // The motors never see a target jump farther than max_target_step (the policy's action stays as it was
+  // computed, so its observation is the trained one).
+  if (!file_mode_ && LimitTargetStep(prev_targets_, o_.max_target_step, &targets_) > 0)
+    ++tally_.target_limited_steps;
+  prev_targets_ = targets_;
+  // The simulator takes actions in its default-pose form (as the task folds a residual action's reference
+  // into it), so the targets computed by the runtime, residual or not, are what the servos get.
+  for (int j = 0; j < nj_; ++j) sim_action_[j] = (targets_[j] - rc_.default_pose[j]) / rc_.action_scale;
+  if (!sim_.Step(sim_action_, nullptr, nullptr)) {
+    ++tally_.resets;
+    warn_.Warn("physics", "the simulation diverged at t = " + std::to_string(t) + " s: reset to the default pose");
+    StandUp();
+  }
+}
+
+ServeLoop::StepErrors ServeLoop::Score(double t, const char* status) {
+  double je = 0;
+  for (int j = 0; j < nj_; ++j) je += std::abs(s_.q[j] - ref_.q[j]);
+  const double he = std::abs(s_.root_pos[2] - ref_.root_height);
+  tally_.joint_err += je / nj_;
+  if (std::string(status) == "tracking") {
+    tally_.tracking_err += je / nj_;
+    ++tally_.tracking_steps;
+  }
+  tally_.height_err += he;
+  if (lib_ && !failed_) {
+    lib_->Query(clip_, t + dt_, &mf_, kBodies);
+    failed_ = MeanBodyError(s_.body_w, mf_.body_pos_w) > v_.tc.termination.eval_body_error;
+    metrics_.AddFrame(s_.body_w, mf_.body_pos_w, rt_.action(), prev_action_, spec_.action_scale, failed_);
+  }
+  return {je, he};
+}
+
+void ServeLoop::Publish(double t, const char* status) {
+  PublishedState ps;
+  ps.t_s = t + dt_;
+  ps.status = status;
+  ps.robot = &s_;
+  ps.targets = &targets_;
+  ps.last_action = &rt_.action();
+  ps.hands[0] = &stream_->hand_left();
+  ps.hands[1] = &stream_->hand_right();
+  ps.hands[2] = &stream_->neck();
+  if (!redis_->Set(publisher_->Step(ps))) warn_.Warn("redis", "publishing the state: " + redis_->error());
+}
+
+void ServeLoop::TraceStep(long k, double t, const char* status, const StepErrors& e, double act_s,
+                          double step_ms) {
+  char line[200];
+  std::snprintf(line, sizeof line, "%ld,%.3f,%s,%.5f,%.5f,%.5f,%d,%.4f,%.4f\n", k + 1, t + dt_, status,
+                e.joint_sum / nj_, e.height, monitor_.last_body_error_m(), monitor_.down() ? 1 : 0, 1e3 * act_s,
+                step_ms);
+  trace_ += line;
+}
+
+void ServeLoop::OnFall(double t) {
+  warn_.Warn("fall", "the robot fell at t = " + std::to_string(t + dt_) + " s" +
+                         (o_.fall.stand_up ? ": stood up in the default pose" : ""));
+  if (o_.fall.stand_up) {
+    StandUp();
+    monitor_.StoodUp();
+    sim_.ReadState(&s_);
+  }
+}
+
+void ServeLoop::WaitForTick(long k) {
+  next_tick_ += Duration(dt_);
+  const Clock::time_point now = Clock::now();
+  if (now > next_tick_) {
+    ++times_.overruns;
+    warn_.Warn("overrun", "control step " + std::to_string(k + 1) + " ended " +
+                              std::to_string(1e3 * Seconds(now - next_tick_)) + " ms after its deadline");
+    if (now > next_tick_ + Duration(dt_)) next_tick_ = now;  // more than a step late: do not try to catch up
+  } else {
+    std::this_thread::sleep_until(next_tick_);
+  }
+}
+
+// After a diverged simulation or a fall: the default pose, standing, and the stream taken up from there.
+void ServeLoop::StandUp() {
+  robot_.SetDefaultState(sim_.data());
+  sim_.FinishReset();
+  rt_.Reset();
+  prev_targets_ = spec_.default_pose;
+  if (stream_) stream_->Realign();
+}
+
 }  // namespace
 
 int Serve(const ServeOptions& o) {
   CheckServeOptions(o);
-  const bool file_mode = o.redis.empty();
   Served v = LoadServed(o);
-  PolicyRuntime& rt = *v.rt;
-  RobotSim& sim = *v.sim;
-  const Robot& robot = *v.robot;
-  const RobotConfig& rc = robot.config();
-  const PolicySpec& spec = rt.spec();
-  const double dt = rc.control_dt();
-  const int nj = robot.num_joints();
-
-  std::shared_ptr<MotionLibrary> lib;
-  int clip = -1;
-  long steps = 0;  // 0: unbounded
-  if (file_mode) {
-    lib = LoadClips(v.robot, o.motions, v.tc.velocity_smoothing);
-    clip = FindClipByName(*lib, o.clip, "serve --clip '" + o.clip + "'", o.motions);
-    steps = lib->info(clip).num_frames - 1;
-  }
-  if (o.duration_s > 0) {
-    const long d = std::lround(o.duration_s / dt);
-    steps = steps > 0 ? std::min(steps, d) : d;
-  }
+  const ClipSource clip = OpenClip(o, v);
+  const PolicySpec& spec = v.rt->spec();
   const MimicCodec codec(spec.joint_names, spec.default_pose);
-  std::unique_ptr<RedisLink> redis;
-  std::unique_ptr<ReferenceStream> stream;
-  std::unique_ptr<StatePublisher> publisher;
-  if (!file_mode) {
-    redis = std::make_unique<RedisLink>(o.redis, ReadRedisAuth(o.redis_auth_file));
-    stream = std::make_unique<ReferenceStream>(redis.get(), codec, rc, StreamSettingsFor(o, robot));
-    publisher = std::make_unique<StatePublisher>(o.wire, o.key_prefix, o.twist2_robot, spec.joint_names,
-                                                 spec.default_pose);
-  }
-
-  // Start: on the clip's first frame (as eval does), or standing in the default pose.
-  MotionFrame mf = lib ? lib->MakeFrame() : MotionFrame{};
-  if (lib) {
-    lib->Query(clip, 0.0, &mf);
-    sim.StartAt(mf.root_pos, mf.root_quat, mf.root_lin_vel_w, mf.root_ang_vel_w, mf.joint_pos, mf.joint_vel, nullptr);
-  } else {
-    robot.SetDefaultState(sim.data());
-    sim.FinishReset();
-  }
-  rt.Reset();
-  RobotState s;
-  sim.SizeState(&s);
-  sim.ReadState(&s);
-  H2oMetrics metrics;
-  bool failed = false;
-  if (lib) metrics.Start(s.body_w, mf.body_pos_w, static_cast<size_t>(robot.root_body() - 1));
-
-  std::string trace =
-      o.trace.empty() ? "" : "step,time_s,status,joint_error_rad,height_error_m,body_error_m,fallen,act_ms,step_ms\n";
-
-  Warnings warn;
-  Tally tally;
-  StepTimes times;
-  ReferenceFrame ref;
-  std::vector<double> prev_action(nj, 0.0), sim_action(nj, 0.0), targets = spec.default_pose, prev_targets = spec.default_pose;
-  SessionMonitor monitor(robot, o.fall, dt);
-  // After a diverged simulation or a fall: the default pose, standing, and the stream taken up from there.
-  const auto stand_up = [&] {
-    robot.SetDefaultState(sim.data());
-    sim.FinishReset();
-    rt.Reset();
-    prev_targets = spec.default_pose;
-    if (stream) stream->Realign();
-  };
-  std::printf("serve: %s on %s, %s, control %.0f Hz%s\n", o.policy.c_str(), rc.mjcf_path.c_str(),
-              file_mode ? ("clip " + o.clip + " of " + o.motions).c_str()
-                        : ("reading " + o.wire + "'s stream from redis " + o.redis).c_str(),
-              1.0 / dt, o.realtime ? ", real time" : ", as fast as possible");
-  std::fflush(stdout);
-  if (redis && publisher && !publisher->Signals(true).empty() && !redis->Set(publisher->Signals(true)))
-    warn.Warn("redis", "publishing the start signal: " + redis->error());
-
-  StopOnSignal stop_on_signal;
-  const Clock::time_point start = Clock::now();
-  Clock::time_point next_tick = start;
-  long k = 0;
-  for (; (steps == 0 || k < steps) && !StopOnSignal::requested(); ++k) {
-    const Clock::time_point step_start = Clock::now();
-    const double t = k * dt;
-    const char* status = "tracking";
-    if (file_mode) {
-      lib->Query(clip, t + dt, &mf, kRoot | kJoints);
-      ToReferenceFrame(mf.root_pos, mf.root_quat, mf.root_lin_vel_w, mf.root_ang_vel_w, mf.joint_pos, &ref);
-    } else {
-      status = stream->Next(Seconds(step_start - start), s.rpy[2], &ref, &warn);
-    }
-    Proprioception p;
-    std::copy(s.root_quat, s.root_quat + 4, p.root_quat);
-    std::copy(s.ang_vel_b, s.ang_vel_b + 3, p.ang_vel_b);
-    p.q = s.q;
-    p.qd = s.qd;
-    prev_action = rt.action();
-    const Clock::time_point act_start = Clock::now();
-    try {
-      targets = rt.Act(p, ref);
-    } catch (const Error& e) {
-      warn.Warn("policy input", std::string(e.what()) + " (keeping the previous action)");
-    }
-    const double act_s = Seconds(Clock::now() - act_start);
-    tally.act_s += act_s;
-    tally.act_s_max = std::max(tally.act_s_max, act_s);
-    // The motors never see a target jump farther than max_target_step (the policy's action stays as it was
-    // computed, so its observation is the trained one).
-    if (!file_mode && LimitTargetStep(prev_targets, o.max_target_step, &targets) > 0) ++tally.target_limited_steps;
-    prev_targets = targets;
-    // The simulator takes actions in its default-pose form (as the task folds a residual action's reference
-    // into it), so the targets computed by the runtime, residual or not, are what the servos get.
-    for (int j = 0; j < nj; ++j) sim_action[j] = (targets[j] - rc.default_pose[j]) / rc.action_scale;
-    if (!sim.Step(sim_action, nullptr, nullptr)) {
-      ++tally.resets;
-      warn.Warn("physics", "the simulation diverged at t = " + std::to_string(t) + " s: reset to the default pose");
-      stand_up();
-    }
-    sim.ReadState(&s);
-    const bool fell = monitor.Step(t + dt, s, ref);
-    double je = 0;
-    for (int j = 0; j < nj; ++j) je += std::abs(s.q[j] - ref.q[j]);
-    const double he = std::abs(s.root_pos[2] - ref.root_height);
-    tally.joint_err += je / nj;
-    if (std::string(status) == "tracking") {
-      tally.tracking_err += je / nj;
-      ++tally.tracking_steps;
-    }
-    tally.height_err += he;
-    if (lib && !failed) {
-      lib->Query(clip, t + dt, &mf, kBodies);
-      failed = MeanBodyError(s.body_w, mf.body_pos_w) > v.tc.termination.eval_body_error;
-      metrics.AddFrame(s.body_w, mf.body_pos_w, rt.action(), prev_action, spec.action_scale, failed);
-    }
-    if (publisher) {
-      PublishedState ps;
-      ps.t_s = t + dt;
-      ps.status = status;
-      ps.robot = &s;
-      ps.targets = &targets;
-      ps.last_action = &rt.action();
-      ps.hands[0] = &stream->hand_left();
-      ps.hands[1] = &stream->hand_right();
-      ps.hands[2] = &stream->neck();
-      if (!redis->Set(publisher->Step(ps))) warn.Warn("redis", "publishing the state: " + redis->error());
-    }
-    const double step_ms = 1e3 * Seconds(Clock::now() - step_start);
-    times.Add(step_ms);
-    if (!trace.empty()) {
-      char line[200];
-      std::snprintf(line, sizeof line, "%ld,%.3f,%s,%.5f,%.5f,%.5f,%d,%.4f,%.4f\n", k + 1, t + dt, status, je / nj,
-                    he, monitor.last_body_error_m(), monitor.down() ? 1 : 0, 1e3 * act_s, step_ms);
-      trace += line;
-    }
-    if (fell) {
-      warn.Warn("fall", "the robot fell at t = " + std::to_string(t + dt) + " s" +
-                            (o.fall.stand_up ? ": stood up in the default pose" : ""));
-      if (o.fall.stand_up) {
-        stand_up();
-        monitor.StoodUp();
-        sim.ReadState(&s);
-      }
-    }
-    if (o.realtime) {
-      next_tick += Duration(dt);
-      const Clock::time_point now = Clock::now();
-      if (now > next_tick) {
-        ++times.overruns;
-        warn.Warn("overrun", "control step " + std::to_string(k + 1) + " ended " +
-                                 std::to_string(1e3 * Seconds(now - next_tick)) + " ms after its deadline");
-        if (now > next_tick + Duration(dt)) next_tick = now;  // more than a step late: do not try to catch up
-      } else {
-        std::this_thread::sleep_until(next_tick);
-      }
-    }
-  }
-  tally.steps = k;
-  if (redis && publisher && !publisher->Signals(false).empty() && !redis->Set(publisher->Signals(false)))
-    warn.Warn("redis", "publishing the exit signal: " + redis->error());
-  if (!o.trace.empty()) WriteTextAtomically(o.trace, trace);
-  WriteSummary(o, v, stream.get(), warn, tally, times, Seconds(Clock::now() - start), lib ? &metrics : nullptr,
-               monitor);
+  RedisSide io = ConnectRedis(o, *v.robot, spec, codec);
+  ServeLoop loop(o, v, clip, io);
+  loop.Run();
   return 0;
 }
 

@@ -267,75 +267,95 @@ AmoSplit SplitAmoRows(const AmoDataset& ds, double val_share, uint64_t seed, con
 
 // --- The command -----------------------------------------------------------------------------------------
 
-int AmoFit(const AmoFitOptions& o) {
-  CheckOptions(o);
-  const AmoDataset ds = ReadAmoDataset(o.data);
-  const AmoSplit split = SplitAmoRows(ds, o.val_share, o.seed, o.data);
-  const std::vector<std::string> joints(ds.joint_names.begin(), ds.joint_names.begin() + kAmoOutputs);
+namespace {
+
+// The network's rows: z-scored with the training rows' normalisation.
+struct ZRows {
+  torch::Tensor x_train, y_train, x_val;
+  torch::Tensor out_var;  // each joint's variance (rad^2): scales a z-space squared error back to rad^2
+};
+
+// Creates --out (and its parents).
+void CreateOutputDir(const std::string& out) {
   try {
-    fs::create_directories(o.out);
+    fs::create_directories(out);
   } catch (const fs::filesystem_error& e) {
-    throw Error("amo fit --out " + o.out + ": cannot create the directory (" + e.code().message() + ")");
+    throw Error("amo fit --out " + out + ": cannot create the directory (" + e.code().message() + ")");
   }
+}
 
-  torch::set_num_threads(std::max(1, ConfiguredThreads()));
-  torch::manual_seed(o.seed);
+// Sets `model`'s normalisation and input ranges from the training rows; returns the rows z-scored with it.
+ZRows Normalise(const AmoDataset& ds, const AmoSplit& split, const torch::Tensor& x_train,
+                const torch::Tensor& y_train, const torch::Tensor& x_val, AmoModel* model) {
+  model->in_mean = x_train.to(torch::kFloat64).mean(0).to(torch::kFloat32);
+  model->in_std = ColumnStd(x_train);
+  model->out_mean = y_train.to(torch::kFloat64).mean(0).to(torch::kFloat32);
+  model->out_std = ColumnStd(y_train);
+  ColumnRange(ds.inputs, kAmoInputs, split.train, &model->in_min, &model->in_max);
+  ZRows z;
+  z.x_train = (x_train - model->in_mean) / model->in_std;
+  z.y_train = (y_train - model->out_mean) / model->out_std;
+  z.x_val = (x_val - model->in_mean) / model->in_std;
+  z.out_var = model->out_std.pow(2);
+  return z;
+}
 
-  // Normalisation from the training rows only.
-  const torch::Tensor x_train = Gather(ds.inputs, kAmoInputs, split.train);
-  const torch::Tensor y_train = Gather(ds.lower, kAmoOutputs, split.train);
-  const torch::Tensor x_val = Gather(ds.inputs, kAmoInputs, split.val);
-  const torch::Tensor y_val = Gather(ds.lower, kAmoOutputs, split.val);
-  AmoModel model;  // the network is initialised here, from the seed
-  model.in_mean = x_train.to(torch::kFloat64).mean(0).to(torch::kFloat32);
-  model.in_std = ColumnStd(x_train);
-  model.out_mean = y_train.to(torch::kFloat64).mean(0).to(torch::kFloat32);
-  model.out_std = ColumnStd(y_train);
-  ColumnRange(ds.inputs, kAmoInputs, split.train, &model.in_min, &model.in_max);
-  const torch::Tensor zx_train = (x_train - model.in_mean) / model.in_std;
-  const torch::Tensor zy_train = (y_train - model.out_mean) / model.out_std;
-  const torch::Tensor zx_val = (x_val - model.in_mean) / model.in_std;
-  const torch::Tensor out_var = model.out_std.pow(2);
+// One pass over the training rows in a fresh random order, in minibatches of o.batch; returns the sum over
+// rows of the un-normalised loss (rad^2).
+double TrainEpoch(const AmoFitOptions& o, const ZRows& z, AmoModel* model, torch::optim::Adam* opt) {
+  const long n = z.x_train.size(0);
+  model->net->train();
+  const torch::Tensor perm = torch::randperm(n, torch::kLong);
+  double train_sum = 0;
+  for (long start = 0; start < n;) {
+    long end = std::min(n, start + o.batch);
+    if (n - end == 1) end = n;  // a minibatch of one row cannot be batch-normalised: join it to this one
+    const torch::Tensor idx = perm.slice(0, start, end);
+    const torch::Tensor target = z.y_train.index_select(0, idx);
+    const torch::Tensor err = model->net->forward(z.x_train.index_select(0, idx)) - target;
+    const torch::Tensor loss = err.pow(2).mean();
+    opt->zero_grad();
+    loss.backward();
+    opt->step();
+    // rad^2: the z-space error scaled back by each joint's std.
+    train_sum += (err.detach().pow(2) * z.out_var).mean().item<double>() * (end - start);
+    start = end;
+  }
+  return train_sum;
+}
 
-  torch::optim::Adam opt(model.net->parameters(), torch::optim::AdamOptions(o.lr));
-  const long n = zx_train.size(0);
+// The held-out rows' mean squared error (rad^2), batch norm in eval mode.
+double HeldOutLoss(const ZRows& z, const torch::Tensor& y_val, AmoModel* model) {
+  torch::NoGradGuard ng;
+  model->net->eval();
+  const torch::Tensor pred = model->net->forward(z.x_val) * model->out_std + model->out_mean;
+  return (pred - y_val).pow(2).mean().item<double>();
+}
+
+// o.epochs epochs with a cosine-decayed learning rate; returns fit.csv (per epoch: training and held-out loss,
+// learning rate).
+std::string TrainModel(const AmoFitOptions& o, const ZRows& z, const torch::Tensor& y_val, AmoModel* model,
+                       torch::optim::Adam* opt, Progress* progress) {
+  const long n = z.x_train.size(0);
   std::ostringstream fit_csv;
   fit_csv << "epoch,train_loss,val_loss,lr\n";
-  Progress progress("amo fit", o.epochs, "epochs");
-  double val_loss = 0;
   for (int epoch = 0; epoch < o.epochs; ++epoch) {
     const double lr = CosineLr(o.lr, epoch, o.epochs);
-    for (auto& group : opt.param_groups()) static_cast<torch::optim::AdamOptions&>(group.options()).lr(lr);
-    model.net->train();
-    const torch::Tensor perm = torch::randperm(n, torch::kLong);
-    double train_sum = 0;
-    for (long start = 0; start < n;) {
-      long end = std::min(n, start + o.batch);
-      if (n - end == 1) end = n;  // a minibatch of one row cannot be batch-normalised: join it to this one
-      const torch::Tensor idx = perm.slice(0, start, end);
-      const torch::Tensor target = zy_train.index_select(0, idx);
-      const torch::Tensor err = model.net->forward(zx_train.index_select(0, idx)) - target;
-      const torch::Tensor loss = err.pow(2).mean();
-      opt.zero_grad();
-      loss.backward();
-      opt.step();
-      // rad^2: the z-space error scaled back by each joint's std.
-      train_sum += (err.detach().pow(2) * out_var).mean().item<double>() * (end - start);
-      start = end;
-    }
-    {
-      torch::NoGradGuard ng;
-      model.net->eval();
-      const torch::Tensor pred = model.net->forward(zx_val) * model.out_std + model.out_mean;
-      val_loss = (pred - y_val).pow(2).mean().item<double>();
-    }
+    for (auto& group : opt->param_groups()) static_cast<torch::optim::AdamOptions&>(group.options()).lr(lr);
+    const double train_sum = TrainEpoch(o, z, model, opt);
+    const double val_loss = HeldOutLoss(z, y_val, model);
     fit_csv << epoch + 1 << "," << Fmt("%.8g", train_sum / n) << "," << Fmt("%.8g", val_loss) << "," << Fmt("%.6g", lr)
             << "\n";
-    progress.Update(epoch + 1);
+    progress->Update(epoch + 1);
   }
-  progress.Finish();
+  progress->Finish();
+  return fit_csv.str();
+}
 
-  // Exports: module.pt (TorchScript), module.h5 (folded weights, checked by loading them as AmoModule).
+// Exports: module.pt (TorchScript), module.h5 (folded weights, checked by loading them as AmoModule), then
+// fit.csv and ood.csv.
+void WriteExports(const AmoFitOptions& o, const AmoSplit& split, const AmoModel& model, const std::string& robot,
+                  const std::vector<std::string>& joints, const std::string& fit_csv) {
   std::ostringstream training;
   training << "mimicpool amo fit --data " << o.data << " --epochs " << o.epochs << " --batch " << o.batch << " --lr "
            << o.lr << " --val-share " << o.val_share << " --seed " << o.seed << "; " << split.train.size()
@@ -344,12 +364,17 @@ int AmoFit(const AmoFitOptions& o) {
   std::ostringstream pt_bytes;
   BuildAmoTorchScript(model).save(pt_bytes);
   WriteTextAtomically(pt_path, pt_bytes.str());
-  const AmoModule module(FoldAmoModel(model, ds.robot, joints, training.str()), h5_path);
+  const AmoModule module(FoldAmoModel(model, robot, joints, training.str()), h5_path);
   module.Save(h5_path);
-  WriteTextAtomically(o.out + "/fit.csv", fit_csv.str());
+  WriteTextAtomically(o.out + "/fit.csv", fit_csv);
   WriteTextAtomically(o.out + "/ood.csv", OodCsv(module, joints));
+}
 
-  // The report: held-out errors per joint, against predicting the training mean.
+// The report: the data, split and training, then held-out errors per joint against predicting the training
+// mean.
+std::string Report(const AmoFitOptions& o, const AmoDataset& ds, const AmoSplit& split, const AmoModel& model,
+                   const std::vector<std::string>& joints, const torch::Tensor& x_val, const torch::Tensor& y_val,
+                   const Progress& progress) {
   const ErrorStats fit = Errors(model.Predict(x_val), y_val);
   const ErrorStats base = Errors(model.out_mean.unsqueeze(0).expand_as(y_val), y_val);
   std::ostringstream r;
@@ -379,8 +404,37 @@ int AmoFit(const AmoFitOptions& o) {
                 "held-out MSE %.3g rad^2 (mean predictor %.3g); RMSE %.1f%% of the mean predictor's\n", fit.Mse(),
                 base.Mse(), 100 * fit.MeanRmse() / base.MeanRmse());
   r << line;
-  WriteTextAtomically(o.out + "/report.txt", r.str());
-  std::printf("%s\nwrote %s/{module.pt, module.h5, fit.csv, ood.csv, report.txt}\n", r.str().c_str(), o.out.c_str());
+  return r.str();
+}
+
+}  // namespace
+
+int AmoFit(const AmoFitOptions& o) {
+  CheckOptions(o);
+  const AmoDataset ds = ReadAmoDataset(o.data);
+  const AmoSplit split = SplitAmoRows(ds, o.val_share, o.seed, o.data);
+  const std::vector<std::string> joints(ds.joint_names.begin(), ds.joint_names.begin() + kAmoOutputs);
+  CreateOutputDir(o.out);
+
+  torch::set_num_threads(std::max(1, ConfiguredThreads()));
+  torch::manual_seed(o.seed);
+
+  // Normalisation from the training rows only.
+  const torch::Tensor x_train = Gather(ds.inputs, kAmoInputs, split.train);
+  const torch::Tensor y_train = Gather(ds.lower, kAmoOutputs, split.train);
+  const torch::Tensor x_val = Gather(ds.inputs, kAmoInputs, split.val);
+  const torch::Tensor y_val = Gather(ds.lower, kAmoOutputs, split.val);
+  AmoModel model;  // the network is initialised here, from the seed
+  const ZRows z = Normalise(ds, split, x_train, y_train, x_val, &model);
+
+  torch::optim::Adam opt(model.net->parameters(), torch::optim::AdamOptions(o.lr));
+  Progress progress("amo fit", o.epochs, "epochs");
+  const std::string fit_csv = TrainModel(o, z, y_val, &model, &opt, &progress);
+
+  WriteExports(o, split, model, ds.robot, joints, fit_csv);
+  const std::string report = Report(o, ds, split, model, joints, x_val, y_val, progress);
+  WriteTextAtomically(o.out + "/report.txt", report);
+  std::printf("%s\nwrote %s/{module.pt, module.h5, fit.csv, ood.csv, report.txt}\n", report.c_str(), o.out.c_str());
   return 0;
 }
 

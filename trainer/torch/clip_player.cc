@@ -25,6 +25,7 @@ PlayablePolicy LoadPlayablePolicy(const std::string& path) {
     p.config_text = lp.setup.config.Dump();
     p.group = lp.setup.train.run.actor_group;
     p.run_dir = path;
+    p.action_std = ActionStd(lp.model);
     return p;
   }
   if (!fs::exists(path)) throw Error(path + ": policy not found (a run directory or an exported policy.pt)");
@@ -33,6 +34,7 @@ PlayablePolicy LoadPlayablePolicy(const std::string& path) {
   const PolicySpec spec = ReadPolicySpec(json_path);
   p.config_text = spec.config_toml;
   p.group = spec.observation_group;
+  p.action_std = spec.action_std;
   const std::string bytes = ReadText(path);
   if (!spec.module_checksum.empty() && ChecksumHex(bytes.data(), bytes.size()) != spec.module_checksum)
     throw Error(path + ": damaged, or not the module " + json_path +

@@ -28,6 +28,7 @@ struct PlayablePolicy {
   torch::jit::Module module;
   std::string config_text, group, source;
   std::string run_dir;  // when loaded from a run directory
+  std::vector<double> action_std;  // the Gaussian's std per action; empty for an export that does not say
 };
 // From a run directory (config.toml + checkpoint.pt) or an exported policy.pt with its .json.
 PlayablePolicy LoadPlayablePolicy(const std::string& path);

@@ -329,6 +329,93 @@ int FreeLoopbackPort() {
   return ntohs(a.sin_port);
 }
 
+// The child side of a fork: rank `r` of `processes` runs this program again with `argv` and the world in its
+// environment; it never returns.
+[[noreturn]] void ExecRank(int r, int processes, int port, pid_t launcher, char* const* argv) {
+  signal(SIGINT, SIG_DFL);
+  signal(SIGTERM, SIG_DFL);
+  // A launcher killed outright (SIGKILL) forwards nothing; the kernel then sends its ranks SIGTERM, which
+  // they take as Ctrl-C (checkpoint, stop) instead of training on into the run directory unwatched.
+  prctl(PR_SET_PDEATHSIG, SIGTERM);
+  if (getppid() != launcher) _exit(1);  // it died before the line above
+  setenv("RANK", std::to_string(r).c_str(), 1);
+  setenv("LOCAL_RANK", std::to_string(r).c_str(), 1);
+  setenv("WORLD_SIZE", std::to_string(processes).c_str(), 1);
+  setenv("LOCAL_WORLD_SIZE", std::to_string(processes).c_str(), 1);
+  setenv("MASTER_ADDR", "127.0.0.1", 1);
+  setenv("MASTER_PORT", std::to_string(port).c_str(), 1);
+  execv("/proc/self/exe", argv);
+  std::fprintf(stderr, "mimicpool: rank %d: cannot start: %s\n", r, std::strerror(errno));
+  _exit(127);
+}
+
+// Forks the ranks 0 .. processes-1 and records them in g_children (index = rank).
+void ForkRanks(int processes, int port, char* const* argv) {
+  g_num_children = 0;
+  const pid_t launcher = getpid();
+  for (int r = 0; r < processes; ++r) {
+    const pid_t pid = fork();
+    if (pid < 0) throw Error(std::string("--processes: fork failed: ") + std::strerror(errno));
+    if (pid == 0) ExecRank(r, processes, port, launcher, argv);
+    g_children[g_num_children++] = pid;
+  }
+}
+
+// The rank of child `pid`, now marked as ended in g_children; -1 when it is none of them.
+int ForgetChild(pid_t pid) {
+  int rank = -1;
+  for (int i = 0; i < g_num_children; ++i)
+    if (g_children[i] == pid) {
+      rank = i;
+      g_children[i] = -1;
+    }
+  return rank;
+}
+
+// Sends SIGKILL to every rank still running.
+void KillRemainingRanks(double timeout_s) {
+  for (int i = 0; i < g_num_children; ++i)
+    if (g_children[i] > 0) kill(g_children[i], SIGKILL);
+  std::fprintf(stderr, "mimicpool: killed the ranks still running %.0f s after the first one failed\n", timeout_s + 30);
+}
+
+// Waits for the `processes` ranks to end, reporting each that fails; once one has failed, polls and kills the
+// rest timeout_s + 30 s later. Returns the worst exit status (128 + signal for a rank a signal ended).
+int WaitForRanks(int processes, double timeout_s) {
+  int worst = 0, running = processes;
+  std::chrono::steady_clock::time_point first_failure{};
+  bool failed = false, killed = false;
+  while (running > 0) {
+    int status = 0;
+    const pid_t pid = waitpid(-1, &status, failed ? WNOHANG : 0);
+    if (pid < 0) {
+      if (errno == EINTR) continue;
+      break;
+    }
+    if (pid == 0) {
+      // Survivors of a failed rank end by themselves within the collective timeout; this is the backstop.
+      if (!killed && std::chrono::steady_clock::now() - first_failure > std::chrono::duration<double>(timeout_s + 30)) {
+        KillRemainingRanks(timeout_s);
+        killed = true;
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(100));
+      continue;
+    }
+    const int rank = ForgetChild(pid);
+    if (rank < 0) continue;
+    --running;
+    const int code = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+    if (code != 0) {
+      std::fprintf(stderr, "mimicpool: rank %d exited with status %d%s\n", rank, code,
+                   WIFSIGNALED(status) ? (" (signal " + std::to_string(WTERMSIG(status)) + ")").c_str() : "");
+      if (!failed) first_failure = std::chrono::steady_clock::now();
+      failed = true;
+    }
+    worst = std::max(worst, code);
+  }
+  return worst;
+}
+
 }  // namespace
 
 int LaunchLocalRanks(int processes, int threads_per_rank, const std::vector<std::string>& args, double timeout_s) {
@@ -347,68 +434,8 @@ int LaunchLocalRanks(int processes, int threads_per_rank, const std::vector<std:
   sigemptyset(&sa.sa_mask);
   sigaction(SIGINT, &sa, &old_int);
   sigaction(SIGTERM, &sa, &old_term);
-  g_num_children = 0;
-  const pid_t launcher = getpid();
-  for (int r = 0; r < processes; ++r) {
-    const pid_t pid = fork();
-    if (pid < 0) throw Error(std::string("--processes: fork failed: ") + std::strerror(errno));
-    if (pid == 0) {
-      signal(SIGINT, SIG_DFL);
-      signal(SIGTERM, SIG_DFL);
-      // A launcher killed outright (SIGKILL) forwards nothing; the kernel then sends its ranks SIGTERM, which
-      // they take as Ctrl-C (checkpoint, stop) instead of training on into the run directory unwatched.
-      prctl(PR_SET_PDEATHSIG, SIGTERM);
-      if (getppid() != launcher) _exit(1);  // it died before the line above
-      setenv("RANK", std::to_string(r).c_str(), 1);
-      setenv("LOCAL_RANK", std::to_string(r).c_str(), 1);
-      setenv("WORLD_SIZE", std::to_string(processes).c_str(), 1);
-      setenv("LOCAL_WORLD_SIZE", std::to_string(processes).c_str(), 1);
-      setenv("MASTER_ADDR", "127.0.0.1", 1);
-      setenv("MASTER_PORT", std::to_string(port).c_str(), 1);
-      execv("/proc/self/exe", argv.data());
-      std::fprintf(stderr, "mimicpool: rank %d: cannot start: %s\n", r, std::strerror(errno));
-      _exit(127);
-    }
-    g_children[g_num_children++] = pid;
-  }
-  int worst = 0, running = processes;
-  std::chrono::steady_clock::time_point first_failure{};
-  bool failed = false, killed = false;
-  while (running > 0) {
-    int status = 0;
-    const pid_t pid = waitpid(-1, &status, failed ? WNOHANG : 0);
-    if (pid < 0) {
-      if (errno == EINTR) continue;
-      break;
-    }
-    if (pid == 0) {
-      // Survivors of a failed rank end by themselves within the collective timeout; this is the backstop.
-      if (!killed && std::chrono::steady_clock::now() - first_failure > std::chrono::duration<double>(timeout_s + 30)) {
-        for (int i = 0; i < g_num_children; ++i)
-          if (g_children[i] > 0) kill(g_children[i], SIGKILL);
-        std::fprintf(stderr, "mimicpool: killed the ranks still running %.0f s after the first one failed\n", timeout_s + 30);
-        killed = true;
-      }
-      std::this_thread::sleep_for(std::chrono::milliseconds(100));
-      continue;
-    }
-    int rank = -1;
-    for (int i = 0; i < g_num_children; ++i)
-      if (g_children[i] == pid) {
-        rank = i;
-        g_children[i] = -1;
-      }
-    if (rank < 0) continue;
-    --running;
-    const int code = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
-    if (code != 0) {
-      std::fprintf(stderr, "mimicpool: rank %d exited with status %d%s\n", rank, code,
-                   WIFSIGNALED(status) ? (" (signal " + std::to_string(WTERMSIG(status)) + ")").c_str() : "");
-      if (!failed) first_failure = std::chrono::steady_clock::now();
-      failed = true;
-    }
-    worst = std::max(worst, code);
-  }
+  ForkRanks(processes, port, argv.data());
+  const int worst = WaitForRanks(processes, timeout_s);
   sigaction(SIGINT, &old_int, nullptr);
   sigaction(SIGTERM, &old_term, nullptr);
   g_num_children = 0;

@@ -49,7 +49,13 @@ torch::jit::Module BuildPolicyModule(ActorCritic model) {
   return m;
 }
 
-std::string DeploymentJson(const Task& task, const std::string& group, int iteration, const std::string& config_toml,
+std::vector<double> ActionStd(const ActorCritic& model) {
+  const torch::Tensor s = model->Std().detach().to(torch::kFloat64).contiguous();
+  return std::vector<double>(s.data_ptr<double>(), s.data_ptr<double>() + s.numel());
+}
+
+std::string DeploymentJson(const Task& task, const std::string& group, int iteration,
+                           const std::vector<double>& action_std, const std::string& config_toml,
                            const std::string& module_checksum) {
   const RobotConfig& rc = task.robot().config();
   nlohmann::json j;
@@ -64,6 +70,7 @@ std::string DeploymentJson(const Task& task, const std::string& group, int itera
   j["kp"] = rc.kp;
   j["kd"] = rc.kd;
   j["torque_limit"] = rc.torque_limit;
+  j["action_std"] = action_std;  // the Gaussian's; a student distilled from this export reads it
   j["control_period_s"] = rc.control_dt();
   j["physics_timestep_s"] = rc.timestep;
   j["observation_group"] = group;
@@ -92,8 +99,8 @@ int Export(const ExportOptions& o) {
   const std::string bytes = module_bytes.str();
   WriteTextAtomically(out, bytes);
   const std::string json_path = fs::path(out).replace_extension(".json").string();
-  WriteTextAtomically(json_path, DeploymentJson(*p.task, group, p.iteration, p.setup.config.Dump(),
-                                                ChecksumHex(bytes.data(), bytes.size())));
+  WriteTextAtomically(json_path, DeploymentJson(*p.task, group, p.iteration, ActionStd(p.model),
+                                                p.setup.config.Dump(), ChecksumHex(bytes.data(), bytes.size())));
   std::printf("exported %s (iteration %d, group %s, %ld inputs -> %d actions) and %s\n", out.c_str(), p.iteration,
               group.c_str(), static_cast<long>(p.task->spec().obs_groups[p.task->spec().GroupIndex(group)].dim),
               p.task->spec().action_dim, json_path.c_str());

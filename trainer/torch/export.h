@@ -4,6 +4,7 @@
 #include <torch/script.h>
 
 #include <string>
+#include <vector>
 
 #include "trainer/torch/runner.h"
 
@@ -12,12 +13,15 @@ namespace mimicpool {
 // A TorchScript module: forward(obs[B, dim]) -> action[B, a], with the observation normaliser inside.
 // Built with torch::jit::Module::define from registered parameters and buffers.
 torch::jit::Module BuildPolicyModule(ActorCritic model);
+// The Gaussian's std per action (policy units).
+std::vector<double> ActionStd(const ActorCritic& model);
 
 // Everything a deployment needs beside the module: joints, default pose, action scale, gains, control
 // period, the observation layout of `group`.
 // The resolved run config is embedded so that `mimicpool eval --policy policy.pt` rebuilds the same task;
 // `module_checksum` (FNV-1a 64 of policy.pt's bytes, hex) ties the description to its module.
-std::string DeploymentJson(const Task& task, const std::string& group, int iteration, const std::string& config_toml,
+std::string DeploymentJson(const Task& task, const std::string& group, int iteration,
+                           const std::vector<double>& action_std, const std::string& config_toml,
                            const std::string& module_checksum);
 
 }  // namespace mimicpool

@@ -13,6 +13,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <functional>
 #include <memory>
 #include <vector>
 
@@ -208,15 +209,170 @@ std::string TraceCsv(const Rollout& r, const Robot& robot, double dt) {
   return csv;
 }
 
-}  // namespace
-
-int Play(const PlayOptions& o) {
+// Options that cannot work together, found before the policy is loaded.
+void CheckPlayOptions(const PlayOptions& o) {
   if (o.video.empty() && o.sheet.empty() && o.trace.empty())
     throw Error("play: nothing to write; give --video OUT.mp4, --sheet OUT.png and/or --trace OUT.csv");
   if (o.frames < 0 || (o.frames > 0 && o.sheet.empty()))
     throw Error("play: --frames N needs --sheet OUT.png (N > 0 frames of the clip tiled into one image)");
   if (!(o.fps > 0)) throw Error("play --fps: must be positive, got " + std::to_string(o.fps));
   if (!(o.seconds > 0)) throw Error("play --seconds: must be positive, got " + std::to_string(o.seconds));
+}
+
+// Clip tasks: --clip (its index in *clip). Command tasks: a stand-in that names the rollout in the overlay.
+ClipInfo PlayedClip(const PlayOptions& o, const Task& task, bool clips, int* clip) {
+  ClipInfo info;
+  if (clips) {
+    std::string files;
+    for (const std::string& f : o.motions) files += (files.empty() ? "" : ", ") + f;
+    *clip = FindClipByName(*task.motions(), o.clip, "play --clip '" + o.clip + "'", files);
+    info = task.motions()->info(*clip);
+  } else {
+    info.name = task.name() + " commands";
+    info.split = "evaluation ranges";
+    info.duration = o.seconds;
+  }
+  return info;
+}
+
+// Null when nothing is drawn (a trace alone).
+std::unique_ptr<OffscreenRenderer> MakeRenderer(const PlayOptions& o, const Robot& robot) {
+  if (o.video.empty() && o.sheet.empty()) return nullptr;
+  RenderOptions ro;
+  ro.width = o.width;
+  ro.height = o.height;
+  ro.camera.distance = o.distance;
+  ro.camera.azimuth = o.azimuth;
+  ro.camera.elevation = o.elevation;
+  ro.camera.body = robot.root_body();
+  return std::make_unique<OffscreenRenderer>(robot.model(), ro);
+}
+
+// The rollout; its errors name the policy.
+Rollout Record(const PlayOptions& o, PlayablePolicy& policy, const std::shared_ptr<Task>& task, bool clips,
+               int clip) {
+  Rollout r;
+  try {
+    r = clips ? PlayAndRecord(policy.module, policy.group, task, clip)
+              : PlayCommands(policy.module, policy.group, task, o.seconds);
+  } catch (const Error& e) {
+    throw Error(o.policy + ": " + e.what());
+  }
+  return r;
+}
+
+// The video draws every stride-th control step: the frame rate the control rate allows nearest to --fps.
+struct VideoRate {
+  int stride = 1;
+  double fps = 0;
+};
+
+VideoRate ChooseVideoRate(double wanted_fps, double dt) {
+  const int rate = static_cast<int>(std::lround(1.0 / dt));
+  const int stride = std::max(1, static_cast<int>(std::lround(rate / wanted_fps)));
+  const double fps = static_cast<double>(rate) / stride;
+  if (std::abs(fps - wanted_fps) > 1e-6)
+    std::fprintf(stderr, "play: --fps %g is not the control rate (%d Hz) over a whole number; using %g\n", wanted_fps,
+                 rate, fps);
+  return VideoRate{stride, fps};
+}
+
+struct Shot {
+  int frame;   // index into the rollout
+  bool alert;  // show the failure
+};
+
+// Draws one shot into an image.
+using DrawShot = std::function<void(const Shot&, Image*)>;
+
+// After a failure, the last state is held for a second under the alert.
+std::vector<Shot> VideoShots(const Rollout& r, int stride, double fps, bool failed) {
+  std::vector<Shot> shots;
+  for (int f = 0; f < r.frames(); f += stride) shots.push_back({f, false});
+  if (failed)
+    for (int k = 0; k < static_cast<int>(std::ceil(fps)); ++k) shots.push_back({r.frames() - 1, true});
+  return shots;
+}
+
+// `count` frames spread evenly from the first recorded to the last; the last shows a failure.
+std::vector<Shot> SheetShots(const Rollout& r, int count, bool failed) {
+  std::vector<Shot> shots;
+  for (int i = 0; i < count; ++i) {
+    const int f = count == 1 ? 0 : static_cast<int>(std::lround(i * (r.frames() - 1.0) / (count - 1)));
+    shots.push_back({f, failed && i == count - 1});
+  }
+  return shots;
+}
+
+// Time spent drawing and encoding, for the closing lines.
+struct DrawStats {
+  double render_s = 0;  // in the renderer
+  long video_frames = 0;
+  double encoder_wait_s = 0, encoder_cpu_s = 0;
+};
+
+void WriteVideo(const PlayOptions& o, double fps, const std::vector<Shot>& shots, const DrawShot& draw,
+                DrawStats* stats) {
+  Image frame;
+  VideoOptions vo;
+  vo.width = o.width;
+  vo.height = o.height;
+  vo.fps = fps;
+  VideoWriter video(o.video, vo);
+  Progress progress("play: render + encode", static_cast<int64_t>(shots.size()), "frames");
+  for (size_t i = 0; i < shots.size(); ++i) {
+    const double t0 = Seconds();
+    draw(shots[i], &frame);
+    stats->render_s += Seconds() - t0;
+    video.Write(frame);
+    progress.Update(static_cast<int64_t>(i + 1));
+  }
+  video.Close();
+  progress.Finish();
+  stats->video_frames = video.frames();
+  stats->encoder_wait_s = video.wait_seconds();
+  stats->encoder_cpu_s = video.encoder_cpu_seconds();
+}
+
+void WriteSheet(const std::string& path, const std::vector<Shot>& shots, const DrawShot& draw, DrawStats* stats) {
+  std::vector<Image> cells(shots.size());
+  const double t0 = Seconds();
+  for (size_t i = 0; i < shots.size(); ++i) draw(shots[i], &cells[i]);
+  stats->render_s += Seconds() - t0;
+  WritePng(path, ContactSheet(cells));
+}
+
+// What was played and how it went, what drawing and encoding cost, and where the outputs are.
+void PrintSummary(const PlayOptions& o, const ClipInfo& info, const Rollout& r, double dt, bool clips, bool failed,
+                  double rollout_s, long rendered, double draw_s, const DrawStats& stats, double fps,
+                  int sheet_frames) {
+  const ClipMetrics& cm = r.metrics;
+  std::printf("play %s: %d steps (%.2f s of %.2f s) in %.1f s; ", info.name.c_str(), r.frames(), r.frames() * dt,
+              clips ? info.duration : o.seconds, rollout_s);
+  if (!clips)
+    std::printf(failed ? "fell at t=%.2f s\n" : "no fall\n", r.fell_s);
+  else if (failed)
+    std::printf("FAILED at t=%.2f s (mean body error %.0f mm), ", cm.fail_time_s, 1000 * cm.fail_error_m);
+  else
+    std::printf("success, ");
+  if (clips) std::printf("E_mpjpe %.1f mm, E_g-mpjpe %.1f mm\n", cm.e_mpjpe_mm, cm.e_g_mpjpe_mm);
+  if (rendered > 0)
+    std::printf("rendered %ld frames at %dx%d in %.1f s (%.1f frames/s)", rendered, o.width, o.height, draw_s,
+                stats.render_s > 0 ? rendered / stats.render_s : 0.0);
+  if (stats.video_frames > 0)
+    std::printf("; encoded %ld frames at %g fps: ffmpeg %.1f CPU s (%.1f frames/s per CPU s), %.1f s waited on",
+                stats.video_frames, fps, stats.encoder_cpu_s,
+                stats.encoder_cpu_s > 0 ? stats.video_frames / stats.encoder_cpu_s : 0.0, stats.encoder_wait_s);
+  if (rendered > 0) std::printf("\n");
+  if (!o.video.empty()) std::printf("video: %s\n", o.video.c_str());
+  if (!o.sheet.empty()) std::printf("contact sheet: %s (%d frames)\n", o.sheet.c_str(), sheet_frames);
+  if (!o.trace.empty()) std::printf("trace: %s (%d steps)\n", o.trace.c_str(), r.frames());
+}
+
+}  // namespace
+
+int Play(const PlayOptions& o) {
+  CheckPlayOptions(o);
   torch::set_num_threads(1);  // one env, batch 1: more threads only add synchronisation
   PlayablePolicy policy = LoadPlayablePolicy(o.policy);
   const bool clips = TaskPlaysClips(Config::FromString(policy.config_text, policy.source));
@@ -226,40 +382,14 @@ int Play(const PlayOptions& o) {
                                                       std::vector<std::string>{}, o.dr, {}, o.robot_config)
                                            : CommandEvalTask(policy, o.motions, o.dr, o.robot_config);
   int clip = -1;
-  ClipInfo info;
-  if (clips) {
-    std::string files;
-    for (const std::string& f : o.motions) files += (files.empty() ? "" : ", ") + f;
-    clip = FindClipByName(*task->motions(), o.clip, "play --clip '" + o.clip + "'", files);
-    info = task->motions()->info(clip);
-  } else {
-    info.name = task->name() + " commands";
-    info.split = "evaluation ranges";
-    info.duration = o.seconds;
-  }
+  const ClipInfo info = PlayedClip(o, *task, clips, &clip);
   const double dt = task->robot().config().control_dt();
 
   // The renderer first: a missing OSMesa or a bad size fails before the rollout. A trace alone draws nothing.
-  std::unique_ptr<OffscreenRenderer> renderer;
-  if (!o.video.empty() || !o.sheet.empty()) {
-    RenderOptions ro;
-    ro.width = o.width;
-    ro.height = o.height;
-    ro.camera.distance = o.distance;
-    ro.camera.azimuth = o.azimuth;
-    ro.camera.elevation = o.elevation;
-    ro.camera.body = task->robot().root_body();
-    renderer = std::make_unique<OffscreenRenderer>(task->robot().model(), ro);
-  }
+  const std::unique_ptr<OffscreenRenderer> renderer = MakeRenderer(o, task->robot());
 
   const double t_rollout = Seconds();
-  Rollout r;
-  try {
-    r = clips ? PlayAndRecord(policy.module, policy.group, task, clip)
-              : PlayCommands(policy.module, policy.group, task, o.seconds);
-  } catch (const Error& e) {
-    throw Error(o.policy + ": " + e.what());
-  }
+  const Rollout r = Record(o, policy, task, clips, clip);
   const double rollout_s = Seconds() - t_rollout;
   if (!o.trace.empty()) WriteTextAtomically(o.trace, TraceCsv(r, task->robot(), dt));
   const ClipMetrics& cm = r.metrics;
@@ -267,34 +397,16 @@ int Play(const PlayOptions& o) {
   const std::string failed_text =
       failed ? (clips ? Format("FAILED at t=%.2f s", cm.fail_time_s) : Format("FELL at t=%.2f s", r.fell_s)) : "";
 
-  // Video: every stride-th control step (the frame rate the control rate allows nearest to --fps), then, after
-  // a failure, the last state held for a second under the alert.
-  const int rate = static_cast<int>(std::lround(1.0 / dt));
-  const int stride = std::max(1, static_cast<int>(std::lround(rate / o.fps)));
-  const double fps = static_cast<double>(rate) / stride;
-  if (std::abs(fps - o.fps) > 1e-6)
-    std::fprintf(stderr, "play: --fps %g is not the control rate (%d Hz) over a whole number; using %g\n", o.fps, rate,
-                 fps);
-  struct Shot {
-    int frame;   // index into the rollout
-    bool alert;  // show the failure
-  };
-  std::vector<Shot> video_shots, sheet_shots;
-  if (!o.video.empty()) {
-    for (int f = 0; f < r.frames(); f += stride) video_shots.push_back({f, false});
-    if (failed)
-      for (int k = 0; k < static_cast<int>(std::ceil(fps)); ++k) video_shots.push_back({r.frames() - 1, true});
-  }
+  const VideoRate video = ChooseVideoRate(o.fps, dt);
+  const std::vector<Shot> video_shots =
+      o.video.empty() ? std::vector<Shot>{} : VideoShots(r, video.stride, video.fps, failed);
   const int sheet_frames = o.sheet.empty() ? 0 : (o.frames > 0 ? o.frames : 6);
-  for (int i = 0; i < sheet_frames; ++i) {
-    const int f = sheet_frames == 1 ? 0 : static_cast<int>(std::lround(i * (r.frames() - 1.0) / (sheet_frames - 1)));
-    sheet_shots.push_back({f, failed && i == sheet_frames - 1});
-  }
+  const std::vector<Shot> sheet_shots = SheetShots(r, sheet_frames, failed);
 
   DataPtr state = MakeData(task->robot().model());
   const mjModel* m = task->robot().model();
   const std::string dr_text = o.dr ? "on" : "off";
-  auto draw = [&](const Shot& s, Image* out) {
+  const DrawShot draw = [&](const Shot& s, Image* out) {
     std::copy_n(r.robot_qpos.begin() + static_cast<size_t>(s.frame) * r.nq, r.nq, state->qpos);
     mj_forward(m, state.get());
     RenderFrame f(state.get(), clips ? r.ref_qpos.data() + static_cast<size_t>(s.frame) * r.nq : nullptr, s.frame * dt);
@@ -312,61 +424,14 @@ int Play(const PlayOptions& o) {
     renderer->Render(f, out);
   };
 
-  double render_s = 0;
-  Image frame;
-  long video_frames = 0;
-  double encoder_wait_s = 0, encoder_cpu_s = 0;
+  DrawStats stats;
   const double t_draw = Seconds();
-  if (!video_shots.empty()) {
-    VideoOptions vo;
-    vo.width = o.width;
-    vo.height = o.height;
-    vo.fps = fps;
-    VideoWriter video(o.video, vo);
-    Progress progress("play: render + encode", static_cast<int64_t>(video_shots.size()), "frames");
-    for (size_t i = 0; i < video_shots.size(); ++i) {
-      const double t0 = Seconds();
-      draw(video_shots[i], &frame);
-      render_s += Seconds() - t0;
-      video.Write(frame);
-      progress.Update(static_cast<int64_t>(i + 1));
-    }
-    video.Close();
-    progress.Finish();
-    video_frames = video.frames();
-    encoder_wait_s = video.wait_seconds();
-    encoder_cpu_s = video.encoder_cpu_seconds();
-  }
-  if (!sheet_shots.empty()) {
-    std::vector<Image> cells(sheet_shots.size());
-    const double t0 = Seconds();
-    for (size_t i = 0; i < sheet_shots.size(); ++i) draw(sheet_shots[i], &cells[i]);
-    render_s += Seconds() - t0;
-    WritePng(o.sheet, ContactSheet(cells));
-  }
+  if (!video_shots.empty()) WriteVideo(o, video.fps, video_shots, draw, &stats);
+  if (!sheet_shots.empty()) WriteSheet(o.sheet, sheet_shots, draw, &stats);
   const double draw_s = Seconds() - t_draw;
 
-  const long rendered = video_frames + static_cast<long>(sheet_shots.size());
-  std::printf("play %s: %d steps (%.2f s of %.2f s) in %.1f s; ", info.name.c_str(), r.frames(), r.frames() * dt,
-              clips ? info.duration : o.seconds, rollout_s);
-  if (!clips)
-    std::printf(failed ? "fell at t=%.2f s\n" : "no fall\n", r.fell_s);
-  else if (failed)
-    std::printf("FAILED at t=%.2f s (mean body error %.0f mm), ", cm.fail_time_s, 1000 * cm.fail_error_m);
-  else
-    std::printf("success, ");
-  if (clips) std::printf("E_mpjpe %.1f mm, E_g-mpjpe %.1f mm\n", cm.e_mpjpe_mm, cm.e_g_mpjpe_mm);
-  if (rendered > 0)
-    std::printf("rendered %ld frames at %dx%d in %.1f s (%.1f frames/s)", rendered, o.width, o.height, draw_s,
-                render_s > 0 ? rendered / render_s : 0.0);
-  if (video_frames > 0)
-    std::printf("; encoded %ld frames at %g fps: ffmpeg %.1f CPU s (%.1f frames/s per CPU s), %.1f s waited on",
-                video_frames, fps, encoder_cpu_s, encoder_cpu_s > 0 ? video_frames / encoder_cpu_s : 0.0,
-                encoder_wait_s);
-  if (rendered > 0) std::printf("\n");
-  if (!o.video.empty()) std::printf("video: %s\n", o.video.c_str());
-  if (!o.sheet.empty()) std::printf("contact sheet: %s (%d frames)\n", o.sheet.c_str(), sheet_frames);
-  if (!o.trace.empty()) std::printf("trace: %s (%d steps)\n", o.trace.c_str(), r.frames());
+  const long rendered = stats.video_frames + static_cast<long>(sheet_shots.size());
+  PrintSummary(o, info, r, dt, clips, failed, rollout_s, rendered, draw_s, stats, video.fps, sheet_frames);
   return 0;
 }
 

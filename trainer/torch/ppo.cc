@@ -1,6 +1,8 @@
 #include "trainer/torch/ppo.h"
 
+#include <algorithm>
 #include <cmath>
+#include <string>
 
 #include "envs/common/error.h"
 #include "trainer/torch/distributed.h"
@@ -49,126 +51,70 @@ void Ppo::SetMirror(const SignedPermutation& actor, const SignedPermutation& cri
   action_mirror_ = TensorMirror(action);
 }
 
-UpdateStats Ppo::Update(RolloutStorage& s, const ExtraLoss& extra, double rl_scale) {
-  UpdateStats stats;
-  const int64_t total = static_cast<int64_t>(s.steps) * s.envs;
-  const int64_t mb_size = total / config_.minibatches;
-  auto flat = [&](const torch::Tensor& x) { return x.reshape({total, -1}); };
-  // Observations are stored normalised (by the statistics in force when they were collected).
-  const torch::Tensor actor_obs = flat(s.actor_obs);
-  const torch::Tensor critic_obs = s.shared_obs ? actor_obs : flat(s.critic_obs);
-  const torch::Tensor actions = flat(s.actions);
-  const torch::Tensor old_log_probs = s.log_probs.reshape({total});
-  const torch::Tensor old_values = s.values.reshape({total});
-  const torch::Tensor returns = s.returns.reshape({total});
-  torch::Tensor advantages = s.advantages.reshape({total});
-  advantages = dist_ ? NormalizeAdvantagesGlobally(advantages) : (advantages - advantages.mean()) / (advantages.std() + 1e-8);
-  const torch::Tensor old_mu = flat(s.mu), old_sigma = flat(s.sigma);
+torch::Tensor SurrogateLoss(const torch::Tensor& log_prob, const torch::Tensor& old_log_prob,
+                            const torch::Tensor& advantages, double clip) {
+  const torch::Tensor ratio = torch::exp(log_prob - old_log_prob);
+  return -torch::min(advantages * ratio, advantages * torch::clamp(ratio, 1.0 - clip, 1.0 + clip)).mean();
+}
 
+torch::Tensor ValueLoss(const torch::Tensor& value, const torch::Tensor& returns) {
+  return (value - returns).pow(2).mean();
+}
+
+torch::Tensor ClippedValueLoss(const torch::Tensor& value, const torch::Tensor& old_value, const torch::Tensor& returns,
+                               double clip) {
+  const torch::Tensor clipped = old_value + (value - old_value).clamp(-clip, clip);
+  return torch::max((value - returns).pow(2), (clipped - returns).pow(2)).mean();
+}
+
+torch::Tensor MirrorLoss(const torch::Tensor& mirrored_mean, const torch::Tensor& mean,
+                         const TensorMirror& action_mirror) {
+  return (mirrored_mean - action_mirror(mean).detach()).pow(2).mean();
+}
+
+torch::Tensor PpoLoss(const torch::Tensor& surrogate, const torch::Tensor& value_loss, const torch::Tensor& entropy,
+                      const PpoConfig& config, double rl_scale) {
+  return rl_scale * (surrogate + config.value_coef * value_loss - config.entropy_coef * entropy);
+}
+
+struct Ppo::Samples {
+  int64_t total = 0, mb_size = 0;
+  bool shared_obs = false;
+  // Observations are stored normalised (by the statistics in force when they were collected).
+  torch::Tensor actor_obs, critic_obs, actions, old_log_probs, old_values, returns, advantages, old_mu, old_sigma;
+};
+
+struct Ppo::Minibatch {
+  torch::Tensor obs, critic, actions, advantages, returns, old_log_probs, old_values;
+};
+
+struct Ppo::Losses {
+  torch::Tensor loss, surrogate, value, entropy;
+  torch::Tensor symmetry;  // undefined without a symmetry setting
+  ExtraTerms extra;
+  double kl = 0;  // rollout policy against the current one, for the adaptive learning rate
+};
+
+UpdateStats Ppo::Update(RolloutStorage& s, const ExtraLoss& extra, double rl_scale) {
+  const Samples all = Flatten(s);
   // The KL-adaptive rate is PPO's trust region; a pure regression (DAgger, rl_scale 0) keeps its rate.
   const bool adapt = config_.adaptive_lr && config_.desired_kl > 0 && rl_scale > 0;
-  const bool augment = config_.symmetry_augment();
   if (config_.symmetry != "none" && (actor_mirror_.empty() || critic_mirror_.empty() || action_mirror_.empty()))
     throw Error("ppo.symmetry = \"" + config_.symmetry + "\" but no mirror was given (Ppo::SetMirror)");
+  UpdateStats stats;
   for (int epoch = 0; epoch < config_.epochs; ++epoch) {
-    const torch::Tensor perm = torch::randperm(total, torch::kLong);
+    const torch::Tensor perm = torch::randperm(all.total, torch::kLong);
     for (int b = 0; b < config_.minibatches; ++b) {
-      const torch::Tensor idx = perm.slice(0, b * mb_size, (b + 1) * mb_size);
-      torch::Tensor obs_b = actor_obs.index_select(0, idx), act_b = actions.index_select(0, idx);
-      torch::Tensor critic_b = s.shared_obs ? obs_b : critic_obs.index_select(0, idx);
-      torch::Tensor adv = advantages.index_select(0, idx), ret = returns.index_select(0, idx);
-      torch::Tensor old_lp = old_log_probs.index_select(0, idx), ov = old_values.index_select(0, idx);
-      if (augment) {
-        // The mirrored half reuses the advantages, returns and old log-probabilities of its originals (a
-        // mirror-symmetric task has the same ones).
-        obs_b = torch::cat({obs_b, actor_mirror_(obs_b)});
-        critic_b = s.shared_obs ? obs_b : torch::cat({critic_b, critic_mirror_(critic_b)});
-        act_b = torch::cat({act_b, action_mirror_(act_b)});
-        adv = adv.repeat({2});
-        ret = ret.repeat({2});
-        old_lp = old_lp.repeat({2});
-        ov = ov.repeat({2});
-      }
-      // The mirror loss's pass over the mirrored rows rides in the same actor pass as the samples (one pass
-      // over twice the rows: every layer works row by row, so the numbers are those of two passes).
-      const bool mirror_rows = config_.symmetry_loss() && !augment;
-      const torch::Tensor mean_all =
-          model_->ActionMean(mirror_rows ? torch::cat({obs_b, actor_mirror_(obs_b)}) : obs_b);
-      // The samples themselves (the mirrored half, if any, follows them).
-      const torch::Tensor mean = augment || mirror_rows ? mean_all.narrow(0, 0, mb_size) : mean_all;
-      const torch::Tensor std = model_->Std().expand_as(mean);
-      const torch::Tensor log_prob = model_->LogProb(augment ? mean_all : mean, act_b);
-      const torch::Tensor value = model_->Value(critic_b);
-
-      // KL between the rollout policy and the current one, for the adaptive learning rate.
-      double kl = 0;
-      {
-        torch::NoGradGuard ng;
-        kl = GaussianKl(old_mu.index_select(0, idx), old_sigma.index_select(0, idx), mean, std).mean().item<double>();
-      }
-
-      const torch::Tensor ratio = torch::exp(log_prob - old_lp);
-      const torch::Tensor surrogate =
-          -torch::min(adv * ratio, adv * torch::clamp(ratio, 1.0 - config_.clip, 1.0 + config_.clip)).mean();
-      torch::Tensor value_loss;
-      if (config_.clip_value) {
-        const torch::Tensor clipped = ov + (value - ov).clamp(-config_.clip, config_.clip);
-        value_loss = torch::max((value - ret).pow(2), (clipped - ret).pow(2)).mean();
-      } else {
-        value_loss = (value - ret).pow(2).mean();
-      }
-      const torch::Tensor entropy = model_->Entropy();
-      torch::Tensor loss = rl_scale * (surrogate + config_.value_coef * value_loss - config_.entropy_coef * entropy);
-      torch::Tensor symmetry_loss;
-      if (config_.symmetry_loss()) {
-        // rsl_rl's mirror loss: the action for the mirrored observation should be the mirrored action (the
-        // target is detached, so the loss pulls the mirrored half towards the original's mirror).
-        const torch::Tensor mirrored_mean = mean_all.narrow(0, mb_size, mb_size);
-        symmetry_loss = (mirrored_mean - action_mirror_(mean).detach()).pow(2).mean();
-        loss = loss + config_.symmetry_coef * symmetry_loss;
-      } else if (augment) {
-        // Logged only: how far the policy is from mirror-symmetric.
-        torch::NoGradGuard ng;
-        symmetry_loss = (mean_all.narrow(0, mb_size, mb_size) - action_mirror_(mean)).pow(2).mean();
-      }
-      ExtraTerms terms;
-      if (extra) {
-        terms = extra(idx, mean, std);
-        loss = loss + terms.loss;
-      }
+      const torch::Tensor idx = perm.slice(0, b * all.mb_size, (b + 1) * all.mb_size);
+      const Losses l = MinibatchLosses(all, idx, extra, rl_scale);
       ++stats.minibatches;
-      optimizer_.ZeroGrad();
-      bool bad = !std::isfinite(loss.item<double>());
-      if (!bad) loss.backward();
-      bool kl_ok = std::isfinite(kl);
-      // Across processes: average the gradients and agree on the KL and on skipping (one all-reduce).
-      if (dist_) SyncGradients(&kl, &kl_ok, &bad);
-      if (kl_ok) {
-        stats.kl += kl;
-        if (adapt && config_.lr_rule == "minibatch") AdaptRate(kl);
-      }
-      if (!bad) {
-        const double norm = optimizer_.ClipGradNorm(config_.max_grad_norm);
-        bad = !std::isfinite(norm);
-      }
-      if (bad) {
-        // A NaN/inf never reaches the weights (or a checkpoint): skip this minibatch.
-        optimizer_.ZeroGrad();
-        ++stats.bad_updates;
-        if (++consecutive_bad_ > config_.max_bad_updates)
-          throw Error("training stopped: " + std::to_string(consecutive_bad_) +
-                      " consecutive updates had a NaN or infinite loss or gradient (learning rate " +
-                      std::to_string(learning_rate()) + "); the last checkpoint is intact");
-        continue;
-      }
-      consecutive_bad_ = 0;
-      optimizer_.Step();
-      stats.surrogate_loss += surrogate.item<double>();
-      stats.value_loss += value_loss.item<double>();
-      stats.entropy += entropy.item<double>();
-      stats.teacher_kl += terms.teacher_kl;
-      stats.imitation_mse += terms.imitation_mse;
-      if (symmetry_loss.defined()) stats.symmetry_loss += symmetry_loss.item<double>();
+      if (!Step(l.loss, l.kl, adapt, &stats)) continue;
+      stats.surrogate_loss += l.surrogate.item<double>();
+      stats.value_loss += l.value.item<double>();
+      stats.entropy += l.entropy.item<double>();
+      stats.teacher_kl += l.extra.teacher_kl;
+      stats.imitation_mse += l.extra.imitation_mse;
+      if (l.symmetry.defined()) stats.symmetry_loss += l.symmetry.item<double>();
     }
   }
   const int good = std::max(1, stats.minibatches - stats.bad_updates);
@@ -182,42 +128,162 @@ UpdateStats Ppo::Update(RolloutStorage& s, const ExtraLoss& extra, double rl_sca
   stats.learning_rate = learning_rate();  // the rate this update used (the minibatch rule: the last minibatch's)
   if (adapt && config_.lr_rule == "iteration") {
     // The KL of the whole update (rollout policy against the final one, over all samples) sets the next rate.
-    torch::NoGradGuard ng;
-    double sum = 0;
-    for (int b = 0; b < config_.minibatches; ++b) {
-      // Contiguous row blocks (views, no gather) bound the forward pass's memory as the minibatches do.
-      const int64_t from = static_cast<int64_t>(b) * mb_size;
-      const torch::Tensor mean = model_->ActionMean(actor_obs.narrow(0, from, mb_size));
-      sum += GaussianKl(old_mu.narrow(0, from, mb_size), old_sigma.narrow(0, from, mb_size), mean,
-                        model_->Std().expand_as(mean))
-                 .sum()
-                 .item<double>();
-    }
-    double n = static_cast<double>(config_.minibatches * mb_size);
-    if (dist_) {
-      torch::Tensor v = torch::tensor({sum, n}, torch::kFloat64);
-      dist_->AllReduceSum(v);
-      sum = v[0].item<double>();
-      n = v[1].item<double>();
-    }
-    stats.kl = sum / n;
+    stats.kl = UpdateKl(all);
     if (std::isfinite(stats.kl)) AdaptRate(stats.kl);
   }
-  if (dist_) {
-    // The logged losses are the means over ranks (KL, rate and skips are already global).
-    torch::Tensor v = torch::tensor({stats.surrogate_loss, stats.value_loss, stats.entropy, stats.teacher_kl,
-                                     stats.imitation_mse, stats.symmetry_loss},
-                                    torch::kFloat64);
-    dist_->AllReduceSum(v);
-    v /= dist_->world();
-    stats.surrogate_loss = v[0].item<double>();
-    stats.value_loss = v[1].item<double>();
-    stats.entropy = v[2].item<double>();
-    stats.teacher_kl = v[3].item<double>();
-    stats.imitation_mse = v[4].item<double>();
-    stats.symmetry_loss = v[5].item<double>();
-  }
+  if (dist_) AverageOverRanks(&stats);
   return stats;
+}
+
+Ppo::Samples Ppo::Flatten(const RolloutStorage& s) {
+  Samples a;
+  a.total = static_cast<int64_t>(s.steps) * s.envs;
+  a.mb_size = a.total / config_.minibatches;
+  a.shared_obs = s.shared_obs;
+  auto flat = [&](const torch::Tensor& x) { return x.reshape({a.total, -1}); };
+  a.actor_obs = flat(s.actor_obs);
+  a.critic_obs = s.shared_obs ? a.actor_obs : flat(s.critic_obs);
+  a.actions = flat(s.actions);
+  a.old_log_probs = s.log_probs.reshape({a.total});
+  a.old_values = s.values.reshape({a.total});
+  a.returns = s.returns.reshape({a.total});
+  const torch::Tensor adv = s.advantages.reshape({a.total});
+  a.advantages = dist_ ? NormalizeAdvantagesGlobally(adv) : (adv - adv.mean()) / (adv.std() + 1e-8);
+  a.old_mu = flat(s.mu);
+  a.old_sigma = flat(s.sigma);
+  return a;
+}
+
+Ppo::Minibatch Ppo::Gather(const Samples& all, const torch::Tensor& idx) const {
+  Minibatch m;
+  m.obs = all.actor_obs.index_select(0, idx);
+  m.actions = all.actions.index_select(0, idx);
+  m.critic = all.shared_obs ? m.obs : all.critic_obs.index_select(0, idx);
+  m.advantages = all.advantages.index_select(0, idx);
+  m.returns = all.returns.index_select(0, idx);
+  m.old_log_probs = all.old_log_probs.index_select(0, idx);
+  m.old_values = all.old_values.index_select(0, idx);
+  if (config_.symmetry_augment()) {
+    // The mirrored half reuses the advantages, returns and old log-probabilities of its originals (a
+    // mirror-symmetric task has the same ones).
+    m.obs = torch::cat({m.obs, actor_mirror_(m.obs)});
+    m.critic = all.shared_obs ? m.obs : torch::cat({m.critic, critic_mirror_(m.critic)});
+    m.actions = torch::cat({m.actions, action_mirror_(m.actions)});
+    m.advantages = m.advantages.repeat({2});
+    m.returns = m.returns.repeat({2});
+    m.old_log_probs = m.old_log_probs.repeat({2});
+    m.old_values = m.old_values.repeat({2});
+  }
+  return m;
+}
+
+Ppo::Losses Ppo::MinibatchLosses(const Samples& all, const torch::Tensor& idx, const ExtraLoss& extra,
+                                 double rl_scale) {
+  const Minibatch m = Gather(all, idx);
+  const bool augment = config_.symmetry_augment();
+  // The mirror loss's pass over the mirrored rows rides in the same actor pass as the samples (one pass over
+  // twice the rows: every layer works row by row, so the numbers are those of two passes).
+  const bool mirror_rows = config_.symmetry_loss() && !augment;
+  const torch::Tensor mean_all = model_->ActionMean(mirror_rows ? torch::cat({m.obs, actor_mirror_(m.obs)}) : m.obs);
+  // The samples themselves (the mirrored half, if any, follows them).
+  const torch::Tensor mean = augment || mirror_rows ? mean_all.narrow(0, 0, all.mb_size) : mean_all;
+  const torch::Tensor std = model_->Std().expand_as(mean);
+  const torch::Tensor log_prob = model_->LogProb(augment ? mean_all : mean, m.actions);
+  const torch::Tensor value = model_->Value(m.critic);
+
+  Losses l;
+  {
+    torch::NoGradGuard ng;
+    l.kl = GaussianKl(all.old_mu.index_select(0, idx), all.old_sigma.index_select(0, idx), mean, std)
+               .mean()
+               .item<double>();
+  }
+  l.surrogate = SurrogateLoss(log_prob, m.old_log_probs, m.advantages, config_.clip);
+  l.value = config_.clip_value ? ClippedValueLoss(value, m.old_values, m.returns, config_.clip)
+                               : ValueLoss(value, m.returns);
+  l.entropy = model_->Entropy();
+  l.loss = PpoLoss(l.surrogate, l.value, l.entropy, config_, rl_scale);
+  if (config_.symmetry_loss()) {
+    l.symmetry = MirrorLoss(mean_all.narrow(0, all.mb_size, all.mb_size), mean, action_mirror_);
+    l.loss = l.loss + config_.symmetry_coef * l.symmetry;
+  } else if (augment) {
+    // Logged only: how far the policy is from mirror-symmetric.
+    torch::NoGradGuard ng;
+    l.symmetry = MirrorLoss(mean_all.narrow(0, all.mb_size, all.mb_size), mean, action_mirror_);
+  }
+  if (extra) {
+    l.extra = extra(idx, mean, std);
+    l.loss = l.loss + l.extra.loss;
+  }
+  return l;
+}
+
+bool Ppo::Step(const torch::Tensor& loss, double kl, bool adapt, UpdateStats* stats) {
+  optimizer_.ZeroGrad();
+  bool bad = !std::isfinite(loss.item<double>());
+  if (!bad) loss.backward();
+  bool kl_ok = std::isfinite(kl);
+  // Across processes: average the gradients and agree on the KL and on skipping (one all-reduce).
+  if (dist_) SyncGradients(&kl, &kl_ok, &bad);
+  if (kl_ok) {
+    stats->kl += kl;
+    if (adapt && config_.lr_rule == "minibatch") AdaptRate(kl);
+  }
+  if (!bad) {
+    const double norm = optimizer_.ClipGradNorm(config_.max_grad_norm);
+    bad = !std::isfinite(norm);
+  }
+  if (bad) {
+    // A NaN/inf never reaches the weights (or a checkpoint): skip this minibatch.
+    optimizer_.ZeroGrad();
+    ++stats->bad_updates;
+    if (++consecutive_bad_ > config_.max_bad_updates)
+      throw Error("training stopped: " + std::to_string(consecutive_bad_) +
+                  " consecutive updates had a NaN or infinite loss or gradient (learning rate " +
+                  std::to_string(learning_rate()) + "); the last checkpoint is intact");
+    return false;
+  }
+  consecutive_bad_ = 0;
+  optimizer_.Step();
+  return true;
+}
+
+double Ppo::UpdateKl(const Samples& all) {
+  torch::NoGradGuard ng;
+  const int64_t mb_size = all.mb_size;
+  double sum = 0;
+  for (int b = 0; b < config_.minibatches; ++b) {
+    // Contiguous row blocks (views, no gather) bound the forward pass's memory as the minibatches do.
+    const int64_t from = static_cast<int64_t>(b) * mb_size;
+    const torch::Tensor mean = model_->ActionMean(all.actor_obs.narrow(0, from, mb_size));
+    sum += GaussianKl(all.old_mu.narrow(0, from, mb_size), all.old_sigma.narrow(0, from, mb_size), mean,
+                      model_->Std().expand_as(mean))
+               .sum()
+               .item<double>();
+  }
+  double n = static_cast<double>(config_.minibatches * mb_size);
+  if (dist_) {
+    torch::Tensor v = torch::tensor({sum, n}, torch::kFloat64);
+    dist_->AllReduceSum(v);
+    sum = v[0].item<double>();
+    n = v[1].item<double>();
+  }
+  return sum / n;
+}
+
+void Ppo::AverageOverRanks(UpdateStats* stats) {
+  // The KL, the rate and the skips are already global.
+  torch::Tensor v = torch::tensor({stats->surrogate_loss, stats->value_loss, stats->entropy, stats->teacher_kl,
+                                   stats->imitation_mse, stats->symmetry_loss},
+                                  torch::kFloat64);
+  dist_->AllReduceSum(v);
+  v /= dist_->world();
+  stats->surrogate_loss = v[0].item<double>();
+  stats->value_loss = v[1].item<double>();
+  stats->entropy = v[2].item<double>();
+  stats->teacher_kl = v[3].item<double>();
+  stats->imitation_mse = v[4].item<double>();
+  stats->symmetry_loss = v[5].item<double>();
 }
 
 void Ppo::AdaptRate(double kl) {

@@ -44,6 +44,33 @@ struct ExtraTerms {
 };
 using ExtraLoss = std::function<ExtraTerms(const torch::Tensor& idx, const torch::Tensor& mean, const torch::Tensor& std)>;
 
+// ---- The loss terms of a minibatch (each a mean over its samples; PpoLoss weighs them) ----
+
+// PPO's clipped surrogate, to be minimised: -mean(min(A r, A clamp(r, 1 - clip, 1 + clip))) with the ratio
+// r = exp(log_prob - old_log_prob). The min keeps the pessimistic of the two, so a sample whose ratio has left
+// the clip range in the direction its advantage favours gives no gradient.
+torch::Tensor SurrogateLoss(const torch::Tensor& log_prob, const torch::Tensor& old_log_prob,
+                            const torch::Tensor& advantages, double clip);
+
+// The value function's squared error against the returns: mean((V - R)^2).
+torch::Tensor ValueLoss(const torch::Tensor& value, const torch::Tensor& returns);
+
+// The clipped form (rsl_rl, PpoConfig::clip_value): the value moves at most `clip` from the rollout's value
+// V_old, V_c = V_old + clamp(V - V_old, -clip, clip), and the larger error counts:
+// mean(max((V - R)^2, (V_c - R)^2)).
+torch::Tensor ClippedValueLoss(const torch::Tensor& value, const torch::Tensor& old_value, const torch::Tensor& returns,
+                               double clip);
+
+// rsl_rl's mirror loss: mean |mean(mirrored obs) - mirror(mean(obs))|^2 over samples and action dimensions.
+// The target mirror(mean(obs)) is detached: only the mirrored rows are pulled.
+torch::Tensor MirrorLoss(const torch::Tensor& mirrored_mean, const torch::Tensor& mean,
+                         const TensorMirror& action_mirror);
+
+// The PPO loss from its terms: rl_scale x (surrogate + value_coef x value loss - entropy_coef x entropy); the
+// entropy (ActorCriticImpl::Entropy) is a bonus.
+torch::Tensor PpoLoss(const torch::Tensor& surrogate, const torch::Tensor& value_loss, const torch::Tensor& entropy,
+                      const PpoConfig& config, double rl_scale);
+
 class Distributed;
 
 class Ppo {
@@ -71,6 +98,21 @@ class Ppo {
   static constexpr int64_t kSyncExtras = 3;  // the KL, its count, the bad flag (SyncGradients)
   TensorMirror actor_mirror_, critic_mirror_, action_mirror_;
 
+  struct Samples;    // the rollout as rows, advantages normalised
+  struct Minibatch;  // one minibatch's rows (and, with augmentation, their mirrors)
+  struct Losses;     // one minibatch's loss and its terms
+
+  Samples Flatten(const RolloutStorage& storage);
+  Minibatch Gather(const Samples& all, const torch::Tensor& idx) const;
+  // The forward passes and the loss of the minibatch at rows `idx`, and the KL from the rollout policy.
+  Losses MinibatchLosses(const Samples& all, const torch::Tensor& idx, const ExtraLoss& extra, double rl_scale);
+  // Backward, gradient clipping and the optimiser step (the KL goes to stats->kl and the minibatch rate rule);
+  // false when the minibatch was skipped for a NaN/inf loss or gradient.
+  bool Step(const torch::Tensor& loss, double kl, bool adapt, UpdateStats* stats);
+  // The mean KL of the rollout policy against the current one over all samples (and ranks).
+  double UpdateKl(const Samples& all);
+  // The logged losses become their means over the ranks.
+  void AverageOverRanks(UpdateStats* stats);
   // The KL rule: the rate falls by 1.5 above 2 x desired_kl and rises by 1.5 below half of it.
   void AdaptRate(double kl);
   torch::Tensor NormalizeAdvantagesGlobally(const torch::Tensor& advantages);

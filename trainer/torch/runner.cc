@@ -273,6 +273,44 @@ bool Runner::AggregateOverRanks(EpisodeStats* st, bool stop) {
 
 int Runner::Run(bool resume) {
   const TrainConfig& tc = setup_.train;
+  const int start = OpenRun(resume);
+  const long samples = samples_per_iteration();
+  LogRunStart(samples);
+  run_start_ = std::chrono::steady_clock::now();
+  int it = start;
+  long physics_total = 0;
+  if (earlier_train_s_ > 0 && tc.run.max_minutes > 0)
+    Log("this run has trained " + FormatDuration(earlier_train_s_) + " of its " + FormatMetric(tc.run.max_minutes) +
+        " minutes (run.max_minutes counts over resumes)");
+  // A resume whose budget is spent already does nothing (a pipeline run again skips a finished step).
+  bool stop = resume && BudgetSpent();
+  while (it < tc.run.iterations && !stop) {
+    update_normalizer_ = it < tc.network.normalizer_freeze_iterations;
+    EpisodeStats st(info_);
+    double collect_s = 0, learn_s = 0, lambda = std::nan("");
+    const UpdateStats us = CollectAndUpdate(it, &st, &collect_s, &learn_s, &lambda);
+    ++it;
+    stop = StopAfterIteration(&st);
+    physics_total += st.physics_resets;
+    const double mined = MineIfDue(it);
+
+    // Collective in a multi-process run: every rank reaches it at the same iterations.
+    const bool save = it % tc.run.checkpoint_every == 0 || it == tc.run.iterations || stop ||
+                      (tc.run.snapshot_every > 0 && it % tc.run.snapshot_every == 0);
+    if (!is_root()) {
+      if (save) SaveCheckpoint(it);
+      continue;
+    }
+    const double action_std = WriteMetricsRow(it, samples, collect_s, learn_s, st, us, lambda, mined);
+    LogProgress(it, start, samples, collect_s, learn_s, st, us, lambda, action_std);
+    if (save) SaveCheckpoint(it);
+  }
+  FinishRun(stop, it, physics_total);
+  return 0;
+}
+
+int Runner::OpenRun(bool resume) {
+  const TrainConfig& tc = setup_.train;
   // Rank 0 owns the run directory; the other ranks of a multi-process run write nothing.
   if (is_root()) {
     fs::create_directories(run_dir_);
@@ -299,8 +337,11 @@ int Runner::Run(bool resume) {
   std::signal(SIGINT, OnSignal);
   std::signal(SIGTERM, OnSignal);
   StopRequested() = false;
+  return start;
+}
 
-  const long samples = samples_per_iteration();
+void Runner::LogRunStart(long samples) {
+  const TrainConfig& tc = setup_.train;
   const std::string processes = dist_ ? std::to_string(world()) + " processes x " : std::string();
   Log("training " + run_dir_ + ": " + processes + std::to_string(tc.ppo.num_envs) + " envs x " +
       std::to_string(tc.ppo.steps_per_env) + " steps = " + std::to_string(samples) + " samples per iteration, " +
@@ -308,111 +349,109 @@ int Runner::Run(bool resume) {
       std::to_string(task_->spec().obs_groups[actor_group_].dim) + " obs), critic '" + tc.run.critic_group +
       "', threads " + std::to_string(torch::get_num_threads()) +
       (distill_ ? ", distilling (" + tc.distill.method + ") from " + tc.distill.teacher : std::string()));
-  run_start_ = std::chrono::steady_clock::now();
-  const auto& run_start = run_start_;
-  int it = start;
-  long physics_total = 0;
-  bool stop = false;
-  const auto budget_spent = [&] {
-    return tc.run.max_minutes > 0 && earlier_train_s_ + Seconds(run_start) >= 60 * tc.run.max_minutes;
-  };
-  if (earlier_train_s_ > 0 && tc.run.max_minutes > 0)
-    Log("this run has trained " + FormatDuration(earlier_train_s_) + " of its " + FormatMetric(tc.run.max_minutes) +
-        " minutes (run.max_minutes counts over resumes)");
-  // A resume whose budget is spent already does nothing (a pipeline run again skips a finished step).
-  stop = resume && budget_spent();
-  while (it < tc.run.iterations && !stop) {
-    update_normalizer_ = it < tc.network.normalizer_freeze_iterations;
-    EpisodeStats st(info_);
-    const auto t0 = std::chrono::steady_clock::now();
-    Collect(&st);
-    const double collect_s = Seconds(t0);
-    const auto t1 = std::chrono::steady_clock::now();
-    double lambda = std::nan("");
-    double rl_scale = 1.0;
-    const ExtraLoss extra = distill_ ? DistillationLoss(it, &lambda, &rl_scale) : ExtraLoss();
-    const UpdateStats us = ppo_->Update(*storage_, extra, rl_scale);
-    const double learn_s = Seconds(t1);
-    ++it;
-    // A stop asked of any rank (Ctrl-C, or its time budget spent) stops every rank after this iteration,
-    // with one checkpoint.
-    stop = StopRequested() || budget_spent();
-    if (dist_) {
-      stop = AggregateOverRanks(&st, stop);
-    } else {
-      st.recent_length = MeanOf(recent_lengths_);
-      st.recent_return = MeanOf(recent_returns_);
-    }
-    physics_total += st.physics_resets;
-    double mined = std::nan("");
-    if (tc.mining.eval_every > 0 && it % tc.mining.eval_every == 0) {
-      const auto tm = std::chrono::steady_clock::now();
-      mined = Mine();
-      Log("mining at iteration " + std::to_string(it) + ": " + FormatMetric(mined) + " of " +
-          std::to_string(task_->motions()->num_clips()) + " training clips failed; their sampling weight grows (" +
-          FormatMetric(Seconds(tm)) + " s)");
-    }
+}
 
-    // Collective in a multi-process run: every rank reaches it at the same iterations.
-    const bool save = it % tc.run.checkpoint_every == 0 || it == tc.run.iterations || stop ||
-                      (tc.run.snapshot_every > 0 && it % tc.run.snapshot_every == 0);
-    if (!is_root()) {
-      if (save) SaveCheckpoint(it);
-      continue;
-    }
-    // Metrics row.
-    std::vector<std::string> row = {std::to_string(it), std::to_string(env_steps_),
-                                    FormatMetric(samples / (collect_s + learn_s)), FormatMetric(collect_s),
-                                    FormatMetric(learn_s)};
-    for (std::string& c : metrics_->StatsColumns(st)) row.push_back(std::move(c));
-    const double action_std = model_->Std().mean().item<double>();
-    const double no_teacher = std::nan("");
-    for (double v : {us.surrogate_loss, us.value_loss, us.entropy, distill_ ? us.teacher_kl : no_teacher,
-                     distill_ ? us.imitation_mse : no_teacher, lambda, us.learning_rate, us.kl, action_std,
-                     static_cast<double>(us.bad_updates), static_cast<double>(st.physics_resets), mined})
-      row.push_back(FormatMetric(v));
-    if (tc_symmetry_) row.push_back(FormatMetric(us.symmetry_loss));
-    metrics_->Write(row);
+bool Runner::BudgetSpent() const {
+  const TrainConfig& tc = setup_.train;
+  return tc.run.max_minutes > 0 && earlier_train_s_ + Seconds(run_start_) >= 60 * tc.run.max_minutes;
+}
 
-    const double elapsed = Seconds(run_start);
-    const double per_it = elapsed / (it - start);
-    double eta_s = per_it * (tc.run.iterations - it);
-    if (tc.run.max_minutes > 0)
-      eta_s = std::max(0.0, std::min(eta_s, 60 * tc.run.max_minutes - earlier_train_s_ - elapsed));
-    std::string distill_text;
-    if (distill_)
-      distill_text = " | teacher kl " + FormatMetric(us.teacher_kl) + " mse " + FormatMetric(us.imitation_mse) +
-                     (std::isnan(lambda) ? std::string() : " lambda " + FormatMetric(lambda));
-    char line[640];
-    std::snprintf(line, sizeof line,
-                  "it %d/%d | %.0f samples/s (collect %.1fs, learn %.1fs) | reward/step %.4f | ep len %.1f ret %.3f | "
-                  "kl %.4f lr %.2e std %.3f%s%s | ETA %s",
-                  it, tc.run.iterations, samples / (collect_s + learn_s), collect_s, learn_s,
-                  st.reward_sum / std::max(1L, st.reward_count), st.recent_length, st.recent_return, us.kl,
-                  us.learning_rate, action_std, distill_text.c_str(), us.bad_updates ? " | SKIPPED bad updates" : "",
-                  FormatDuration(eta_s).c_str());
-    Log(line);
-    if (us.bad_updates)
-      Log("warning: " + std::to_string(us.bad_updates) + " minibatch updates skipped (NaN/inf loss or gradient)");
-    if (save) SaveCheckpoint(it);
+UpdateStats Runner::CollectAndUpdate(int it, EpisodeStats* st, double* collect_s, double* learn_s, double* lambda) {
+  const auto t0 = std::chrono::steady_clock::now();
+  Collect(st);
+  *collect_s = Seconds(t0);
+  const auto t1 = std::chrono::steady_clock::now();
+  double rl_scale = 1.0;
+  const ExtraLoss extra = distill_ ? DistillationLoss(it, lambda, &rl_scale) : ExtraLoss();
+  const UpdateStats us = ppo_->Update(*storage_, extra, rl_scale);
+  *learn_s = Seconds(t1);
+  return us;
+}
+
+bool Runner::StopAfterIteration(EpisodeStats* st) {
+  // A stop asked of any rank (Ctrl-C, or its time budget spent) stops every rank after this iteration,
+  // with one checkpoint.
+  const bool stop = StopRequested() || BudgetSpent();
+  if (dist_) return AggregateOverRanks(st, stop);
+  st->recent_length = MeanOf(recent_lengths_);
+  st->recent_return = MeanOf(recent_returns_);
+  return stop;
+}
+
+double Runner::MineIfDue(int it) {
+  const TrainConfig& tc = setup_.train;
+  double mined = std::nan("");
+  if (tc.mining.eval_every > 0 && it % tc.mining.eval_every == 0) {
+    const auto tm = std::chrono::steady_clock::now();
+    mined = Mine();
+    Log("mining at iteration " + std::to_string(it) + ": " + FormatMetric(mined) + " of " +
+        std::to_string(task_->motions()->num_clips()) + " training clips failed; their sampling weight grows (" +
+        FormatMetric(Seconds(tm)) + " s)");
   }
+  return mined;
+}
+
+double Runner::WriteMetricsRow(int it, long samples, double collect_s, double learn_s, const EpisodeStats& st,
+                               const UpdateStats& us, double lambda, double mined) {
+  std::vector<std::string> row = {std::to_string(it), std::to_string(env_steps_),
+                                  FormatMetric(samples / (collect_s + learn_s)), FormatMetric(collect_s),
+                                  FormatMetric(learn_s)};
+  for (std::string& c : metrics_->StatsColumns(st)) row.push_back(std::move(c));
+  const double action_std = model_->Std().mean().item<double>();
+  const double no_teacher = std::nan("");
+  for (double v : {us.surrogate_loss, us.value_loss, us.entropy, distill_ ? us.teacher_kl : no_teacher,
+                   distill_ ? us.imitation_mse : no_teacher, lambda, us.learning_rate, us.kl, action_std,
+                   static_cast<double>(us.bad_updates), static_cast<double>(st.physics_resets), mined})
+    row.push_back(FormatMetric(v));
+  if (tc_symmetry_) row.push_back(FormatMetric(us.symmetry_loss));
+  metrics_->Write(row);
+  return action_std;
+}
+
+void Runner::LogProgress(int it, int start, long samples, double collect_s, double learn_s, const EpisodeStats& st,
+                         const UpdateStats& us, double lambda, double action_std) {
+  const TrainConfig& tc = setup_.train;
+  const double elapsed = Seconds(run_start_);
+  const double per_it = elapsed / (it - start);
+  double eta_s = per_it * (tc.run.iterations - it);
+  if (tc.run.max_minutes > 0)
+    eta_s = std::max(0.0, std::min(eta_s, 60 * tc.run.max_minutes - earlier_train_s_ - elapsed));
+  std::string distill_text;
+  if (distill_)
+    distill_text = " | teacher kl " + FormatMetric(us.teacher_kl) + " mse " + FormatMetric(us.imitation_mse) +
+                   (std::isnan(lambda) ? std::string() : " lambda " + FormatMetric(lambda));
+  char line[640];
+  std::snprintf(line, sizeof line,
+                "it %d/%d | %.0f samples/s (collect %.1fs, learn %.1fs) | reward/step %.4f | ep len %.1f ret %.3f | "
+                "kl %.4f lr %.2e std %.3f%s%s | ETA %s",
+                it, tc.run.iterations, samples / (collect_s + learn_s), collect_s, learn_s,
+                st.reward_sum / std::max(1L, st.reward_count), st.recent_length, st.recent_return, us.kl,
+                us.learning_rate, action_std, distill_text.c_str(), us.bad_updates ? " | SKIPPED bad updates" : "",
+                FormatDuration(eta_s).c_str());
+  Log(line);
+  if (us.bad_updates)
+    Log("warning: " + std::to_string(us.bad_updates) + " minibatch updates skipped (NaN/inf loss or gradient)");
+}
+
+void Runner::FinishRun(bool stop, int it, long physics_total) {
+  const TrainConfig& tc = setup_.train;
   if (dist_) dist_->Barrier();  // no rank leaves (and takes the store with it) while another still works
   // Ctrl-C means "stop" again for whatever the process does next (clean's evaluation pass, for example).
   std::signal(SIGINT, SIG_DFL);
   std::signal(SIGTERM, SIG_DFL);
   // A stop this rank did not ask for by Ctrl-C is the time budget when the budget is spent here too (the ranks
   // start together), and otherwise a Ctrl-C another rank received.
-  if (stop && it < tc.run.iterations && !StopRequested() && budget_spent()) {
+  if (stop && it < tc.run.iterations && !StopRequested() && BudgetSpent()) {
     Log("time budget reached (run.max_minutes=" + FormatMetric(tc.run.max_minutes) + ") at iteration " +
-        std::to_string(it) + ", " + std::to_string(env_steps_) + " env steps in " + FormatDuration(Seconds(run_start)) +
-        ": checkpoint saved; continue with --resume " + run_dir_);
+        std::to_string(it) + ", " + std::to_string(env_steps_) + " env steps in " +
+        FormatDuration(Seconds(run_start_)) + ": checkpoint saved; continue with --resume " + run_dir_);
   } else if (stop && it < tc.run.iterations) {
     Log("interrupted at iteration " + std::to_string(it) + ": checkpoint saved; continue with --resume " + run_dir_);
   } else {
     Log("done: " + std::to_string(it) + " iterations, " + std::to_string(env_steps_) + " env steps in " +
-        FormatDuration(Seconds(run_start)) + "; physics resets " + std::to_string(physics_total) + "; run " + run_dir_);
+        FormatDuration(Seconds(run_start_)) + "; physics resets " + std::to_string(physics_total) + "; run " +
+        run_dir_);
   }
-  return 0;
 }
 
 }  // namespace mimicpool

@@ -62,12 +62,14 @@ void LoadModuleChecked(torch::serialize::InputArchive& checkpoint, torch::nn::Mo
 
 // Optional distillation: a frozen teacher labels each state with its action distribution.
 struct Distillation {
-  ActorCritic teacher{nullptr};
-  int teacher_group = 0;  // observation group the teacher reads
+  // The teacher's mean action, normaliser inside (a run directory's actor, or an exported policy.pt as is).
+  torch::jit::Module teacher;  // (torch/torch.h brings the jit module)
+  torch::Tensor teacher_std;  // (actions)
+  int teacher_group = 0;      // observation group the teacher reads
   DistillConfig config;
 };
-// Loads the frozen teacher of `config.distill.teacher` and checks that the student's task gives it the
-// observations it was trained on.
+// Loads the frozen teacher of `config.distill.teacher` (a run directory or an exported policy.pt) and checks
+// that the student's task gives it the observations it was trained on.
 std::unique_ptr<Distillation> LoadDistillation(const DistillConfig& config, const Task& student);
 // lambda of TWIST's equation 1 at an iteration: a function of the iteration only (0 for rl).
 double KlLambda(const DistillConfig& d, int iteration);
@@ -95,6 +97,26 @@ class Runner {
   static std::atomic<bool>& StopRequested();
 
  private:
+  // The steps of Run. OpenRun: the run directory, the resume or run.init_from, metrics.csv and the signal
+  // handlers; returns the iteration to start at.
+  int OpenRun(bool resume);
+  void LogRunStart(long samples);
+  // run.max_minutes is spent (counted over resumes).
+  bool BudgetSpent() const;
+  // One rollout and update (`it`: the iterations done before it), with their durations.
+  UpdateStats CollectAndUpdate(int it, EpisodeStats* stats, double* collect_s, double* learn_s, double* lambda);
+  // Whether every rank stops after this iteration; completes `stats` with the recent episodes.
+  bool StopAfterIteration(EpisodeStats* stats);
+  // Mines when run.mining's period is due at `it`; returns how many clips failed (NaN when not due).
+  double MineIfDue(int it);
+  // Writes the iteration's metrics.csv row; returns the mean action std in it.
+  double WriteMetricsRow(int it, long samples, double collect_s, double learn_s, const EpisodeStats& stats,
+                         const UpdateStats& us, double lambda, double mined);
+  void LogProgress(int it, int start, long samples, double collect_s, double learn_s, const EpisodeStats& stats,
+                   const UpdateStats& us, double lambda, double action_std);
+  // Waits for the other ranks, restores the signal handlers and logs how the run ended.
+  void FinishRun(bool stop, int it, long physics_total);
+
   void Collect(EpisodeStats* stats);
   // Folds the observations collected since the last fold into the normalisers (a collective over ranks).
   void FoldNormalizers();

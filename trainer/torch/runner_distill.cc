@@ -4,6 +4,7 @@
 #include <nlohmann/json.hpp>
 
 #include "envs/common/error.h"
+#include "trainer/torch/clip_player.h"
 #include "trainer/torch/runner.h"
 
 namespace mimicpool {
@@ -18,24 +19,39 @@ double KlLambda(const DistillConfig& d, int iteration) {
 std::unique_ptr<Distillation> LoadDistillation(const DistillConfig& dc, const Task& student) {
   auto d = std::make_unique<Distillation>();
   d->config = dc;
-  LoadedPolicy teacher = LoadRunPolicy(dc.teacher);
-  d->teacher = teacher.model;
-  const std::string& group = teacher.setup.train.run.actor_group;
-  d->teacher_group = teacher.task->spec().GroupIndex(group);
+  PlayablePolicy loaded = LoadPlayablePolicy(dc.teacher);
+  d->teacher = loaded.module;
+  d->teacher.eval();
+  if (loaded.action_std.empty() && dc.teacher_std <= 0)
+    throw Error("distill: the exported teacher " + dc.teacher +
+                " does not record its action std (exported before policy.json carried action_std); the KL term "
+                "needs it: export the teacher's run again, or set distill.teacher_std");
+  const int actions = student.spec().action_dim;
+  d->teacher_std = dc.teacher_std > 0
+                       ? torch::full({actions}, dc.teacher_std, torch::kFloat32)
+                       : torch::tensor(std::vector<float>(loaded.action_std.begin(), loaded.action_std.end()));
+  TaskOptions no_data;
+  no_data.load_motions = false;
+  const std::shared_ptr<Task> teacher_task =
+      MakeTask(RunSetupFromText(loaded.config_text, dc.teacher + " (the teacher's training config)").config, no_data);
+  const std::string& group = loaded.group;
+  d->teacher_group = teacher_task->spec().GroupIndex(group);
+  if (d->teacher_group < 0)
+    throw Error("distill: the teacher " + dc.teacher + " reads a '" + group + "' observation group its task lacks");
   // The teacher reads its group from the student's envs: the two task configs must agree on it.
   const int student_group = student.spec().GroupIndex(group);
-  if (teacher.task->name() != student.name())
-    throw Error("distill: the teacher in " + dc.teacher + " was trained on the " + teacher.task->name() +
+  if (teacher_task->name() != student.name())
+    throw Error("distill: the teacher in " + dc.teacher + " was trained on the " + teacher_task->name() +
                 " task, the student's config is for " + student.name());
   const int student_dim = student_group >= 0 ? student.spec().obs_groups[student_group].dim : 0;
-  const int teacher_dim = teacher.task->spec().obs_groups[d->teacher_group].dim;
+  const int teacher_dim = teacher_task->spec().obs_groups[d->teacher_group].dim;
   if (student_dim != teacher_dim)
     throw Error("distill: the teacher in " + dc.teacher + " reads " + std::to_string(teacher_dim) + " '" + group +
                 "' observations, the student's task gives " + std::to_string(student_dim) +
                 " (use the teacher's [observations] settings in the student config)");
   // Equal sizes are not enough: the settings that change what a value means (the reference yaw rate's
   // frame, which future frames are fed) must be the teacher's too.
-  const nlohmann::json tj = nlohmann::json::parse(teacher.task->DeploymentJson(group)),
+  const nlohmann::json tj = nlohmann::json::parse(teacher_task->DeploymentJson(group)),
                        sj = nlohmann::json::parse(student.DeploymentJson(group));
   for (const char* key : {"yaw_rate_frame", "future_steps", "observation"})
     if (tj.value(key, nlohmann::json()) != sj.value(key, nlohmann::json()))
@@ -45,13 +61,16 @@ std::unique_ptr<Distillation> LoadDistillation(const DistillConfig& dc, const Ta
                   ", the student's config gives " +
                   (std::string(key) == "observation" ? "its own" : sj.value(key, nlohmann::json()).dump()) +
                   " (use the teacher's [observations] settings in the student config)");
-  if (teacher.task->spec().action_dim != student.spec().action_dim)
+  if (teacher_task->spec().action_dim != actions)
     throw Error("distill: the teacher in " + dc.teacher + " acts on " +
-                std::to_string(teacher.task->spec().action_dim) + " joints, the student's robot has " +
+                std::to_string(teacher_task->spec().action_dim) + " joints, the student's robot has " +
                 std::to_string(student.spec().action_dim));
+  if (d->teacher_std.numel() != actions)
+    throw Error("distill: the teacher " + dc.teacher + " records " + std::to_string(d->teacher_std.numel()) +
+                " action_std values for its " + std::to_string(actions) + " actions");
   // The student learns the teacher's actions: both must mean the same joint targets (scale, action base).
-  if (teacher.task->ActionText() != student.ActionText())
-    throw Error("distill: the teacher in " + dc.teacher + " has " + teacher.task->ActionText() +
+  if (teacher_task->ActionText() != student.ActionText())
+    throw Error("distill: the teacher in " + dc.teacher + " has " + teacher_task->ActionText() +
                 "; the student's config gives " + student.ActionText() +
                 " (use the teacher's robot.action_scale and task.action_base)");
   d->teacher_group = student_group;
@@ -61,8 +80,8 @@ std::unique_ptr<Distillation> LoadDistillation(const DistillConfig& dc, const Ta
 void Runner::LabelWithTeacher(int t, const BatchView& v) {
   const int g = distill_->teacher_group, n = v.num_envs;
   const torch::Tensor t_obs = torch::from_blob(const_cast<float*>(v.obs[g]), {n, v.obs_dim[g]});
-  teacher_mu_[t].copy_(distill_->teacher->ActionMean(distill_->teacher->actor_norm->forward(t_obs)));
-  teacher_sigma_[t].copy_(distill_->teacher->Std().expand({n, task_->spec().action_dim}));
+  teacher_mu_[t].copy_(distill_->teacher.forward({t_obs}).toTensor());
+  teacher_sigma_[t].copy_(distill_->teacher_std.expand({n, task_->spec().action_dim}));
 }
 
 ExtraLoss Runner::DistillationLoss(int iteration, double* lambda, double* rl_scale) const {

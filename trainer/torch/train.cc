@@ -41,8 +41,9 @@ Resolved Resolve(const TrainOptions& o) {
   if (!o.method.empty() && o.method != "rlkl" && o.method != "rl" && o.method != "dagger")
     throw Error("distill: --method must be rlkl, rl or dagger, got '" + o.method + "'");
   if (!o.teacher_dir.empty()) {
-    if (!fs::exists(o.teacher_dir + "/config.toml"))
-      throw Error("distill --teacher " + o.teacher_dir + ": not a run directory (no config.toml)");
+    if (fs::is_directory(o.teacher_dir) ? !fs::exists(o.teacher_dir + "/config.toml") : !fs::exists(o.teacher_dir))
+      throw Error("distill --teacher " + o.teacher_dir +
+                  ": not a run directory (no config.toml) nor an exported policy.pt");
     overrides.push_back("distill.teacher=\"" + o.teacher_dir + "\"");
   }
   if (!o.method.empty()) overrides.push_back("distill.method=" + o.method);

@@ -316,9 +316,9 @@ void TrackingEnv::Reset(const StepSlot& slot) {
   WriteObservations(slot);
 }
 
-void TrackingEnv::Step(const float* action, const StepSlot& slot) {
+// This step's PD target from the policy's action (in residual mode, plus the reference pose it ends at).
+void TrackingEnv::ApplyAction(const float* action, double dt) {
   const int nj = robot_.num_joints();
-  const double dt = cfg_.robot.control_dt();
   sim_.ProcessAction(action, &action_);
   state_.action_prev = state_.action;
   state_.action = action_;
@@ -330,27 +330,120 @@ void TrackingEnv::Step(const float* action, const StepSlot& slot) {
     for (int j = 0; j < nj; ++j)
       if (!sim_.fixed(j)) action_[j] += (next.q[j] - cfg_.robot.default_pose[j]) / cfg_.robot.action_scale;
   }
+}
 
-  // Pushes: the base gets a velocity kick; the hands get a force held over a sampled duration.
-  mjData* d = sim_.data();
-  const double share = DrShare();
-  shared_->randomizer->StepPushes(rng_, dt, sim_.root_dof(), d, &pushes_, share);
-  const bool hand_pushed = pushes_.hand_active();  // the force acts during this step's physics
+// Pushes (the base gets a velocity kick; the hands get a force held over a sampled duration) and the root
+// assist. Returns whether a hand push acts during this step's physics.
+bool TrackingEnv::ApplyExternalForces(double dt, double share) {
+  shared_->randomizer->StepPushes(rng_, dt, sim_.root_dof(), sim_.data(), &pushes_, share);
+  const bool hand_pushed = pushes_.hand_active();
   if (cfg_.assist.enabled() && !cfg_.eval_mode()) ApplyRootAssist(dt);
-  if (!cfg_.eval_mode()) ++train_steps_;
+  return hand_pushed;
+}
 
-  bool ok;
-  {
-    PartTimer timer(shared_->time_parts, &times_.physics);
-    const bool noise = cfg_.dr.torque_noise.enabled;
-    if (noise)
-      for (int j = 0; j < nj; ++j)
-        torque_noise_[j] = Noise(share * cfg_.dr.torque_noise.high * sim_.gains().torque_limit[j]);
-    ok = sim_.Step(action_, noise ? torque_noise_.data() : nullptr, shared_->time_parts ? &times_.mj_step : nullptr);
+// The physics of one control step, with this step's torque noise; false on a blow-up.
+bool TrackingEnv::Simulate(double share) {
+  PartTimer timer(shared_->time_parts, &times_.physics);
+  const int nj = robot_.num_joints();
+  const bool noise = cfg_.dr.torque_noise.enabled;
+  if (noise)
+    for (int j = 0; j < nj; ++j)
+      torque_noise_[j] = Noise(share * cfg_.dr.torque_noise.high * sim_.gains().torque_limit[j]);
+  return sim_.Step(action_, noise ? torque_noise_.data() : nullptr, shared_->time_parts ? &times_.mj_step : nullptr);
+}
+
+// The robot's state at the step's end (with foot speeds, lowest points and air times) and the reference's.
+void TrackingEnv::UpdateState(double dt) {
+  ReadState();
+  const mjData* d = sim_.data();
+  const size_t nf = robot_.feet().size();
+  for (size_t f = 0; f < nf; ++f) {
+    const double* p = d->xpos + 3 * robot_.feet()[f];
+    state_.foot_speed_xy[f] = std::hypot(p[0] - prev_foot_xy_[2 * f], p[1] - prev_foot_xy_[2 * f + 1]) / dt;
+    prev_foot_xy_[2 * f] = p[0];
+    prev_foot_xy_[2 * f + 1] = p[1];
+    state_.foot_lowest_z[f] = robot_.FootLowestZ(d, static_cast<int>(f));
+    // Air time, reported once at touchdown.
+    state_.foot_air_time_at_touchdown[f] = 0;
+    if (state_.foot_contact[f] > 0) {
+      if (air_time_[f] > 0) state_.foot_air_time_at_touchdown[f] = air_time_[f];
+      air_time_[f] = 0;
+    } else {
+      air_time_[f] += dt;
+    }
   }
+  ReadReference(time_, &ref_, kAllFields);
+}
+
+// This step's reward: the weighted terms of the reward table, each also added to its episode sum.
+double TrackingEnv::AddRewardTerms(double dt) {
+  const RewardInputs in{
+      state_, ref_, cfg_.rewards, robot_.range_low(), robot_.range_high(), sim_.gains().torque_limit, dt};
+  const std::vector<RewardTermDef>& table = RewardTable();
+  double reward = 0;
+  for (size_t t = 0; t < table.size(); ++t) {
+    const double w = cfg_.reward_weights[t];
+    if (w == 0) continue;
+    const double r = w * table[t].value(in) * dt;
+    reward += r;
+    episode_terms_[t] += r;
+  }
+  return reward;
+}
+
+// Why the episode ends at this step (kTermNone: it goes on) and, if it goes on, whether it runs out of clip or
+// of steps (`*time_out`). Evaluation records the frame.
+int TrackingEnv::CheckEnd(double dt, bool* time_out) {
+  const int reason = CheckTermination(state_, ref_, cfg_.termination, cfg_.eval_mode());
+  if (cfg_.eval_mode())
+    eval_.AddFrame(state_.body_w, ref_.body_w, state_.action, state_.action_prev, cfg_.robot.action_scale,
+                   reason != kTermNone);
+  const double duration = shared_->motions->duration(clip_);
+  const int max_steps = static_cast<int>(std::lround(cfg_.max_episode_s / dt));
+  *time_out = reason == kTermNone && (time_ >= duration - 1e-9 || (!cfg_.eval_mode() && steps_ >= max_steps));
+  return reason;
+}
+
+// Writes the ending episode's sums into the info row and queues its motion-library report for AfterStep.
+// `physics_ok`: the step's physics did not blow up (a non-finite reward ended it).
+void TrackingEnv::FinishEpisode(int reason, bool time_out, bool physics_ok, float* info) {
+  // Progress through the part of the clip this episode could reach (a step cap on a long clip is not a
+  // failure to track it).
+  const double max_s = cfg_.eval_mode() ? 1e30 : cfg_.max_episode_s;
+  const double reachable = std::min(shared_->motions->duration(clip_), start_time_ + max_s);
+  const double fraction = reachable - start_time_ > 1e-9 ? (time_ - start_time_) / (reachable - start_time_) : 1.0;
+  info[shared_->info_done] = 1;
+  info[shared_->info_time_out] = time_out;
+  info[shared_->info_length] = static_cast<float>(steps_);
+  info[shared_->info_return] = static_cast<float>(episode_return_);
+  info[shared_->info_progress] = static_cast<float>(std::min(1.0, fraction));
+  info[shared_->info_clip] = static_cast<float>(clip_);
+  for (size_t t = 0; t < episode_terms_.size(); ++t)
+    info[shared_->info_rew0 + t] = static_cast<float>(episode_terms_[t]);
+  if (reason != kTermNone) info[shared_->info_term0 + reason] = 1;
+  if (cfg_.eval_mode()) {
+    if (reason == kTermPhysics)
+      eval_.MarkFailed(physics_ok ? eval_.frame() : eval_.frame() + 1);  // a bad reward: that frame was counted
+    eval_.sums().Write(info + shared_->info_eval0);
+    const std::vector<double>& body = eval_.body_error_sums();
+    for (size_t b = 0; b < body.size(); ++b) info[shared_->info_eval_body0 + b] = static_cast<float>(body[b]);
+  }
+  pending_clip_ = clip_;
+  pending_fraction_ = std::min(1.0, fraction);
+  pending_fail_time_ = reason != kTermNone ? time_ : -1.0;
+}
+
+void TrackingEnv::Step(const float* action, const StepSlot& slot) {
+  const double dt = cfg_.robot.control_dt();
+  ApplyAction(action, dt);
+  const double share = DrShare();
+  const bool hand_pushed = ApplyExternalForces(dt, share);
+  if (!cfg_.eval_mode()) ++train_steps_;
+  const bool ok = Simulate(share);
   Randomizer::EndPushStep(&pushes_);
   time_ += dt;
   ++steps_;
+
   float* info = slot.info;
   std::fill(info, info + shared_->spec.info_names.size(), 0.f);
   int reason = kTermNone;
@@ -363,42 +456,10 @@ void TrackingEnv::Step(const float* action, const StepSlot& slot) {
     info[shared_->info_physics] = 1;
   } else {
     PartTimer timer(shared_->time_parts, &times_.rewards);
-    ReadState();
-    const size_t nf = robot_.feet().size();
-    for (size_t f = 0; f < nf; ++f) {
-      const double* p = d->xpos + 3 * robot_.feet()[f];
-      state_.foot_speed_xy[f] = std::hypot(p[0] - prev_foot_xy_[2 * f], p[1] - prev_foot_xy_[2 * f + 1]) / dt;
-      prev_foot_xy_[2 * f] = p[0];
-      prev_foot_xy_[2 * f + 1] = p[1];
-      state_.foot_lowest_z[f] = robot_.FootLowestZ(d, static_cast<int>(f));
-      // Air time, reported once at touchdown.
-      state_.foot_air_time_at_touchdown[f] = 0;
-      if (state_.foot_contact[f] > 0) {
-        if (air_time_[f] > 0) state_.foot_air_time_at_touchdown[f] = air_time_[f];
-        air_time_[f] = 0;
-      } else {
-        air_time_[f] += dt;
-      }
-    }
-    ReadReference(time_, &ref_, kAllFields);
-    const RewardInputs in{
-        state_, ref_, cfg_.rewards, robot_.range_low(), robot_.range_high(), sim_.gains().torque_limit, dt};
-    const std::vector<RewardTermDef>& table = RewardTable();
-    for (size_t t = 0; t < table.size(); ++t) {
-      const double w = cfg_.reward_weights[t];
-      if (w == 0) continue;
-      const double r = w * table[t].value(in) * dt;
-      reward += r;
-      episode_terms_[t] += r;
-    }
+    UpdateState(dt);
+    reward = AddRewardTerms(dt);
     info[shared_->info_body_error] = static_cast<float>(MeanBodyError(state_.body_w, ref_.body_w));
-    reason = CheckTermination(state_, ref_, cfg_.termination, cfg_.eval_mode());
-    if (cfg_.eval_mode())
-      eval_.AddFrame(state_.body_w, ref_.body_w, state_.action, state_.action_prev, cfg_.robot.action_scale,
-                     reason != kTermNone);
-    const double duration = shared_->motions->duration(clip_);
-    const int max_steps = static_cast<int>(std::lround(cfg_.max_episode_s / dt));
-    time_out = reason == kTermNone && (time_ >= duration - 1e-9 || (!cfg_.eval_mode() && steps_ >= max_steps));
+    reason = CheckEnd(dt, &time_out);
   }
   if (!std::isfinite(reward)) {
     // Treated as a blow-up: terminated (not a time-out), counted.
@@ -413,31 +474,9 @@ void TrackingEnv::Step(const float* action, const StepSlot& slot) {
   *slot.terminated = reason != kTermNone;
   *slot.truncated = time_out;
   info[shared_->info_hand_push] = hand_pushed ? 1.f : 0.f;
+
   if (reason != kTermNone || time_out) {
-    // Progress through the part of the clip this episode could reach (a step cap on a long clip is not a
-    // failure to track it).
-    const double max_s = cfg_.eval_mode() ? 1e30 : cfg_.max_episode_s;
-    const double reachable = std::min(shared_->motions->duration(clip_), start_time_ + max_s);
-    const double fraction = reachable - start_time_ > 1e-9 ? (time_ - start_time_) / (reachable - start_time_) : 1.0;
-    info[shared_->info_done] = 1;
-    info[shared_->info_time_out] = time_out;
-    info[shared_->info_length] = static_cast<float>(steps_);
-    info[shared_->info_return] = static_cast<float>(episode_return_);
-    info[shared_->info_progress] = static_cast<float>(std::min(1.0, fraction));
-    info[shared_->info_clip] = static_cast<float>(clip_);
-    for (size_t t = 0; t < episode_terms_.size(); ++t)
-      info[shared_->info_rew0 + t] = static_cast<float>(episode_terms_[t]);
-    if (reason != kTermNone) info[shared_->info_term0 + reason] = 1;
-    if (cfg_.eval_mode()) {
-      if (reason == kTermPhysics)
-        eval_.MarkFailed(ok ? eval_.frame() : eval_.frame() + 1);  // a bad reward: that frame was counted
-      eval_.sums().Write(info + shared_->info_eval0);
-      const std::vector<double>& body = eval_.body_error_sums();
-      for (size_t b = 0; b < body.size(); ++b) info[shared_->info_eval_body0 + b] = static_cast<float>(body[b]);
-    }
-    pending_clip_ = clip_;
-    pending_fraction_ = std::min(1.0, fraction);
-    pending_fail_time_ = reason != kTermNone ? time_ : -1.0;
+    FinishEpisode(reason, time_out, ok, info);
     PartTimer timer(shared_->time_parts, &times_.resets);
     StartEpisode();
   }

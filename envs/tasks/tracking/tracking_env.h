@@ -77,6 +77,15 @@ class TrackingEnv : public TaskEnv {
   void WriteObservations(const StepSlot& slot);
   void WriteGroup(int group, float* row);
   void ApplyRootAssist(double dt);
+  // The parts of Step, in its order: action, pushes and assist, physics, state at the step's end, reward
+  // terms, end checks, and the info row of an ending episode.
+  void ApplyAction(const float* action, double dt);
+  bool ApplyExternalForces(double dt, double share);
+  bool Simulate(double share);
+  void UpdateState(double dt);
+  double AddRewardTerms(double dt);
+  int CheckEnd(double dt, bool* time_out);
+  void FinishEpisode(int reason, bool time_out, bool physics_ok, float* info);
   double DrShare() const;
   double Noise(double amplitude);
 
