@@ -30,6 +30,7 @@ add_library(mimicpool_motion
   retarget/body_ik.cc
   retarget/foot_contacts.cc
   retarget/retargeter.cc
+  retarget/retarget_solve.cc
   amo/amo_dataset.cc
   amo/amo_dataset_build.cc
   amo/amo_sampler.cc
