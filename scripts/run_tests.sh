@@ -70,4 +70,6 @@ fi
 
 bash scripts/build.sh
 cd build
-ctest --output-on-failure --timeout 900
+# Two tests at a time on 2 cores: most of a test's time is its fixture's short training runs and commands, which
+# leave a core idle in their I/O and start-up (the suite: about 14 minutes against 20 one at a time).
+ctest --output-on-failure --timeout 900 -j "${JOBS:-$(nproc)}"

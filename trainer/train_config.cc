@@ -18,6 +18,13 @@ void ReadNetwork(const ConfigSection& n, NetworkConfig* net) {
   net->layer_norm = n.GetBool("layer_norm", net->layer_norm);
   net->init_std = n.GetDouble("init_std", net->init_std);
   net->normalizer_freeze_iterations = n.GetInt("normalizer_freeze_iterations", net->normalizer_freeze_iterations);
+  // The estimator's settings are read (and recorded) only when it is asked for.
+  if (n.Has("estimator_targets")) net->estimator_targets = n.GetStrings("estimator_targets");
+  if (!net->estimator_targets.empty()) {
+    net->estimator_hidden = n.GetPositiveInts("estimator_hidden", net->estimator_hidden, "layer sizes");
+    net->estimator_coef = n.GetDouble("estimator_coef", net->estimator_coef);
+    if (!(net->estimator_coef > 0)) throw Error(n.Where("estimator_coef") + ": expected a weight > 0");
+  }
 }
 
 // [ppo]: the rollout size, the update's epochs, minibatches and losses, the learning rate rule, symmetry.

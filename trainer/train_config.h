@@ -17,6 +17,14 @@ struct NetworkConfig {
   bool layer_norm = true;
   double init_std = 1.0;            // initial action standard deviation (state independent, learnable)
   int normalizer_freeze_iterations = 1000000;  // running obs normalisation stops updating after this
+  // A state estimator trained beside the policy (Ji et al. 2022, "concurrent training"): an MLP from the
+  // actor's normalised observation to the named terms of the critic's group (e.g. priv_base_lin_vel, which
+  // the robot cannot measure), regressed on their normalised values with weight estimator_coef; its
+  // estimate, detached, is appended to the actor's input and rides inside the exported module, so that a
+  // deployment feeds the same observation as without it. Empty: none.
+  std::vector<std::string> estimator_targets;
+  std::vector<int> estimator_hidden = {128, 64};  // half the student actor's widths: a cheap regression
+  double estimator_coef = 1.0;
 };
 
 struct PpoConfig {

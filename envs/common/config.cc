@@ -319,8 +319,13 @@ std::vector<double> ConfigSection::GetDoubles(const std::string& key,
 
 std::vector<int> ConfigSection::GetPositiveInts(const std::string& key, const std::vector<int>& fallback,
                                                 const std::string& what) const {
+  if (!Has(key)) {  // recorded as whole numbers, as a user writes them
+    toml::array a;
+    for (int v : fallback) a.push_back(static_cast<int64_t>(v));
+    table_->insert(key, a);
+  }
   std::vector<int> out;
-  for (double v : GetDoubles(key, std::vector<double>(fallback.begin(), fallback.end()))) {
+  for (double v : GetDoubles(key)) {
     if (v < 1 || v != static_cast<int>(v)) throw Error(Where(key) + ": expected " + what + " (whole numbers >= 1)");
     out.push_back(static_cast<int>(v));
   }

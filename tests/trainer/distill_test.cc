@@ -191,6 +191,40 @@ TEST_F(Distill, AnExportedTeacherTeachesAsItsRunDirectoryDoes) {
   EXPECT_NE(out.find("teacher_std"), std::string::npos) << out;
 }
 
+// A student with a velocity estimator (network.estimator_targets): the estimate's error falls, a resumed run
+// continues exactly, and the exported module (estimator inside) gives the trainer's actions from the same
+// observation a student without one reads.
+TEST_F(Distill, AStudentWithAVelocityEstimatorLearnsItResumesAndExports) {
+  std::string out;
+  const std::string est = " 'network.estimator_targets=[\"priv_base_lin_vel\"]'";
+  ASSERT_EQ(RunCommand(Distil("rlkl", "est", est + " run.iterations=20"), &out), 0) << out;
+  const auto loss = Column("est", "estimator_loss");
+  ASSERT_EQ(loss.size(), 20u);
+  EXPECT_LT(Mean(loss, 16, 20), 0.8 * Mean(loss, 0, 4)) << Mean(loss, 0, 4) << " -> " << Mean(loss, 16, 20);
+  ASSERT_EQ(RunCommand(Distil("rlkl", "est_half", est + " run.iterations=10"), &out), 0) << out;
+  ASSERT_EQ(RunCommand(Bin() + " -j2 distill --resume " + root_ + "/est_half run.iterations=20", &out), 0) << out;
+  for (const char* col : {"estimator_loss", "teacher_kl", "mean_reward", "value_loss"}) {
+    const auto full = Column("est", col), resumed = Column("est_half", col);
+    ASSERT_EQ(full.size(), resumed.size()) << col;
+    for (size_t i = 0; i < full.size(); ++i) EXPECT_EQ(full[i], resumed[i]) << col << " row " << i;
+  }
+  const std::string pt = root_ + "/est.pt";
+  ASSERT_EQ(RunCommand(Bin() + " export " + root_ + "/est --out " + pt, &out), 0) << out;
+  LoadedPolicy p = LoadRunPolicy(root_ + "/est");
+  ASSERT_TRUE(p.model->has_estimator());
+  const int g = p.task->spec().GroupIndex("student");
+  torch::manual_seed(5);
+  const torch::Tensor obs = torch::randn({16, p.task->spec().obs_groups[g].dim});
+  torch::NoGradGuard ng;
+  const torch::Tensor expected = p.model->ActionMean(p.model->actor_norm->forward(obs));
+  const torch::Tensor got = torch::jit::load(pt).forward({obs}).toTensor();
+  EXPECT_LT((expected - got).abs().max().item<double>(), 1e-5);
+  // A target the critic's group does not have is named, with the terms it has.
+  EXPECT_EQ(RunCommand(Distil("rlkl", "est_bad", " 'network.estimator_targets=[\"base_speed\"]'"), &out), 1);
+  EXPECT_NE(out.find("has no term \"base_speed\""), std::string::npos) << out;
+  EXPECT_NE(out.find("priv_base_lin_vel"), std::string::npos) << out;
+}
+
 // The exported student with its history kept by the caller, as policy.json describes: fed frame by frame
 // (reference frame + current proprioception), it reproduces the trainer's observations and actions.
 TEST_F(Distill, ExportedStudentDrivenFrameByFrameMatchesTheTrainer) {

@@ -486,5 +486,66 @@ TEST(PpoSymmetry, AMirroredNormaliserHasMirrorSymmetricStatistics) {
   EXPECT_LT((m(n->forward(x)) - n->forward(m(x))).abs().max().item<double>(), 1e-6);
 }
 
+
+// The state estimator (NetworkConfig::estimator_targets): its estimate feeds the actor detached, so only its
+// own loss trains it, and that loss reaches no other network; PPO's update drives the loss down.
+TEST(Estimator, OnlyItsOwnLossTrainsItAndItsEstimateFeedsTheActor) {
+  torch::manual_seed(3);
+  NetworkConfig nc = Hidden16();
+  nc.estimator_hidden = {16};
+  ActorCritic model(4, 6, 2, nc, std::vector<int64_t>{4, 5});
+  ASSERT_TRUE(model->has_estimator());
+  EXPECT_EQ(model->actor->linears().front()->weight.size(1), 6) << "4 observations + 2 estimated values";
+  const torch::Tensor obs = torch::randn({32, 4});
+  const torch::Tensor critic = torch::randn({32, 6});
+  model->ActionMean(obs).pow(2).sum().backward();
+  for (const auto& p : model->estimator->parameters()) EXPECT_FALSE(p.grad().defined() && p.grad().abs().sum().item<double>() > 0);
+  EXPECT_GT(model->actor->linears().front()->weight.grad().abs().sum().item<double>(), 0);
+  model->zero_grad();
+  model->EstimatorLoss(obs, critic).backward();
+  EXPECT_GT(model->estimator->linears().front()->weight.grad().abs().sum().item<double>(), 0);
+  for (const auto& p : model->actor->parameters()) EXPECT_FALSE(p.grad().defined() && p.grad().abs().sum().item<double>() > 0);
+  for (const auto& p : model->critic->parameters()) EXPECT_FALSE(p.grad().defined() && p.grad().abs().sum().item<double>() > 0);
+  // The loss is the mean square against the named columns (4 and 5), nothing else.
+  {
+    torch::NoGradGuard ng;
+    const torch::Tensor e = model->estimator->forward(obs);
+    EXPECT_NEAR(model->EstimatorLoss(obs, critic).item<double>(), (e - critic.narrow(1, 4, 2)).pow(2).mean().item<double>(), 1e-6);
+    // A different estimate gives a different action: the actor reads it.
+    const torch::Tensor before = model->ActionMean(obs);
+    model->estimator->linears().back()->bias.add_(1.0);
+    EXPECT_GT((model->ActionMean(obs) - before).abs().max().item<double>(), 1e-4);
+  }
+  EXPECT_THROW(ActorCritic(4, 6, 2, nc, std::vector<int64_t>{6}), Error) << "column beyond the critic row";
+
+  // PPO's update regresses the estimate on a learnable target: critic columns 4, 5 = linear in the observation.
+  PpoConfig pc;
+  pc.adaptive_lr = false;
+  pc.learning_rate = 3e-3;
+  RolloutStorage s(8, 16, 4, 6, 2, false);
+  s.actor_obs = torch::randn({8, 16, 4});
+  const torch::Tensor flat = s.actor_obs.reshape({128, 4});
+  s.critic_obs = torch::cat({flat, torch::stack({flat.select(1, 0) - flat.select(1, 1), 0.5 * flat.select(1, 2)}, 1)}, 1)
+                     .reshape({8, 16, 6});
+  {
+    torch::NoGradGuard ng;
+    const torch::Tensor mean = model->ActionMean(flat).reshape({8, 16, 2});
+    s.mu = mean;
+    s.sigma = model->Std().expand_as(mean);
+    s.actions = mean + s.sigma * torch::randn_like(mean);
+    s.log_probs = model->LogProb(mean, s.actions);
+    s.values = model->Value(s.critic_obs.reshape({128, 6})).reshape({8, 16});
+  }
+  s.rewards = torch::randn({8, 16});
+  s.dones = torch::zeros({8, 16});
+  ComputeGae(s.rewards, s.values, s.dones, torch::zeros({16}), 0.99, 0.95, &s.returns, &s.advantages);
+  Ppo ppo(model, pc);
+  const double first = ppo.Update(s).estimator_loss;
+  double last = first;
+  for (int k = 0; k < 30; ++k) last = ppo.Update(s).estimator_loss;
+  EXPECT_GT(first, 0);
+  EXPECT_LT(last, 0.2 * first) << first << " -> " << last;
+}
+
 }  // namespace
 }  // namespace mimicpool

@@ -124,8 +124,8 @@ void MetricsLog::Open(bool resume, int iteration) {
     std::getline(in, line);
     if (line != head)
       throw Error(path_ +
-                  ": columns differ from this version's (or ppo.symmetry was switched, which adds or drops "
-                  "the symmetry_loss column); cannot resume into it");
+                  ": columns differ from this version's (or ppo.symmetry or network.estimator_targets was switched, "
+                  "which adds or drops the symmetry_loss or estimator_loss column); cannot resume into it");
     kept = line + "\n";
     while (std::getline(in, line)) {
       if (line.empty()) continue;

@@ -13,36 +13,55 @@ namespace fs = std::filesystem;
 
 namespace mimicpool {
 
+namespace {
+
+// Registers an MLP's weights on `m` under `prefix` and writes its forward pass from `in` into `out` as
+// TorchScript lines.
+void EmitMlp(torch::jit::Module& m, const Mlp& mlp, const std::string& prefix, const std::string& in,
+             const std::string& out, std::ostringstream& src) {
+  const auto& lin = mlp->linears();
+  std::string x = in;
+  for (size_t i = 0; i < lin.size(); ++i) {
+    const std::string w = prefix + "w" + std::to_string(i), b = prefix + "b" + std::to_string(i);
+    m.register_parameter(w, lin[i]->weight.detach().clone(), false);
+    m.register_parameter(b, lin[i]->bias.detach().clone(), false);
+    src << "    " << out << " = torch.linear(" << x << ", self." << w << ", self." << b << ")\n";
+    x = out;
+    if (i + 1 == lin.size()) break;
+    if (mlp->layer_norm()) {
+      const auto& ln = mlp->norms()[i];
+      const std::string lw = prefix + "ln_w" + std::to_string(i), lb = prefix + "ln_b" + std::to_string(i);
+      m.register_parameter(lw, ln->weight.detach().clone(), false);
+      m.register_parameter(lb, ln->bias.detach().clone(), false);
+      src << "    " << out << " = torch.layer_norm(" << out << ", [" << lin[i]->weight.size(0) << "], self." << lw
+          << ", self." << lb << ", 1e-05)\n";
+    }
+    const std::string& act = mlp->activation();
+    src << "    " << out << " = torch."
+        << (act == "silu"   ? "silu"
+            : act == "elu"  ? "elu"
+            : act == "relu" ? "relu"
+                            : "tanh")
+        << "(" << out << ")\n";
+  }
+}
+
+}  // namespace
+
 torch::jit::Module BuildPolicyModule(ActorCritic model) {
   torch::NoGradGuard ng;
   torch::jit::Module m("MimicpoolPolicy");
   m.register_buffer("obs_mean", model->actor_norm->mean().to(torch::kFloat32).clone());
   m.register_buffer("obs_std", model->actor_norm->std().to(torch::kFloat32).clone());
-  const Mlp& mlp = model->actor;
   std::ostringstream src;
   src << "def forward(self, obs):\n";
   src << "    x = torch.clamp((obs - self.obs_mean) / self.obs_std, -10.0, 10.0)\n";
-  const auto& lin = mlp->linears();
-  for (size_t i = 0; i < lin.size(); ++i) {
-    m.register_parameter("w" + std::to_string(i), lin[i]->weight.detach().clone(), false);
-    m.register_parameter("b" + std::to_string(i), lin[i]->bias.detach().clone(), false);
-    src << "    x = torch.linear(x, self.w" << i << ", self.b" << i << ")\n";
-    if (i + 1 == lin.size()) break;
-    if (mlp->layer_norm()) {
-      const auto& ln = mlp->norms()[i];
-      m.register_parameter("ln_w" + std::to_string(i), ln->weight.detach().clone(), false);
-      m.register_parameter("ln_b" + std::to_string(i), ln->bias.detach().clone(), false);
-      src << "    x = torch.layer_norm(x, [" << lin[i]->weight.size(0) << "], self.ln_w" << i << ", self.ln_b" << i
-          << ", 1e-05)\n";
-    }
-    const std::string& act = mlp->activation();
-    src << "    x = torch."
-        << (act == "silu"   ? "silu"
-            : act == "elu"  ? "elu"
-            : act == "relu" ? "relu"
-                            : "tanh")
-        << "(x)\n";
+  // The state estimator (if any) runs inside: its estimate joins the normalised observation.
+  if (model->has_estimator()) {
+    EmitMlp(m, model->estimator, "est_", "x", "e", src);
+    src << "    x = torch.cat([x, e], -1)\n";
   }
+  EmitMlp(m, model->actor, "", "x", "x", src);
   src << "    return x\n";
   m.define(src.str());
   m.eval();

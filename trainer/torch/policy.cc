@@ -121,13 +121,36 @@ double MlpImpl::MacsPerSample() const {
   return macs;
 }
 
-ActorCriticImpl::ActorCriticImpl(int actor_obs, int critic_obs, int actions, const NetworkConfig& c)
+ActorCriticImpl::ActorCriticImpl(int actor_obs, int critic_obs, int actions, const NetworkConfig& c,
+                                 const std::vector<int64_t>& estimator_columns)
     : shared_normalizer(false) {
-  actor = register_module("actor", Mlp(actor_obs, c.actor_hidden, actions, c.activation, c.layer_norm, 0.01));
+  const int estimated = static_cast<int>(estimator_columns.size());
+  actor = register_module("actor",
+                          Mlp(actor_obs + estimated, c.actor_hidden, actions, c.activation, c.layer_norm, 0.01));
   critic = register_module("critic", Mlp(critic_obs, c.critic_hidden, 1, c.activation, c.layer_norm, 1.0));
   actor_norm = register_module("actor_norm", Normalizer(actor_obs));
   critic_norm = register_module("critic_norm", Normalizer(critic_obs));
   log_std = register_parameter("log_std", torch::full({actions}, std::log(c.init_std)));
+  // Registered last: the other networks draw the same initial weights with or without an estimator.
+  if (estimated > 0) {
+    for (int64_t col : estimator_columns)
+      if (col < 0 || col >= critic_obs)
+        throw Error("network.estimator_targets: column " + std::to_string(col) + " is outside the critic's " +
+                    std::to_string(critic_obs) + " columns");
+    estimator = register_module(
+        "estimator", Mlp(actor_obs, c.estimator_hidden, estimated, c.activation, c.layer_norm, 1.0));
+    this->estimator_columns = torch::tensor(estimator_columns, torch::kLong);
+    estimator_coef = c.estimator_coef;
+  }
+}
+
+torch::Tensor ActorCriticImpl::ActionMean(const torch::Tensor& actor_obs) {
+  if (!has_estimator()) return actor->forward(actor_obs);
+  return actor->forward(torch::cat({actor_obs, estimator->forward(actor_obs).detach()}, -1));
+}
+
+torch::Tensor ActorCriticImpl::EstimatorLoss(const torch::Tensor& actor_obs, const torch::Tensor& critic_obs) {
+  return (estimator->forward(actor_obs) - critic_obs.index_select(-1, estimator_columns).detach()).pow(2).mean();
 }
 
 torch::Tensor ActorCriticImpl::LogProb(const torch::Tensor& mean, const torch::Tensor& actions) const {

@@ -81,22 +81,32 @@ class MlpImpl : public torch::nn::Module {
 };
 TORCH_MODULE(Mlp);
 
-// Gaussian policy with a state-independent learnable std, and a value function.
+// Gaussian policy with a state-independent learnable std, and a value function; optionally a state
+// estimator (NetworkConfig::estimator_targets) whose estimate joins the actor's input.
 class ActorCriticImpl : public torch::nn::Module {
  public:
-  ActorCriticImpl(int actor_obs, int critic_obs, int actions, const NetworkConfig& config);
-  // Mean action for normalised actor observations.
-  torch::Tensor ActionMean(const torch::Tensor& actor_obs) { return actor->forward(actor_obs); }
+  // `estimator_columns`: the critic row's columns the estimator regresses (empty: no estimator).
+  ActorCriticImpl(int actor_obs, int critic_obs, int actions, const NetworkConfig& config,
+                  const std::vector<int64_t>& estimator_columns = {});
+  // Mean action for normalised actor observations (with the estimator: from the observations and their
+  // detached estimate, so that only the estimator's own loss trains it).
+  torch::Tensor ActionMean(const torch::Tensor& actor_obs);
   torch::Tensor Value(const torch::Tensor& critic_obs) { return critic->forward(critic_obs).squeeze(-1); }
   torch::Tensor Std() const { return log_std.exp(); }
   // log N(a | mean, std), summed over action dimensions.
   torch::Tensor LogProb(const torch::Tensor& mean, const torch::Tensor& actions) const;
   torch::Tensor Entropy() const;
+  bool has_estimator() const { return !estimator.is_empty(); }
+  // The estimator's squared error, mean((estimate(actor rows) - critic rows[:, columns])^2), both normalised.
+  torch::Tensor EstimatorLoss(const torch::Tensor& actor_obs, const torch::Tensor& critic_obs);
 
   Mlp actor{nullptr}, critic{nullptr};
   Normalizer actor_norm{nullptr}, critic_norm{nullptr};
   torch::Tensor log_std;
   bool shared_normalizer;  // actor and critic read the same observation group
+  Mlp estimator{nullptr};  // null without one
+  torch::Tensor estimator_columns;  // kLong, into the critic row
+  double estimator_coef = 0;        // its loss's weight in the update
 };
 TORCH_MODULE(ActorCritic);
 

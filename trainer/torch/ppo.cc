@@ -91,6 +91,7 @@ struct Ppo::Minibatch {
 struct Ppo::Losses {
   torch::Tensor loss, surrogate, value, entropy;
   torch::Tensor symmetry;  // undefined without a symmetry setting
+  torch::Tensor estimator;  // undefined without a state estimator
   ExtraTerms extra;
   double kl = 0;  // rollout policy against the current one, for the adaptive learning rate
 };
@@ -115,6 +116,7 @@ UpdateStats Ppo::Update(RolloutStorage& s, const ExtraLoss& extra, double rl_sca
       stats.teacher_kl += l.extra.teacher_kl;
       stats.imitation_mse += l.extra.imitation_mse;
       if (l.symmetry.defined()) stats.symmetry_loss += l.symmetry.item<double>();
+      if (l.estimator.defined()) stats.estimator_loss += l.estimator.item<double>();
     }
   }
   const int good = std::max(1, stats.minibatches - stats.bad_updates);
@@ -124,6 +126,7 @@ UpdateStats Ppo::Update(RolloutStorage& s, const ExtraLoss& extra, double rl_sca
   stats.teacher_kl /= good;
   stats.imitation_mse /= good;
   stats.symmetry_loss /= good;
+  stats.estimator_loss /= good;
   stats.kl /= std::max(1, stats.minibatches);
   stats.learning_rate = learning_rate();  // the rate this update used (the minibatch rule: the last minibatch's)
   if (adapt && config_.lr_rule == "iteration") {
@@ -211,6 +214,11 @@ Ppo::Losses Ppo::MinibatchLosses(const Samples& all, const torch::Tensor& idx, c
     torch::NoGradGuard ng;
     l.symmetry = MirrorLoss(mean_all.narrow(0, all.mb_size, all.mb_size), mean, action_mirror_);
   }
+  if (model_->has_estimator()) {
+    // Supervised on the critic's privileged rows of the same samples; with augmentation, on the mirrored ones too.
+    l.estimator = model_->EstimatorLoss(m.obs, m.critic);
+    l.loss = l.loss + model_->estimator_coef * l.estimator;
+  }
   if (extra) {
     l.extra = extra(idx, mean, std);
     l.loss = l.loss + l.extra.loss;
@@ -274,7 +282,7 @@ double Ppo::UpdateKl(const Samples& all) {
 void Ppo::AverageOverRanks(UpdateStats* stats) {
   // The KL, the rate and the skips are already global.
   torch::Tensor v = torch::tensor({stats->surrogate_loss, stats->value_loss, stats->entropy, stats->teacher_kl,
-                                   stats->imitation_mse, stats->symmetry_loss},
+                                   stats->imitation_mse, stats->symmetry_loss, stats->estimator_loss},
                                   torch::kFloat64);
   dist_->AllReduceSum(v);
   v /= dist_->world();
@@ -284,6 +292,7 @@ void Ppo::AverageOverRanks(UpdateStats* stats) {
   stats->teacher_kl = v[3].item<double>();
   stats->imitation_mse = v[4].item<double>();
   stats->symmetry_loss = v[5].item<double>();
+  stats->estimator_loss = v[6].item<double>();
 }
 
 void Ppo::AdaptRate(double kl) {

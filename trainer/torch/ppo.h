@@ -32,6 +32,7 @@ struct UpdateStats {
   double value_loss = 0, surrogate_loss = 0, entropy = 0, kl = 0, learning_rate = 0;
   double teacher_kl = 0, imitation_mse = 0;  // distillation: KL(student || teacher) and mean-action MSE
   double symmetry_loss = 0;  // mean |mean(mirrored obs) - mirrored mean(obs)|^2 (logged with augment alone too)
+  double estimator_loss = 0;  // the state estimator's squared error (normalised units), with network.estimator_targets
   int bad_updates = 0;      // minibatches skipped for a NaN/inf loss or gradient
   int minibatches = 0;
 };

@@ -62,6 +62,40 @@ RunSetup RunSetupFromText(const std::string& text, const std::string& name) {
   return SetupFrom(Config::FromString(text, name), {});
 }
 
+namespace {
+
+// The critic row's columns of network.estimator_targets, term after term.
+std::vector<int64_t> EstimatorColumns(const Task& task, const TrainConfig& train) {
+  std::vector<int64_t> cols;
+  if (train.network.estimator_targets.empty()) return cols;
+  const ObsGroup& critic = task.layout().group(train.run.critic_group);
+  if (train.run.critic_group == train.run.actor_group)
+    throw Error("network.estimator_targets: the actor reads the critic's group \"" + critic.name +
+                "\" already, so there is nothing to estimate (an estimator serves a student whose critic reads "
+                "privileged terms)");
+  for (const std::string& name : train.network.estimator_targets) {
+    int offset = 0;
+    const ObsTerm* term = nullptr;
+    for (const ObsTerm& t : critic.terms) {
+      if (t.name == name) {
+        term = &t;
+        break;
+      }
+      offset += t.dim;
+    }
+    if (!term) {
+      std::string terms;
+      for (const ObsTerm& t : critic.terms) terms += (terms.empty() ? "" : ", ") + t.name;
+      throw Error("network.estimator_targets: the critic's group \"" + critic.name + "\" has no term \"" + name +
+                  "\" (" + terms + ")");
+    }
+    for (int k = 0; k < term->dim; ++k) cols.push_back(offset + k);
+  }
+  return cols;
+}
+
+}  // namespace
+
 ActorCritic MakeActorCritic(const Task& task, const TrainConfig& train) {
   const EnvSpec& spec = task.spec();
   std::string groups;
@@ -73,7 +107,8 @@ ActorCritic MakeActorCritic(const Task& task, const TrainConfig& train) {
   if (c < 0)
     throw Error("run.critic_group: the " + task.name() + " task has no observation group \"" + train.run.critic_group +
                 "\" (" + groups + ")");
-  ActorCritic m(spec.obs_groups[a].dim, spec.obs_groups[c].dim, spec.action_dim, train.network);
+  ActorCritic m(spec.obs_groups[a].dim, spec.obs_groups[c].dim, spec.action_dim, train.network,
+                EstimatorColumns(task, train));
   m->shared_normalizer = a == c;
   return m;
 }
@@ -329,9 +364,10 @@ int Runner::OpenRun(bool resume) {
     InitFrom(tc.run.init_from);
   }
   if (is_root()) {
-    metrics_ = std::make_unique<MetricsLog>(
-        run_dir_ + "/metrics.csv", info_,
-        tc_symmetry_ ? std::vector<std::string>{"symmetry_loss"} : std::vector<std::string>{});
+    std::vector<std::string> extra_columns;
+    if (tc_symmetry_) extra_columns.push_back("symmetry_loss");
+    if (model_->has_estimator()) extra_columns.push_back("estimator_loss");
+    metrics_ = std::make_unique<MetricsLog>(run_dir_ + "/metrics.csv", info_, extra_columns);
     metrics_->Open(resume, start);
   }
   std::signal(SIGINT, OnSignal);
@@ -404,6 +440,7 @@ double Runner::WriteMetricsRow(int it, long samples, double collect_s, double le
                    static_cast<double>(us.bad_updates), static_cast<double>(st.physics_resets), mined})
     row.push_back(FormatMetric(v));
   if (tc_symmetry_) row.push_back(FormatMetric(us.symmetry_loss));
+  if (model_->has_estimator()) row.push_back(FormatMetric(us.estimator_loss));
   metrics_->Write(row);
   return action_std;
 }
