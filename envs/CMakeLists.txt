@@ -58,7 +58,7 @@ add_library(mimicpool_tasks
   tasks/amo/amo_task.cc)
 target_link_libraries(mimicpool_tasks
   PUBLIC mimicpool_pool mimicpool_randomization mimicpool_motion mimicpool_amo_module
-  PRIVATE mimicpool_warnings nlohmann_json::nlohmann_json)
+  PRIVATE mimicpool_warnings)
 
 # envs/render: offscreen rendering (MuJoCo's renderer on OSMesa, no display or GPU), PNG files and contact
 # sheets (libpng), MP4 through the ffmpeg program. Torch-free; only `mimicpool play` and its tests use it.

@@ -10,12 +10,12 @@
 namespace mimicpool {
 
 struct SegmentOptions {
-  double bin_s = 0;           // bin length (s); 0 = off (uniform start times, as before)
+  double bin_s = 0;           // bin length (s); 0 = off: uniform start times
   double uniform = 0.1;       // weight of the uniform part, spread over the clip by time
   double alpha = 0.02;        // exponential average rate, per episode of the clip
   int kernel_bins = 1;        // bins before the failure bin that share its weight
   double kernel_decay = 0.8;  // weight of bin b - k: kernel_decay^k (normalised)
-  // Fraction of episodes that start at the clip's first frame, as evaluation does (0 = none, as before);
+  // Fraction of episodes that start at the clip's first frame, as evaluation does (0 = none);
   // the rest are drawn as above. Independent of the bins.
   double first_frame = 0;
   bool enabled() const { return bin_s > 0; }

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Lists the C++ functions longer than a limit (issue 48: none over 80 lines outside tests).
+"""Lists the C++ functions longer than a limit (the project allows none over 80 lines outside tests).
 
 usage: scripts/function_lengths.py [--max 80] [PATH ...]   (default: envs motion_data trainer)
 

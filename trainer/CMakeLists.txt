@@ -31,6 +31,7 @@ add_library(mimicpool_trainer
   torch/policy.cc
   torch/ppo.cc
   torch/flat_adam.cc
+  torch/run_dir.cc
   torch/runner.cc
   torch/runner_checkpoint.cc
   torch/runner_distill.cc

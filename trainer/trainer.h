@@ -12,7 +12,7 @@ struct TrainOptions {
   std::string run_name;                 // runs/<name>; default: <config stem>_<date>_<time>
   std::string resume_dir;               // continue this run
   std::string runs_root = "runs";
-  // Distillation (issue 6): a frozen teacher run and the method; empty teacher = plain PPO.
+  // Distillation: a frozen teacher run and the method; empty teacher = plain PPO.
   std::string teacher_dir;
   std::string method;                   // rlkl | rl | dagger
   // Multi-process runs: the subcommand (train or distill) that --processes starts K local ranks of, and

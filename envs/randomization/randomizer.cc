@@ -12,7 +12,7 @@ namespace {
 
 inline double Draw(const RangeTerm& t, std::mt19937_64& rng) { return UniformRange(rng, t.low, t.high); }
 
-// `share` of v's deviation from nominal; v itself at share 1 (bit for bit, as before the curriculum).
+// `share` of v's deviation from nominal; v itself at share 1, bit for bit (not recomputed from nominal).
 inline double Shrink(double v, double nominal, double share) {
   return share == 1.0 ? v : nominal + share * (v - nominal);
 }

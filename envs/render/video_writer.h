@@ -5,7 +5,7 @@
 // muxer, colour conversion or packet loop here), and the encoder runs in its own process, beside the
 // renderer, on the second core. The cost is a copy of each frame through the pipe: measured at 960x540, the
 // renderer waited 0.9 s on the pipe over 383 frames that took 49 s to render, and ffmpeg used 5 CPU s
-// (docs/results.md, "Seeing a rollout"); `mimicpool play` prints these figures for every video.
+// (docs/experiments/notebook.md, "Seeing a rollout"); `mimicpool play` prints these figures for every video.
 #pragma once
 
 #include <sys/types.h>

@@ -1,7 +1,6 @@
 #include "envs/tasks/obs_layout.h"
 
 #include <cstdio>
-#include <nlohmann/json.hpp>
 #include <sstream>
 
 #include "envs/common/error.h"
@@ -44,22 +43,16 @@ std::string ObsLayout::ToText() const {
   return os.str();
 }
 
-std::string ObsLayout::GroupJson(const std::string& name) const {
+void ObsLayout::DescribeGroup(const std::string& name, TaskPolicyFields* fields) const {
   const ObsGroup& g = group(name);
-  nlohmann::json jg;
-  jg["dim"] = g.dim;
-  jg["noisy"] = g.noisy;
+  fields->obs_dim = g.dim;
+  fields->obs_noisy = g.noisy;
+  fields->obs_terms.clear();
   int offset = 0;
   for (const auto& t : g.terms) {
-    jg["terms"].push_back({{"name", t.name},
-                           {"offset", offset},
-                           {"size", t.dim},
-                           {"scale", t.scale},
-                           {"noise", g.noisy ? t.noise : 0.0},
-                           {"what", t.what}});
+    fields->obs_terms.push_back({t.name, offset, t.dim, t.scale, g.noisy ? t.noise : 0.0, t.what});
     offset += t.dim;
   }
-  return jg.dump();
 }
 
 }  // namespace mimicpool

@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "envs/common/error.h"
+#include "envs/tasks/policy_fields.h"
 
 namespace mimicpool {
 
@@ -32,8 +33,9 @@ struct ObsLayout {
   const ObsGroup& group(const std::string& name) const;
   // Human-readable table: every group's terms with offsets, sizes, scales and noise.
   std::string ToText() const;
-  // One group as JSON (for exported policies): dim, noisy, terms with offsets.
-  std::string GroupJson(const std::string& name) const;
+  // One group as an exported policy describes it: fills `fields`' obs_dim, obs_noisy and obs_terms (with
+  // offsets; noise 0 in a group without noise).
+  void DescribeGroup(const std::string& name, TaskPolicyFields* fields) const;
 };
 
 // Bounded output of one term's writer: Put beyond the term's size is counted, not written, so that the

@@ -21,6 +21,7 @@
 #include "envs/core/spec.h"
 #include "envs/robot/robot.h"
 #include "envs/tasks/obs_layout.h"
+#include "envs/tasks/policy_fields.h"
 
 namespace mimicpool {
 
@@ -76,9 +77,9 @@ class Task {
   virtual MotionLibrary* motions() const { return nullptr; }
   // Whether envs copy the model (model-writing randomisation on): for memory figures.
   virtual bool copies_model() const = 0;
-  // What an exported policy's JSON needs beyond the robot config: the action's meaning, how the
-  // observation group `group` is fed (a JSON object's text; its keys are merged into policy.json).
-  virtual std::string DeploymentJson(const std::string& group) const = 0;
+  // What an exported policy's description (policy.json) needs beyond the robot config: the action's
+  // meaning, how the observation group `group` is fed, the evaluation's failure criterion.
+  virtual TaskPolicyFields PolicyFields(const std::string& group) const = 0;
   // One line on the action, for `env layout`.
   virtual std::string ActionText() const = 0;
   // Benchmark instrumentation: envs fill TaskEnv::times() when on (set before making envs).

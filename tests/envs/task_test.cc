@@ -4,6 +4,9 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <string>
+#include <utility>
+#include <vector>
 
 #include "envs/common/error.h"
 #include "envs/common/files.h"
@@ -43,6 +46,25 @@ TEST(TaskRegistry, EveryTaskWritesTheInfoNamesTheTrainerReads) {
       int sum = 0;
       for (const ObsTerm& t : task->layout().groups[g].terms) sum += t.dim;
       EXPECT_EQ(sum, task->layout().groups[g].dim) << task->name() << " group " << task->layout().groups[g].name;
+    }
+  }
+}
+
+// What policy.json carries must be a number its reader accepts: a clip or failure distance of 0, below 0 or
+// infinite is refused where it is written, in the config, by key.
+TEST(TaskRegistry, EveryTaskRefusesAnActionClipOrFailureDistanceThatIsNotAFinitePositiveNumber) {
+  TaskOptions no_data;
+  no_data.load_motions = false;
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {"configs/tasks/tracking_g1.toml", "task.action_clip"},
+      {"configs/tasks/stand_g1.toml", "task.action_clip"},
+      {"configs/tasks/amo_g1.toml", "task.action_clip"},
+      {"configs/tasks/tracking_g1.toml", "termination.eval_body_error"}};
+  for (const auto& [path, key] : cases) {
+    for (const char* bad : {"0.0", "-1.0", "inf"}) {
+      const std::string err = ErrorOf([&] { MakeTask(ConfigOf(path, {key + "=" + bad}), no_data); });
+      EXPECT_NE(err.find(key.substr(key.find('.') + 1) + ": expected a finite"), std::string::npos)
+          << path << " " << key << "=" << bad << ": " << err;
     }
   }
 }

@@ -35,7 +35,7 @@ TEST(DrCurriculum, ShareScalesEveryDeviationAndLeavesTheStreamAlone) {
     std::mt19937_64 a(seed), b(seed), c(seed), d(seed);
     const std::vector<double> full = Deviations(r.Sample(a)), one = Deviations(r.Sample(b, 1.0)),
                               none = Deviations(r.Sample(c, 0.0)), half = Deviations(r.Sample(d, 0.5));
-    EXPECT_EQ(full, one) << "share 1 is the randomisation as before, bit for bit";
+    EXPECT_EQ(full, one) << "share 1 is the full randomisation, bit for bit";
     for (double v : none) EXPECT_EQ(v, 0.0) << "share 0 is the nominal robot";
     for (size_t k = 0; k + 1 < full.size(); ++k) EXPECT_NEAR(half[k], 0.5 * full[k], 1e-12) << k;
     const double dt = shared->robot->config().timestep;

@@ -36,7 +36,20 @@ TEST(TrackingLayout, GroupSizesFollowFromTheTerms) {
   auto g = TestShared({"observations.projected_gravity=true"});
   EXPECT_EQ(g->obs.proprio_dim, proprio + 1);
   EXPECT_NE(shared->obs.layout.ToText().find("future_reference"), std::string::npos);
-  EXPECT_NE(shared->obs.layout.GroupJson("student").find("\"proprio_history\""), std::string::npos);
+  // An exported student's description names the history term and how the caller keeps it.
+  const TaskPolicyFields student = TrackingTask(shared).PolicyFields("student");
+  EXPECT_EQ(student.obs_dim, shared->obs.layout.group("student").dim);
+  EXPECT_EQ(student.obs_terms.back().name, "proprio_history");
+  EXPECT_EQ(student.obs_terms.back().offset, shared->obs.layout.group("student").Offset("proprio_history"));
+  ASSERT_TRUE(student.obs_history.has_value());
+  EXPECT_NE(student.obs_history->find("the last 10 proprioception frames"), std::string::npos);
+  // The evaluation's failure criterion travels with the policy: H2O's 0.5 m, or the config's.
+  ASSERT_TRUE(student.eval_failure_distance_m.has_value());
+  EXPECT_DOUBLE_EQ(*student.eval_failure_distance_m, 0.5);
+  const TaskPolicyFields strict =
+      TrackingTask(TestShared({"termination.eval_body_error=0.3"})).PolicyFields("teacher");
+  ASSERT_TRUE(strict.eval_failure_distance_m.has_value());
+  EXPECT_DOUBLE_EQ(*strict.eval_failure_distance_m, 0.3);
 }
 
 TEST(TrackingLayout, AWriterThatDisagreesWithItsLayoutEntryIsNamed) {
@@ -287,7 +300,7 @@ TEST(TrackingEnv, ResidualActionsPlayTheReferenceWithAZeroAction) {
   EXPECT_GT(q[4][16] - q[2][16], 0.01) << "the lead moves the target ahead";
   // policy.json's action text names the frame the action is added to.
   const auto json = [](const std::vector<std::string>& o) {
-    return TrackingTask(TestShared(o)).DeploymentJson("teacher");
+    return TrackingTask(TestShared(o)).PolicyFields("teacher").action;
   };
   EXPECT_NE(json({"task.action_base=\"reference\"", "task.action_lead_s=0.04"}).find("0.04 s after the step's end"),
             std::string::npos);

@@ -506,7 +506,7 @@ TEST(Retarget, BandaiClipsAreClean) {
 
 // The arm raised sideways passes the G1 shoulder's gimbal point (the upper arm along the pitch axis): without
 // the IK's rate task the split between shoulder pitch and yaw jumps there, 76.6 rad/s on this clip and a
-// joint-speed warning on 46 of the 420 clips (docs/results.md, issue 44); with it, none.
+// joint-speed warning on 46 of the 420 clips (docs/results.md); with it, none.
 TEST(Retarget, ArmsRaisedSidewaysPassTheShoulderGimbalPointSmoothly) {
   REQUIRE_REFERENCE(path, "motions/bandai2_420/dataset-2_wave-both-hands_youthful_002.bvh");
   const std::string map = ResolveDataPath("configs/retarget/bandai.toml");

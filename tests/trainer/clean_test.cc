@@ -68,8 +68,8 @@ class Clean : public ::testing::Test {
     const std::shared_ptr<Task> task = MakeTask(cfg, no_data);
     const std::string bytes = ReadText(policy_);
     WriteTextAtomically(root_ + "/zero.json",
-                        DeploymentJson(*task, "teacher", 0, std::vector<double>(29, 0.3), cfg.Dump(),
-                                       ChecksumHex(bytes.data(), bytes.size())));
+                        PolicyJson(ExportedPolicySpec(*task, "teacher", 0, std::vector<double>(29, 0.3), cfg.Dump(),
+                                                      ChecksumHex(bytes.data(), bytes.size()))));
   }
   static void TearDownTestSuite() { fs::remove_all(root_); }
   // The quick-start teacher's task with actions on the default pose: a zero action then holds one pose

@@ -65,8 +65,8 @@ class Deploy : public ::testing::Test {
     WriteTextAtomically(pt, bytes.str());
     WriteTextAtomically(
         fs::path(pt).replace_extension(".json").string(),
-        DeploymentJson(*task, "student", 0, ActionStd(model), cfg.Dump(),
-                       ChecksumHex(bytes.str().data(), bytes.str().size())));
+        PolicyJson(ExportedPolicySpec(*task, "student", 0, ActionStd(model), cfg.Dump(),
+                                      ChecksumHex(bytes.str().data(), bytes.str().size()))));
     return task;
   }
   static std::string root_, dataset_;
@@ -209,7 +209,7 @@ TEST_F(Deploy, RuntimeRefusesTeachersDamagedModulesAndBadInputs) {
             std::string::npos);
 }
 
-// The policies shipped in runs/pretrained (issue 44) load with this build and act: the student through the
+// The policies shipped in runs/pretrained load with this build and act: the student through the
 // deployment runtime (what serve runs), the teacher as the TorchScript module its policy.json describes.
 TEST(Pretrained, TheShippedPoliciesLoadAndAct) {
   torch::NoGradGuard ng;

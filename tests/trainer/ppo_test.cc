@@ -498,19 +498,27 @@ TEST(Estimator, OnlyItsOwnLossTrainsItAndItsEstimateFeedsTheActor) {
   EXPECT_EQ(model->actor->linears().front()->weight.size(1), 6) << "4 observations + 2 estimated values";
   const torch::Tensor obs = torch::randn({32, 4});
   const torch::Tensor critic = torch::randn({32, 6});
+  const auto untouched = [](const Mlp& net) {
+    for (const auto& p : net->parameters())
+      if (p.grad().defined() && p.grad().abs().sum().item<double>() > 0) return false;
+    return true;
+  };
   model->ActionMean(obs).pow(2).sum().backward();
-  for (const auto& p : model->estimator->parameters()) EXPECT_FALSE(p.grad().defined() && p.grad().abs().sum().item<double>() > 0);
+  EXPECT_TRUE(untouched(model->estimator));
   EXPECT_GT(model->actor->linears().front()->weight.grad().abs().sum().item<double>(), 0);
   model->zero_grad();
-  model->EstimatorLoss(obs, critic).backward();
+  torch::Tensor estimate;
+  model->ActionMean(obs, &estimate);
+  model->EstimatorLoss(estimate, critic).backward();
   EXPECT_GT(model->estimator->linears().front()->weight.grad().abs().sum().item<double>(), 0);
-  for (const auto& p : model->actor->parameters()) EXPECT_FALSE(p.grad().defined() && p.grad().abs().sum().item<double>() > 0);
-  for (const auto& p : model->critic->parameters()) EXPECT_FALSE(p.grad().defined() && p.grad().abs().sum().item<double>() > 0);
+  EXPECT_TRUE(untouched(model->actor));
+  EXPECT_TRUE(untouched(model->critic));
   // The loss is the mean square against the named columns (4 and 5), nothing else.
   {
     torch::NoGradGuard ng;
     const torch::Tensor e = model->estimator->forward(obs);
-    EXPECT_NEAR(model->EstimatorLoss(obs, critic).item<double>(), (e - critic.narrow(1, 4, 2)).pow(2).mean().item<double>(), 1e-6);
+    const double by_hand = (e - critic.narrow(1, 4, 2)).pow(2).mean().item<double>();
+    EXPECT_NEAR(model->EstimatorLoss(e, critic).item<double>(), by_hand, 1e-6);
     // A different estimate gives a different action: the actor reads it.
     const torch::Tensor before = model->ActionMean(obs);
     model->estimator->linears().back()->bias.add_(1.0);
@@ -525,8 +533,8 @@ TEST(Estimator, OnlyItsOwnLossTrainsItAndItsEstimateFeedsTheActor) {
   RolloutStorage s(8, 16, 4, 6, 2, false);
   s.actor_obs = torch::randn({8, 16, 4});
   const torch::Tensor flat = s.actor_obs.reshape({128, 4});
-  s.critic_obs = torch::cat({flat, torch::stack({flat.select(1, 0) - flat.select(1, 1), 0.5 * flat.select(1, 2)}, 1)}, 1)
-                     .reshape({8, 16, 6});
+  const torch::Tensor target = torch::stack({flat.select(1, 0) - flat.select(1, 1), 0.5 * flat.select(1, 2)}, 1);
+  s.critic_obs = torch::cat({flat, target}, 1).reshape({8, 16, 6});
   {
     torch::NoGradGuard ng;
     const torch::Tensor mean = model->ActionMean(flat).reshape({8, 16, 2});

@@ -57,11 +57,35 @@ std::vector<double> Numbers(const json& j, const std::string& key, size_t size, 
   return out;
 }
 
-// What the file is: its format and version, the task, the robot and the observation group.
+std::vector<int> Wholes(const json& j, const std::string& key, const std::string& where, int min) {
+  const json& a = Field(j, key, json::value_t::array, "an array of whole numbers", where);
+  std::vector<int> out;
+  for (size_t i = 0; i < a.size(); ++i) {
+    if (!a[i].is_number_integer() || a[i].get<int64_t>() < min || a[i].get<int64_t>() > (1 << 24))
+      throw Error(where + ": field '" + key + "'[" + std::to_string(i) + "] must be a whole number in [" +
+                  std::to_string(min) + ", 2^24], got " + a[i].dump());
+    out.push_back(static_cast<int>(a[i].get<int64_t>()));
+  }
+  return out;
+}
+
+std::vector<std::string> Texts(const json& j, const std::string& key, const std::string& where) {
+  const json& a = Field(j, key, json::value_t::array, "an array of strings", where);
+  std::vector<std::string> out;
+  for (size_t i = 0; i < a.size(); ++i) {
+    if (!a[i].is_string())
+      throw Error(where + ": field '" + key + "'[" + std::to_string(i) + "] must be a string, got " + a[i].dump());
+    out.push_back(a[i].get<std::string>());
+  }
+  return out;
+}
+
+// What the file is: its format and version, the task, the robot, the iteration and the observation group.
 void ReadIdentity(const json& j, const std::string& source, PolicySpec* s) {
   const std::string format = Text(j, "format", source);
   if (format != "mimicpool-policy")
     throw Error(source + ": field 'format' is '" + format + "', expected 'mimicpool-policy'");
+  s->format = format;
   s->format_version = Whole(j, "format_version", source, 1);
   if (s->format_version != 1)
     throw Error(source + ": format_version " + std::to_string(s->format_version) +
@@ -69,6 +93,7 @@ void ReadIdentity(const json& j, const std::string& source, PolicySpec* s) {
   // Exports from before the task interface carry no "task": they are all tracking policies.
   s->task = j.contains("task") ? Text(j, "task", source) : "tracking";
   s->robot = Text(j, "robot", source);
+  if (j.contains("iteration")) s->iteration = Whole(j, "iteration", source, 0);
   s->observation_group = Text(j, "observation_group", source);
 }
 
@@ -84,10 +109,11 @@ void ReadJointNames(const json& j, const std::string& source, PolicySpec* s) {
   }
 }
 
-// How an action becomes joint targets: the default pose, scale, clip, base and lead, the fixed joints (with the
-// yaw rate's frame, read among them).
+// How an action becomes joint targets: its meaning, the default pose, scale, clip, base and lead, the fixed
+// joints (with the yaw rate's frame, read among them).
 void ReadActions(const json& j, const std::string& source, PolicySpec* s) {
   const size_t n = s->joint_names.size();
+  if (j.contains("action")) s->action = Text(j, "action", source);
   s->default_pose = Numbers(j, "default_pose", n, source);
   s->action_scale = Number(j, "action_scale", source, true);
   if (j.contains("action_clip")) s->action_clip = Number(j, "action_clip", source, true);
@@ -119,6 +145,19 @@ void ReadActions(const json& j, const std::string& source, PolicySpec* s) {
   }
 }
 
+// What a tracking task feeds besides the action's fields (future frames, key points), AMO's module and the
+// evaluation's failure criterion.
+void ReadTaskExtras(const json& j, const std::string& source, PolicySpec* s) {
+  if (j.contains("future_steps")) s->future_steps = Wholes(j, "future_steps", source, 1);
+  if (j.contains("key_points")) s->key_points = Texts(j, "key_points", source);
+  for (const char* key : {"action_base", "action_lead_s", "fixed_joints", "future_steps", "yaw_rate_frame",
+                          "key_points"})
+    if (j.contains(key)) s->tracks_reference = true;
+  if (j.contains("amo_module")) s->amo_module = Text(j, "amo_module", source);
+  if (j.contains("eval_failure_distance_m"))
+    s->eval_failure_distance_m = Number(j, "eval_failure_distance_m", source, true);
+}
+
 // The PD servo and the policy's std per joint, the control and physics periods, the quaternion convention.
 void ReadDrive(const json& j, const std::string& source, PolicySpec* s) {
   const size_t n = s->joint_names.size();
@@ -145,11 +184,14 @@ void ReadDrive(const json& j, const std::string& source, PolicySpec* s) {
     throw Error(source + ": quaternion_convention '" + s->quaternion_convention + "', expected 'wxyz' (w first)");
 }
 
-// observation: its size and its terms, which tile it in order.
+// observation: its size, its sensor noise, its terms (which tile it in order), how its history is kept.
 void ReadObservationLayout(const json& j, const std::string& source, PolicySpec* s) {
   const std::string where = source + ": observation";
   const json& obs = Field(j, "observation", json::value_t::object, "an object (the observation layout)", source);
   s->obs_dim = Whole(obs, "dim", where, 1);
+  if (obs.contains("noisy"))
+    s->obs_noisy = Field(obs, "noisy", json::value_t::boolean, "true or false", where).get<bool>();
+  if (obs.contains("history")) s->obs_history = Text(obs, "history", where);
   const json& terms = Field(obs, "terms", json::value_t::array, "an array of terms", where);
   int next = 0;
   for (size_t i = 0; i < terms.size(); ++i) {
@@ -160,6 +202,8 @@ void ReadObservationLayout(const json& j, const std::string& source, PolicySpec*
     t.offset = Whole(terms[i], "offset", at, 0);
     t.size = Whole(terms[i], "size", at, 1);
     t.scale = Number(terms[i], "scale", at, false);
+    if (terms[i].contains("noise")) t.noise = Number(terms[i], "noise", at, false);
+    if (terms[i].contains("what")) t.what = Text(terms[i], "what", at);
     if (t.offset != next)
       throw Error(at + " ('" + t.name + "'): offset " + std::to_string(t.offset) + ", expected " +
                   std::to_string(next) + " (terms tile the observation in order)");
@@ -183,6 +227,36 @@ void ReadProvenance(const json& j, const std::string& source, PolicySpec* s) {
   }
 }
 
+// The task's part of policy.json: the action's meaning and clip, the reference feed's fields, AMO's module,
+// the evaluation's failure criterion, the observation layout.
+void WriteTaskFields(const TaskPolicyFields& f, json* j) {
+  json& o = *j;
+  o["action"] = f.action;
+  o["action_clip"] = f.action_clip;
+  if (f.tracks_reference) {
+    o["action_base"] = f.action_base;
+    o["action_lead_s"] = f.action_lead_s;
+    o["fixed_joints"] = f.fixed_joints;
+    o["future_steps"] = f.future_steps;
+    o["yaw_rate_frame"] = f.yaw_rate_frame;
+    o["key_points"] = f.key_points;
+  }
+  if (f.amo_module) o["amo_module"] = *f.amo_module;
+  if (f.eval_failure_distance_m) o["eval_failure_distance_m"] = *f.eval_failure_distance_m;
+  json obs;
+  obs["dim"] = f.obs_dim;
+  obs["noisy"] = f.obs_noisy;
+  for (const PolicyObsTerm& t : f.obs_terms)
+    obs["terms"].push_back({{"name", t.name},
+                            {"offset", t.offset},
+                            {"size", t.size},
+                            {"scale", t.scale},
+                            {"noise", t.noise},
+                            {"what", t.what}});
+  if (f.obs_history) obs["history"] = *f.obs_history;
+  o["observation"] = obs;
+}
+
 }  // namespace
 
 PolicySpec ParsePolicySpec(const std::string& text, const std::string& source) {
@@ -197,6 +271,7 @@ PolicySpec ParsePolicySpec(const std::string& text, const std::string& source) {
   ReadIdentity(j, source, &s);
   ReadJointNames(j, source, &s);
   ReadActions(j, source, &s);
+  ReadTaskExtras(j, source, &s);
   ReadDrive(j, source, &s);
   ReadObservationLayout(j, source, &s);
   ReadProvenance(j, source, &s);
@@ -210,5 +285,29 @@ int PolicySpec::Offset(const std::string& term) const {
 }
 
 PolicySpec ReadPolicySpec(const std::string& path) { return ParsePolicySpec(ReadText(path), path); }
+
+std::string PolicyJson(const PolicySpec& s) {
+  json j;
+  j["format"] = s.format;
+  j["format_version"] = s.format_version;
+  j["task"] = s.task;
+  j["robot"] = s.robot;
+  j["iteration"] = s.iteration;
+  j["joint_names"] = s.joint_names;
+  j["default_pose"] = s.default_pose;
+  j["action_scale"] = s.action_scale;
+  j["kp"] = s.kp;
+  j["kd"] = s.kd;
+  j["torque_limit"] = s.torque_limit;
+  j["action_std"] = s.action_std;  // the Gaussian's; a student distilled from this export reads it
+  j["control_period_s"] = s.control_period_s;
+  j["physics_timestep_s"] = s.physics_timestep_s;
+  j["observation_group"] = s.observation_group;
+  j["quaternion_convention"] = s.quaternion_convention;
+  WriteTaskFields(s, &j);
+  j["config_toml"] = s.config_toml;
+  j["policy_pt_fnv1a64"] = s.module_checksum;
+  return j.dump(2);
+}
 
 }  // namespace mimicpool

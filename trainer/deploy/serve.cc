@@ -444,7 +444,9 @@ ServeLoop::StepErrors ServeLoop::Score(double t, const char* status) {
   tally_.height_err += he;
   if (lib_ && !failed_) {
     lib_->Query(clip_, t + dt_, &mf_, kBodies);
-    failed_ = MeanBodyError(s_.body_w, mf_.body_pos_w) > v_.tc.termination.eval_body_error;
+    // The criterion the policy's evaluation figures were measured with (older exports: its config's).
+    const double fail_m = spec_.eval_failure_distance_m.value_or(v_.tc.termination.eval_body_error);
+    failed_ = MeanBodyError(s_.body_w, mf_.body_pos_w) > fail_m;
     metrics_.AddFrame(s_.body_w, mf_.body_pos_w, rt_.action(), prev_action_, spec_.action_scale, failed_);
   }
   return {je, he};

@@ -1,7 +1,7 @@
 #include "trainer/torch/export.h"
 
+#include <cstdio>
 #include <filesystem>
-#include <nlohmann/json.hpp>
 #include <sstream>
 
 #include "envs/common/checksum.h"
@@ -73,33 +73,29 @@ std::vector<double> ActionStd(const ActorCritic& model) {
   return std::vector<double>(s.data_ptr<double>(), s.data_ptr<double>() + s.numel());
 }
 
-std::string DeploymentJson(const Task& task, const std::string& group, int iteration,
-                           const std::vector<double>& action_std, const std::string& config_toml,
-                           const std::string& module_checksum) {
+PolicySpec ExportedPolicySpec(const Task& task, const std::string& group, int iteration,
+                              const std::vector<double>& action_std, const std::string& config_toml,
+                              const std::string& module_checksum) {
   const RobotConfig& rc = task.robot().config();
-  nlohmann::json j;
-  j["format"] = "mimicpool-policy";
-  j["format_version"] = 1;
-  j["task"] = task.name();
-  j["robot"] = rc.name;
-  j["iteration"] = iteration;
-  j["joint_names"] = rc.joint_names;
-  j["default_pose"] = rc.default_pose;
-  j["action_scale"] = rc.action_scale;
-  j["kp"] = rc.kp;
-  j["kd"] = rc.kd;
-  j["torque_limit"] = rc.torque_limit;
-  j["action_std"] = action_std;  // the Gaussian's; a student distilled from this export reads it
-  j["control_period_s"] = rc.control_dt();
-  j["physics_timestep_s"] = rc.timestep;
-  j["observation_group"] = group;
-  j["quaternion_convention"] = "wxyz";
-  // The task's part: what the action means, how the observation is fed.
-  const nlohmann::json task_part = nlohmann::json::parse(task.DeploymentJson(group));
-  for (auto it = task_part.begin(); it != task_part.end(); ++it) j[it.key()] = it.value();
-  j["config_toml"] = config_toml;
-  j["policy_pt_fnv1a64"] = module_checksum;
-  return j.dump(2);
+  PolicySpec s;
+  static_cast<TaskPolicyFields&>(s) = task.PolicyFields(group);  // what the action means, how to feed it
+  s.task = task.name();
+  s.robot = rc.name;
+  s.iteration = iteration;
+  s.joint_names = rc.joint_names;
+  s.default_pose = rc.default_pose;
+  s.action_scale = rc.action_scale;
+  s.kp = rc.kp;
+  s.kd = rc.kd;
+  s.torque_limit = rc.torque_limit;
+  s.action_std = action_std;
+  s.control_period_s = rc.control_dt();
+  s.physics_timestep_s = rc.timestep;
+  s.observation_group = group;
+  s.quaternion_convention = "wxyz";
+  s.config_toml = config_toml;
+  s.module_checksum = module_checksum;
+  return s;
 }
 
 int Export(const ExportOptions& o) {
@@ -118,8 +114,9 @@ int Export(const ExportOptions& o) {
   const std::string bytes = module_bytes.str();
   WriteTextAtomically(out, bytes);
   const std::string json_path = fs::path(out).replace_extension(".json").string();
-  WriteTextAtomically(json_path, DeploymentJson(*p.task, group, p.iteration, ActionStd(p.model),
-                                                p.setup.config.Dump(), ChecksumHex(bytes.data(), bytes.size())));
+  WriteTextAtomically(json_path, PolicyJson(ExportedPolicySpec(*p.task, group, p.iteration, ActionStd(p.model),
+                                                           p.setup.config.Dump(),
+                                                           ChecksumHex(bytes.data(), bytes.size()))));
   std::printf("exported %s (iteration %d, group %s, %ld inputs -> %d actions) and %s\n", out.c_str(), p.iteration,
               group.c_str(), static_cast<long>(p.task->spec().obs_groups[p.task->spec().GroupIndex(group)].dim),
               p.task->spec().action_dim, json_path.c_str());

@@ -6,7 +6,8 @@
 #include <string>
 #include <vector>
 
-#include "trainer/torch/runner.h"
+#include "trainer/deploy/policy_spec.h"
+#include "trainer/torch/run_dir.h"
 
 namespace mimicpool {
 
@@ -16,12 +17,13 @@ torch::jit::Module BuildPolicyModule(ActorCritic model);
 // The Gaussian's std per action (policy units).
 std::vector<double> ActionStd(const ActorCritic& model);
 
-// Everything a deployment needs beside the module: joints, default pose, action scale, gains, control
-// period, the observation layout of `group`.
+// Everything a deployment needs beside the module (policy.json: PolicyJson writes it): joints, default pose,
+// action scale, gains, control period, the task's fields for `group` (the action's meaning, the observation
+// layout, the evaluation's failure criterion).
 // The resolved run config is embedded so that `mimicpool eval --policy policy.pt` rebuilds the same task;
 // `module_checksum` (FNV-1a 64 of policy.pt's bytes, hex) ties the description to its module.
-std::string DeploymentJson(const Task& task, const std::string& group, int iteration,
-                           const std::vector<double>& action_std, const std::string& config_toml,
-                           const std::string& module_checksum);
+PolicySpec ExportedPolicySpec(const Task& task, const std::string& group, int iteration,
+                              const std::vector<double>& action_std, const std::string& config_toml,
+                              const std::string& module_checksum);
 
 }  // namespace mimicpool

@@ -144,13 +144,15 @@ ActorCriticImpl::ActorCriticImpl(int actor_obs, int critic_obs, int actions, con
   }
 }
 
-torch::Tensor ActorCriticImpl::ActionMean(const torch::Tensor& actor_obs) {
+torch::Tensor ActorCriticImpl::ActionMean(const torch::Tensor& actor_obs, torch::Tensor* estimate) {
   if (!has_estimator()) return actor->forward(actor_obs);
-  return actor->forward(torch::cat({actor_obs, estimator->forward(actor_obs).detach()}, -1));
+  const torch::Tensor e = estimator->forward(actor_obs);
+  if (estimate) *estimate = e;
+  return actor->forward(torch::cat({actor_obs, e.detach()}, -1));
 }
 
-torch::Tensor ActorCriticImpl::EstimatorLoss(const torch::Tensor& actor_obs, const torch::Tensor& critic_obs) {
-  return (estimator->forward(actor_obs) - critic_obs.index_select(-1, estimator_columns).detach()).pow(2).mean();
+torch::Tensor ActorCriticImpl::EstimatorLoss(const torch::Tensor& estimate, const torch::Tensor& critic_obs) {
+  return (estimate - critic_obs.index_select(-1, estimator_columns).detach()).pow(2).mean();
 }
 
 torch::Tensor ActorCriticImpl::LogProb(const torch::Tensor& mean, const torch::Tensor& actions) const {

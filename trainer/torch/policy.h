@@ -89,16 +89,18 @@ class ActorCriticImpl : public torch::nn::Module {
   ActorCriticImpl(int actor_obs, int critic_obs, int actions, const NetworkConfig& config,
                   const std::vector<int64_t>& estimator_columns = {});
   // Mean action for normalised actor observations (with the estimator: from the observations and their
-  // detached estimate, so that only the estimator's own loss trains it).
-  torch::Tensor ActionMean(const torch::Tensor& actor_obs);
+  // detached estimate, so that only the estimator's own loss trains it; `estimate`, if given, receives the
+  // estimate with its graph, for EstimatorLoss).
+  torch::Tensor ActionMean(const torch::Tensor& actor_obs, torch::Tensor* estimate = nullptr);
   torch::Tensor Value(const torch::Tensor& critic_obs) { return critic->forward(critic_obs).squeeze(-1); }
   torch::Tensor Std() const { return log_std.exp(); }
   // log N(a | mean, std), summed over action dimensions.
   torch::Tensor LogProb(const torch::Tensor& mean, const torch::Tensor& actions) const;
   torch::Tensor Entropy() const;
   bool has_estimator() const { return !estimator.is_empty(); }
-  // The estimator's squared error, mean((estimate(actor rows) - critic rows[:, columns])^2), both normalised.
-  torch::Tensor EstimatorLoss(const torch::Tensor& actor_obs, const torch::Tensor& critic_obs);
+  // The estimator's squared error against the critic rows' estimated columns, mean((estimate -
+  // critic_obs[:, columns])^2), both normalised.
+  torch::Tensor EstimatorLoss(const torch::Tensor& estimate, const torch::Tensor& critic_obs);
 
   Mlp actor{nullptr}, critic{nullptr};
   Normalizer actor_norm{nullptr}, critic_norm{nullptr};

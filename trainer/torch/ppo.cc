@@ -187,7 +187,9 @@ Ppo::Losses Ppo::MinibatchLosses(const Samples& all, const torch::Tensor& idx, c
   // The mirror loss's pass over the mirrored rows rides in the same actor pass as the samples (one pass over
   // twice the rows: every layer works row by row, so the numbers are those of two passes).
   const bool mirror_rows = config_.symmetry_loss() && !augment;
-  const torch::Tensor mean_all = model_->ActionMean(mirror_rows ? torch::cat({m.obs, actor_mirror_(m.obs)}) : m.obs);
+  torch::Tensor estimate;  // the state estimator's, if the model has one
+  const torch::Tensor mean_all =
+      model_->ActionMean(mirror_rows ? torch::cat({m.obs, actor_mirror_(m.obs)}) : m.obs, &estimate);
   // The samples themselves (the mirrored half, if any, follows them).
   const torch::Tensor mean = augment || mirror_rows ? mean_all.narrow(0, 0, all.mb_size) : mean_all;
   const torch::Tensor std = model_->Std().expand_as(mean);
@@ -216,7 +218,7 @@ Ppo::Losses Ppo::MinibatchLosses(const Samples& all, const torch::Tensor& idx, c
   }
   if (model_->has_estimator()) {
     // Supervised on the critic's privileged rows of the same samples; with augmentation, on the mirrored ones too.
-    l.estimator = model_->EstimatorLoss(m.obs, m.critic);
+    l.estimator = model_->EstimatorLoss(mirror_rows ? estimate.narrow(0, 0, all.mb_size) : estimate, m.critic);
     l.loss = l.loss + model_->estimator_coef * l.estimator;
   }
   if (extra) {

@@ -1,5 +1,6 @@
 #include "trainer/torch/runner.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <csignal>
@@ -41,102 +42,6 @@ double MeanOf(const std::deque<double>& d) {
 std::atomic<bool>& Runner::StopRequested() {
   static std::atomic<bool> stop{false};
   return stop;
-}
-
-namespace {
-RunSetup SetupFrom(Config config, const std::vector<std::string>& overrides) {
-  RunSetup s{std::move(config), {}, {}};
-  s.config.ApplyOverrides(overrides);
-  ParseTaskSections(s.config);
-  s.train = ParseTrainConfig(s.config);
-  s.config.CheckAllUsed();
-  return s;
-}
-}  // namespace
-
-RunSetup LoadRunSetup(const std::string& path, const std::vector<std::string>& overrides) {
-  return SetupFrom(Config::Load(ResolveDataPath(path)), overrides);
-}
-
-RunSetup RunSetupFromText(const std::string& text, const std::string& name) {
-  return SetupFrom(Config::FromString(text, name), {});
-}
-
-namespace {
-
-// The critic row's columns of network.estimator_targets, term after term.
-std::vector<int64_t> EstimatorColumns(const Task& task, const TrainConfig& train) {
-  std::vector<int64_t> cols;
-  if (train.network.estimator_targets.empty()) return cols;
-  const ObsGroup& critic = task.layout().group(train.run.critic_group);
-  if (train.run.critic_group == train.run.actor_group)
-    throw Error("network.estimator_targets: the actor reads the critic's group \"" + critic.name +
-                "\" already, so there is nothing to estimate (an estimator serves a student whose critic reads "
-                "privileged terms)");
-  for (const std::string& name : train.network.estimator_targets) {
-    int offset = 0;
-    const ObsTerm* term = nullptr;
-    for (const ObsTerm& t : critic.terms) {
-      if (t.name == name) {
-        term = &t;
-        break;
-      }
-      offset += t.dim;
-    }
-    if (!term) {
-      std::string terms;
-      for (const ObsTerm& t : critic.terms) terms += (terms.empty() ? "" : ", ") + t.name;
-      throw Error("network.estimator_targets: the critic's group \"" + critic.name + "\" has no term \"" + name +
-                  "\" (" + terms + ")");
-    }
-    for (int k = 0; k < term->dim; ++k) cols.push_back(offset + k);
-  }
-  return cols;
-}
-
-}  // namespace
-
-ActorCritic MakeActorCritic(const Task& task, const TrainConfig& train) {
-  const EnvSpec& spec = task.spec();
-  std::string groups;
-  for (const ObsGroupSpec& g : spec.obs_groups) groups += (groups.empty() ? "" : ", ") + g.name;
-  const int a = spec.GroupIndex(train.run.actor_group), c = spec.GroupIndex(train.run.critic_group);
-  if (a < 0)
-    throw Error("run.actor_group: the " + task.name() + " task has no observation group \"" + train.run.actor_group +
-                "\" (" + groups + ")");
-  if (c < 0)
-    throw Error("run.critic_group: the " + task.name() + " task has no observation group \"" + train.run.critic_group +
-                "\" (" + groups + ")");
-  ActorCritic m(spec.obs_groups[a].dim, spec.obs_groups[c].dim, spec.action_dim, train.network,
-                EstimatorColumns(task, train));
-  m->shared_normalizer = a == c;
-  return m;
-}
-
-LoadedPolicy LoadRunPolicy(const std::string& run_dir, const std::string& checkpoint) {
-  const std::string cfg = run_dir + "/config.toml";
-  const std::string ckpt = checkpoint.empty() ? run_dir + "/checkpoint.pt" : checkpoint;
-  if (!fs::exists(cfg)) throw Error(run_dir + ": not a run directory (no config.toml)");
-  if (!fs::exists(ckpt))
-    throw Error(checkpoint.empty() ? run_dir + ": no checkpoint.pt (the run saved none yet)" : ckpt + ": no such file");
-  LoadedPolicy p{LoadRunSetup(cfg, {}), nullptr, nullptr, 0};
-  TaskOptions no_data;
-  no_data.load_motions = false;
-  p.task = MakeTask(p.setup.config, no_data);
-  p.model = MakeActorCritic(*p.task, p.setup.train);
-  torch::serialize::InputArchive ar;
-  const std::string bytes = ReadCheckpointFile(ckpt);
-  try {
-    ar.load_from(bytes.data(), bytes.size());
-    LoadModuleChecked(ar, *p.model, p.setup.config.Dump(), ckpt + ": its networks do not fit " + cfg);
-    torch::Tensor it;
-    ar.read("iteration", it);
-    p.iteration = static_cast<int>(it.item<int64_t>());
-  } catch (const c10::Error& e) {
-    throw Error(ckpt + ": cannot read the checkpoint (" + std::string(e.what_without_backtrace()).substr(0, 200) + ")");
-  }
-  p.model->eval();
-  return p;
 }
 
 Runner::Runner(RunSetup setup, std::string run_dir) : setup_(std::move(setup)), run_dir_(std::move(run_dir)) {

@@ -1,7 +1,8 @@
 // The on-policy training loop: rollouts from the env pool, PPO updates, metrics, checkpoints, resume,
 // signals. One runner for every task and for teacher and student training (the student adds a frozen
 // teacher). Its parts: runner.cc (the loop), runner_checkpoint.cc, runner_distill.cc (teacher labels and
-// the distillation loss), runner_mining.cc (hard-negative mining), episode_stats.cc (metrics.csv).
+// the distillation loss), runner_mining.cc (hard-negative mining), episode_stats.cc (metrics.csv); the run
+// directory, its policy and checkpoint.pt's file format are run_dir.h's.
 #pragma once
 
 #include <torch/torch.h>
@@ -14,56 +15,20 @@
 #include <string>
 #include <vector>
 
-#include "envs/common/config.h"
 #include "envs/tasks/task.h"
 #include "trainer/torch/episode_stats.h"
 #include "trainer/torch/ppo.h"
+#include "trainer/torch/run_dir.h"
 #include "trainer/train_config.h"
 
 namespace mimicpool {
 
 class Distributed;
 
-// Everything a run is built from, resolved from one config file.
-struct RunSetup {
-  Config config;  // the resolved document (written to RUN_DIR/config.toml)
-  TrainConfig train;
-  TaskOptions task_options;  // how the runner builds the task (bench train: other datasets)
-};
-RunSetup LoadRunSetup(const std::string& path, const std::vector<std::string>& overrides);
-// The same from a resolved document's text (what rank 0 sends the other ranks); `name` stands for its file.
-RunSetup RunSetupFromText(const std::string& text, const std::string& name);
-
-// Builds the actor-critic for a task's observation groups.
-ActorCritic MakeActorCritic(const Task& task, const TrainConfig& train);
-
-// Loads the model of a run directory (RUN_DIR/config.toml + RUN_DIR/checkpoint.pt).
-struct LoadedPolicy {
-  RunSetup setup;
-  std::shared_ptr<Task> task;
-  ActorCritic model{nullptr};
-  int iteration = 0;
-};
-// The run's datasets are not loaded (enough for export and inference).
-// `checkpoint`: another checkpoint file of the run (a snapshot) instead of RUN_DIR/checkpoint.pt.
-LoadedPolicy LoadRunPolicy(const std::string& run_dir, const std::string& checkpoint = "");
-
-// checkpoint.pt is a LibTorch archive behind one header line "mimicpool-checkpoint fnv1a64 <hex> <size>\n",
-// so that a damaged or truncated file is refused by name instead of loading wrong weights (LibTorch's zip
-// reader does not check tensor bytes). Writing is atomic; reading accepts headerless files of older runs.
-void WriteCheckpointFile(const std::string& path, const std::string& archive_bytes);
-std::string ReadCheckpointFile(const std::string& path);
-// Reads the checkpoint archive's "model" into `model` after checking that every parameter and buffer fits
-// (Module::load itself would silently take the archive's shapes). A misfit is an Error: `what`, the first
-// tensor that differs ("actor.0.weight: [64, 358] in the checkpoint, [32, 358] here") and the settings in
-// which the checkpoint's saved config differs from `here_config`.
-void LoadModuleChecked(torch::serialize::InputArchive& checkpoint, torch::nn::Module& model,
-                       const std::string& here_config, const std::string& what);
-
 // Optional distillation: a frozen teacher labels each state with its action distribution.
 struct Distillation {
   // The teacher's mean action, normaliser inside (a run directory's actor, or an exported policy.pt as is).
-  torch::jit::Module teacher;  // (torch/torch.h brings the jit module)
+  torch::jit::Module teacher;
   torch::Tensor teacher_std;  // (actions)
   int teacher_group = 0;      // observation group the teacher reads
   DistillConfig config;

@@ -1,13 +1,51 @@
 // Distillation (TWIST's student): the frozen teacher, its labels of every rollout state, and the loss that
 // pulls the student towards it (RL + KL, or DAgger's regression).
+#include <algorithm>
 #include <cmath>
-#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
 
 #include "envs/common/error.h"
+#include "envs/tasks/policy_fields.h"
 #include "trainer/torch/clip_player.h"
 #include "trainer/torch/runner.h"
 
 namespace mimicpool {
+namespace {
+
+std::string IntList(const std::vector<int>& v) {  // as JSON writes it: [1,5,20]
+  std::string s = "[";
+  for (size_t i = 0; i < v.size(); ++i) s += (i ? "," : "") + std::to_string(v[i]);
+  return s + "]";
+}
+
+bool SameTerms(const std::vector<PolicyObsTerm>& a, const std::vector<PolicyObsTerm>& b) {
+  if (a.size() != b.size()) return false;
+  for (size_t i = 0; i < a.size(); ++i)
+    if (a[i].name != b[i].name || a[i].offset != b[i].offset || a[i].size != b[i].size || a[i].scale != b[i].scale ||
+        a[i].noise != b[i].noise || a[i].what != b[i].what)
+      return false;
+  return true;
+}
+
+// Equal sizes are not enough: the settings that change what a value means (the reference yaw rate's frame,
+// which future frames are fed, the layout) must be the teacher's too.
+void CheckSameObservations(const std::string& teacher, const std::string& group, const TaskPolicyFields& t,
+                           const TaskPolicyFields& s) {
+  const auto differ = [&](const std::string& what, const std::string& student_gives) {
+    throw Error("distill: the teacher in " + teacher + " reads its '" + group + "' observations with " + what +
+                ", the student's config gives " + student_gives +
+                " (use the teacher's [observations] settings in the student config)");
+  };
+  if (t.yaw_rate_frame != s.yaw_rate_frame)
+    differ("yaw_rate_frame = \"" + t.yaw_rate_frame + "\"", "\"" + s.yaw_rate_frame + "\"");
+  if (t.future_steps != s.future_steps) differ("future_steps = " + IntList(t.future_steps), IntList(s.future_steps));
+  if (t.obs_dim != s.obs_dim || t.obs_noisy != s.obs_noisy || !SameTerms(t.obs_terms, s.obs_terms) ||
+      t.obs_history != s.obs_history)
+    differ("observation terms of another layout", "its own");
+}
+
+}  // namespace
 
 double KlLambda(const DistillConfig& d, int iteration) {
   if (d.method == "rl") return 0.0;
@@ -49,18 +87,7 @@ std::unique_ptr<Distillation> LoadDistillation(const DistillConfig& dc, const Ta
     throw Error("distill: the teacher in " + dc.teacher + " reads " + std::to_string(teacher_dim) + " '" + group +
                 "' observations, the student's task gives " + std::to_string(student_dim) +
                 " (use the teacher's [observations] settings in the student config)");
-  // Equal sizes are not enough: the settings that change what a value means (the reference yaw rate's
-  // frame, which future frames are fed) must be the teacher's too.
-  const nlohmann::json tj = nlohmann::json::parse(teacher_task->DeploymentJson(group)),
-                       sj = nlohmann::json::parse(student.DeploymentJson(group));
-  for (const char* key : {"yaw_rate_frame", "future_steps", "observation"})
-    if (tj.value(key, nlohmann::json()) != sj.value(key, nlohmann::json()))
-      throw Error("distill: the teacher in " + dc.teacher + " reads its '" + group + "' observations with " + key +
-                  (std::string(key) == "observation" ? " terms of another layout"
-                                                     : " = " + tj.value(key, nlohmann::json()).dump()) +
-                  ", the student's config gives " +
-                  (std::string(key) == "observation" ? "its own" : sj.value(key, nlohmann::json()).dump()) +
-                  " (use the teacher's [observations] settings in the student config)");
+  CheckSameObservations(dc.teacher, group, teacher_task->PolicyFields(group), student.PolicyFields(group));
   if (teacher_task->spec().action_dim != actions)
     throw Error("distill: the teacher in " + dc.teacher + " acts on " +
                 std::to_string(teacher_task->spec().action_dim) + " joints, the student's robot has " +

@@ -32,6 +32,8 @@ AmoTaskConfig ParseAmoTaskConfig(const Config& config) {
   c.action_scale = t.GetDouble("action_scale", c.action_scale);
   if (!(c.action_scale > 0)) throw Error(t.Where("action_scale") + ": expected > 0");
   c.action_clip = t.GetDouble("action_clip", c.action_clip);
+  if (!(c.action_clip > 0) || !std::isfinite(c.action_clip))
+    throw Error(t.Where("action_clip") + ": expected a finite value > 0 (policy units)");
   c.reset_joint_noise = t.GetDouble("reset_joint_noise", c.reset_joint_noise);
   GetRange(t, "command_interval_s", c.command_interval_s);
   if (!(c.command_interval_s[0] > 0)) throw Error(t.Where("command_interval_s") + ": expected seconds > 0");

@@ -3,7 +3,6 @@
 #include <algorithm>
 #include <climits>
 #include <cmath>
-#include <nlohmann/json.hpp>
 #include <optional>
 #include <random>
 
@@ -462,15 +461,15 @@ class AmoTask : public Task {
     return std::make_unique<AmoEnv>(shared_, seed, env_index);
   }
   bool copies_model() const override { return shared_->config.dr.ModifiesModel(); }
-  std::string DeploymentJson(const std::string& group) const override {
-    nlohmann::json j;
-    j["action"] = "targets of the 15 lower-body joints (robot joints 0..14): q* = default_pose + " +
-                  std::to_string(shared_->config.action_scale) +
-                  " x action, clipped to +-action_clip; the arms are PD-tracked to their own targets";
-    j["action_clip"] = shared_->config.action_clip;
-    j["amo_module"] = shared_->config.module;
-    j["observation"] = nlohmann::json::parse(layout_.GroupJson(group));
-    return j.dump();
+  TaskPolicyFields PolicyFields(const std::string& group) const override {
+    TaskPolicyFields f;
+    f.action = "targets of the 15 lower-body joints (robot joints 0..14): q* = default_pose + " +
+               std::to_string(shared_->config.action_scale) +
+               " x action, clipped to +-action_clip; the arms are PD-tracked to their own targets";
+    f.action_clip = shared_->config.action_clip;
+    f.amo_module = shared_->config.module;
+    layout_.DescribeGroup(group, &f);
+    return f;
   }
   std::string ActionText() const override {
     return "actions: 15 floats, lower-body joint targets q* = default_pose + " +

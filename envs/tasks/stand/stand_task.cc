@@ -1,7 +1,7 @@
 #include "envs/tasks/stand/stand_task.h"
 
+#include <algorithm>
 #include <cmath>
-#include <nlohmann/json.hpp>
 #include <random>
 
 #include "envs/common/error.h"
@@ -34,6 +34,8 @@ StandConfig ParseStandConfig(const Config& config) {
   const ConfigSection t = config.Section("task");
   c.max_episode_s = t.GetDouble("max_episode_s", c.max_episode_s);
   c.action_clip = t.GetDouble("action_clip", c.action_clip);
+  if (!(c.action_clip > 0) || !std::isfinite(c.action_clip))
+    throw Error(t.Where("action_clip") + ": expected a finite value > 0 (policy units)");
   c.reset_joint_noise = t.GetDouble("reset_joint_noise", c.reset_joint_noise);
   if (!(c.max_episode_s > 0)) throw Error(t.Where("max_episode_s") + ": expected seconds > 0");
   const ConfigSection r = config.Section("rewards");
@@ -247,13 +249,12 @@ class StandTask : public Task {
     return std::make_unique<StandEnv>(shared_, seed, env_index);
   }
   bool copies_model() const override { return shared_->config.dr.ModifiesModel(); }
-  std::string DeploymentJson(const std::string& group) const override {
-    nlohmann::json j;
-    j["action"] =
-        "joint targets q* = default_pose + action_scale * action, robot joint order, clipped to +-action_clip";
-    j["action_clip"] = shared_->config.action_clip;
-    j["observation"] = nlohmann::json::parse(layout_.GroupJson(group));
-    return j.dump();
+  TaskPolicyFields PolicyFields(const std::string& group) const override {
+    TaskPolicyFields f;
+    f.action = "joint targets q* = default_pose + action_scale * action, robot joint order, clipped to +-action_clip";
+    f.action_clip = shared_->config.action_clip;
+    layout_.DescribeGroup(group, &f);
+    return f;
   }
   std::string ActionText() const override {
     return "actions: " + std::to_string(robot_->num_joints()) + " floats, joint targets q* = default_pose + " +

@@ -93,7 +93,7 @@ double FeetContactMatch(const RewardInputs& in) {
 
 // The soles' heights against the reference's: the feet are key points, but key_body's scale over 9 points
 // leaves 96% of that term to a swing foot 6.5 cm too low, and a walk tracked with the feet dragging falls
-// behind (docs/results.md, issue 11, "Walking: what a per-step trace shows").
+// behind (docs/experiments/notebook.md, "Walking: what a per-step trace shows").
 double FeetHeight(const RewardInputs& in) {
   double e = 0;
   for (size_t f = 0; f < in.s.foot_lowest_z.size(); ++f) e += Sq(in.s.foot_lowest_z[f] - in.r.foot_lowest_z[f]);

@@ -30,7 +30,7 @@ struct ReferenceState {
   std::vector<double> foot_lowest_z;  // m, per foot: world z of the sole (lowest collision point)
 };
 
-// Parameters of the terms (weights are separate: RewardWeights).
+// Parameters of the terms (the weights are separate: TrackingConfig::reward_weights, indexed like RewardTable()).
 struct RewardParams {
   // Tracking terms (TWIST): exp(-scale x error).
   double joint_pos_scale = 0.15, joint_vel_scale = 0.01;

@@ -1,9 +1,9 @@
 // A helping hand for early training: a spring-damper wrench on the pelvis toward the reference root that a
 // schedule fades out (the "virtual harness" or residual-force curriculum of character animation). The walks'
 // failure is a local optimum: a robot that lifts a foot as the reference does falls, so it learns to shuffle
-// with both soles on the floor and falls behind (docs/results.md, issue 11). Held up by the wrench at first,
-// lifting costs nothing, and the gait is learned before balance has to be. Training only: evaluation, play
-// and deployment never apply it.
+// with both soles on the floor and falls behind (docs/experiments/notebook.md, "Walking, a fourth look"). Held
+// up by the wrench at first, lifting costs nothing, and the gait is learned before balance has to be. Training
+// only: evaluation, play and deployment never apply it.
 #pragma once
 
 #include "envs/common/config.h"

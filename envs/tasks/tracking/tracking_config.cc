@@ -1,6 +1,7 @@
 #include "envs/tasks/tracking/tracking_config.h"
 
 #include <algorithm>
+#include <cmath>
 
 #include "envs/common/error.h"
 #include "envs/common/files.h"
@@ -17,7 +18,8 @@ void ReadTask(const ConfigSection& t, TrackingConfig* c) {
   c->max_episode_s = t.GetDouble("max_episode_s", c->max_episode_s);
   c->action_clip = t.GetDouble("action_clip", c->action_clip);
   if (!(c->max_episode_s > 0)) throw Error(t.Where("max_episode_s") + ": expected seconds > 0");
-  if (!(c->action_clip > 0)) throw Error(t.Where("action_clip") + ": expected a value > 0");
+  if (!(c->action_clip > 0) || !std::isfinite(c->action_clip))
+    throw Error(t.Where("action_clip") + ": expected a finite value > 0");
   c->action_base = t.GetString("action_base", c->action_base);
   if (c->action_base != "default" && c->action_base != "reference")
     throw Error(t.Where("action_base") + ": expected \"default\" or \"reference\", got \"" + c->action_base + "\"");
@@ -119,7 +121,8 @@ void ReadTermination(const ConfigSection& e, TerminationConfig* tc) {
   tc->max_body_error = e.GetDouble("max_body_error", tc->max_body_error);
   tc->mean_body_error = e.GetDouble("mean_body_error", tc->mean_body_error);
   tc->eval_body_error = e.GetDouble("eval_body_error", tc->eval_body_error);
-  if (tc->eval_body_error <= 0) throw Error(e.Where("eval_body_error") + ": expected > 0 (m)");
+  if (!(tc->eval_body_error > 0) || !std::isfinite(tc->eval_body_error))
+    throw Error(e.Where("eval_body_error") + ": expected a finite distance > 0 (m)");
 }
 
 }  // namespace

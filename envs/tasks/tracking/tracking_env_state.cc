@@ -14,7 +14,8 @@ void TrackingEnv::SerializeState(StateArchive& ar) {
   ar.Value(time_);
   ar.Value(start_time_);
   ar.Value(steps_);
-  // The clock of the assist and the randomisation curriculum; states saved without either load as before.
+  // The clock of the assist and the randomisation curriculum, saved only when one of them reads it: with neither,
+  // a state holds no clock, and loading one leaves the clock as it is (nothing reads it).
   if (cfg_.assist.enabled() || cfg_.dr.scheduled()) ar.Value(train_steps_);
   ar.Value(episode_return_);
   for (double& v : episode_terms_) ar.Value(v);

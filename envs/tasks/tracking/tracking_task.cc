@@ -1,7 +1,8 @@
 #include "envs/tasks/tracking/tracking_task.h"
 
-#include <nlohmann/json.hpp>
+#include <cstdio>
 #include <sstream>
+#include <string>
 
 namespace mimicpool {
 
@@ -15,9 +16,9 @@ std::unique_ptr<TaskEnv> TrackingTask::MakeEnv(uint64_t seed, int env_index) con
   return std::make_unique<TrackingEnv>(shared_, seed, env_index);
 }
 
-std::string TrackingTask::DeploymentJson(const std::string& group) const {
+TaskPolicyFields TrackingTask::PolicyFields(const std::string& group) const {
   const TrackingConfig& c = shared_->config;
-  nlohmann::json j;
+  TaskPolicyFields f;
   std::string base = "default_pose";
   if (c.residual_actions()) {
     std::ostringstream when;  // the frame whose joint angles the action is added to
@@ -27,26 +28,28 @@ std::string TrackingTask::DeploymentJson(const std::string& group) const {
       when << "fed (the step's end)";
     base = "the reference joint angles q of the frame " + when.str();
   }
-  j["action"] = "joint targets q* = " + base +
-                " + action_scale * action, robot joint order (fixed joints: default_pose); the trainer clips "
-                "each action to +-action_clip and zeroes fixed_joints before use, and last_action in the "
-                "observation is that processed action (zeros on the first frame of an episode)";
-  j["action_base"] = c.action_base;
-  j["action_lead_s"] = c.action_lead_s;
-  j["action_clip"] = c.action_clip;
-  j["fixed_joints"] = c.fixed_joints;
-  j["observation"] = nlohmann::json::parse(layout_.GroupJson(group));
-  j["observation"]["history"] =
+  f.action = "joint targets q* = " + base +
+             " + action_scale * action, robot joint order (fixed joints: default_pose); the trainer clips "
+             "each action to +-action_clip and zeroes fixed_joints before use, and last_action in the "
+             "observation is that processed action (zeros on the first frame of an episode)";
+  f.action_clip = c.action_clip;
+  f.tracks_reference = true;
+  f.action_base = c.action_base;
+  f.action_lead_s = c.action_lead_s;
+  f.fixed_joints = c.fixed_joints;
+  f.future_steps = c.obs.future_steps;
+  f.yaw_rate_frame = c.obs.root_yaw_rate ? "root" : "world";
+  f.key_points = c.robot.key_points;
+  f.eval_failure_distance_m = c.termination.eval_body_error;
+  layout_.DescribeGroup(group, &f);
+  f.obs_history =
       group == "student"
           ? "proprio_history holds the last " + std::to_string(c.obs.history) +
                 " proprioception frames (oldest first), kept by the caller: after each step append the "
                 "current frame's 5 proprio terms (base_ang_vel .. last_action, as fed) and drop the oldest; "
                 "at the start of an episode every history slot holds the first frame"
           : "none";
-  j["future_steps"] = c.obs.future_steps;
-  j["yaw_rate_frame"] = c.obs.root_yaw_rate ? "root" : "world";
-  j["key_points"] = c.robot.key_points;
-  return j.dump();
+  return f;
 }
 
 std::string TrackingTask::ActionText() const {

@@ -15,7 +15,7 @@ class TrackingTask : public Task {
   std::unique_ptr<TaskEnv> MakeEnv(uint64_t seed, int env_index) const override;
   MotionLibrary* motions() const override { return shared_->motions.get(); }
   bool copies_model() const override { return shared_->config.dr.ModifiesModel(); }
-  std::string DeploymentJson(const std::string& group) const override;
+  TaskPolicyFields PolicyFields(const std::string& group) const override;
   std::string ActionText() const override;
   void set_time_parts(bool on) override { shared_->time_parts = on; }
   const std::shared_ptr<TrackingShared>& shared() const { return shared_; }
