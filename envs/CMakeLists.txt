@@ -55,6 +55,7 @@ add_library(mimicpool_tasks
   tasks/stand/stand_task.cc
   tasks/amo/amo_config.cc
   tasks/amo/amo_observations.cc
+  tasks/amo/amo_rewards.cc
   tasks/amo/amo_task.cc)
 target_link_libraries(mimicpool_tasks
   PUBLIC mimicpool_pool mimicpool_randomization mimicpool_motion mimicpool_amo_module

@@ -8,7 +8,8 @@
 # 2. the imitator: the teacher's config on the whole training split for IMITATOR_MINUTES (also the "without
 #    clean" teacher), then `clean --split train` with it (H2O's filter);
 # 3. the teacher: the imitator's networks trained on what clean kept, for TEACHER_MINUTES in all (the
-#    imitator's minutes included: 1 h + 1 h by default); 4. the student from it (STUDENT_MINUTES);
+#    imitator's minutes included: 1 h + 1 h by default); 4. the student from it (STUDENT_MINUTES, by
+#    STUDENT_METHOD: dagger by default, the better of the two on the Bandai takes; rlkl is TWIST's RL + KL);
 # 5. export both, eval both on the test split (DR off and on; the student also on REFERENCE_ROBOT), and print
 #    the per-content tables (GROUP: a regex whose first group is a clip's content).
 # Every step is skipped when its output exists and every training resumes where it stopped (the budgets count
@@ -30,6 +31,8 @@ SEED="${SEED:-1}"
 IMITATOR_MINUTES="${IMITATOR_MINUTES:-60}"
 TEACHER_MINUTES="${TEACHER_MINUTES:-120}"
 STUDENT_MINUTES="${STUDENT_MINUTES:-60}"
+# docs/experiments/notebook.md, "DAgger against RL + KL for this teacher": 87.1% against 75.7% held out at 60 min.
+STUDENT_METHOD="${STUDENT_METHOD:-dagger}"
 REFERENCE_ROBOT="${REFERENCE_ROBOT:-configs/robots/g1_reference.toml}"
 GROUP="${GROUP:-^dataset-[0-9]+_([a-z-]+)_}"
 BIN=./build/trainer/mimicpool
@@ -91,9 +94,9 @@ train train teacher configs/tasks/teacher_mocap.toml $((TEACHER_MINUTES - IMITAT
   "run.init_from=\"$ABS_WORK/imitator\"" > "$WORK/teacher.log"
 tail -n 2 "$WORK/teacher.log"
 
-step "4. the student, RL + KL (${STUDENT_MINUTES} min)"
+step "4. the student, ${STUDENT_METHOD} (${STUDENT_MINUTES} min)"
 train distill student configs/tasks/student_mocap.toml "$STUDENT_MINUTES" "$CLEAN" \
-  --teacher "$ABS_WORK/teacher" --method rlkl > "$WORK/student.log"
+  --teacher "$ABS_WORK/teacher" --method "$STUDENT_METHOD" > "$WORK/student.log"
 tail -n 2 "$WORK/student.log"
 
 step "5. eval on the test split"

@@ -31,7 +31,7 @@ target_link_libraries(motion_tests PRIVATE mimicpool_motion)
 mimicpool_test(motion_check_tests motion_data/motion_check_test.cc)
 target_link_libraries(motion_check_tests PRIVATE mimicpool_motion)
 mimicpool_test(tracking_tests envs/tracking_rewards_test.cc envs/tracking_env_test.cc envs/tracking_mirror_test.cc envs/tracking_assist_test.cc envs/tracking_dr_curriculum_test.cc envs/h2o_metrics_test.cc
-  envs/task_test.cc envs/foot_geometry_test.cc)
+  envs/task_test.cc envs/foot_geometry_test.cc envs/terms_test.cc)
 target_link_libraries(tracking_tests PRIVATE mimicpool_tasks)
 mimicpool_test(amo_task_tests envs/amo_task_test.cc)
 target_link_libraries(amo_task_tests PRIVATE mimicpool_tasks)

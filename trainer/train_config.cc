@@ -11,10 +11,7 @@ namespace {
 void ReadNetwork(const ConfigSection& n, NetworkConfig* net) {
   net->actor_hidden = n.GetPositiveInts("actor_hidden", net->actor_hidden, "layer sizes");
   net->critic_hidden = n.GetPositiveInts("critic_hidden", net->critic_hidden, "layer sizes");
-  net->activation = n.GetString("activation", net->activation);
-  if (net->activation != "silu" && net->activation != "elu" && net->activation != "relu" &&
-      net->activation != "tanh")
-    throw Error(n.Where("activation") + ": expected silu, elu, relu or tanh, got \"" + net->activation + "\"");
+  net->activation = n.GetEnum("activation", net->activation, kActivationNames);
   net->layer_norm = n.GetBool("layer_norm", net->layer_norm);
   net->init_std = n.GetDouble("init_std", net->init_std);
   net->normalizer_freeze_iterations = n.GetInt("normalizer_freeze_iterations", net->normalizer_freeze_iterations);
@@ -45,13 +42,8 @@ void ReadPpo(const ConfigSection& p, PpoConfig* o) {
   o->desired_kl = p.GetDouble("desired_kl", o->desired_kl);
   o->lr_min = p.GetDouble("lr_min", o->lr_min);
   o->lr_max = p.GetDouble("lr_max", o->lr_max);
-  o->lr_rule = p.GetString("lr_rule", o->lr_rule);
-  if (o->lr_rule != "minibatch" && o->lr_rule != "iteration")
-    throw Error(p.Where("lr_rule") + ": expected \"minibatch\" or \"iteration\", got \"" + o->lr_rule + "\"");
-  o->symmetry = p.GetString("symmetry", o->symmetry);
-  if (o->symmetry != "none" && o->symmetry != "augment" && o->symmetry != "loss" && o->symmetry != "both")
-    throw Error(p.Where("symmetry") + ": expected \"none\", \"augment\", \"loss\" or \"both\", got \"" + o->symmetry +
-                "\"");
+  o->lr_rule = p.GetEnum("lr_rule", o->lr_rule, kLrRuleNames);
+  o->symmetry = p.GetEnum("symmetry", o->symmetry, kSymmetryNames);
   o->symmetry_coef = p.GetDouble("symmetry_coef", o->symmetry_coef);
   if (!(o->symmetry_coef >= 0)) throw Error(p.Where("symmetry_coef") + ": expected a weight >= 0");
   o->max_bad_updates = p.GetInt("max_bad_updates", o->max_bad_updates);
@@ -82,17 +74,13 @@ void ReadRun(const ConfigSection& r, RunConfig* run) {
 // [distill]: the teacher, the method and the KL weight's schedule.
 void ReadDistill(const ConfigSection& d, DistillConfig* dc) {
   dc->teacher = d.GetString("teacher", dc->teacher);
-  dc->method = d.GetString("method", dc->method);
+  dc->method = d.GetEnum("method", dc->method, kDistillMethodNames);
   dc->teacher_std = d.GetDouble("teacher_std", dc->teacher_std);
   if (dc->teacher_std < 0) throw Error(d.Where("teacher_std") + ": expected a std > 0 (0: the teacher's own)");
-  if (dc->method != "rlkl" && dc->method != "rl" && dc->method != "dagger")
-    throw Error(d.Where("method") + ": expected rlkl, rl or dagger, got \"" + dc->method + "\"");
   dc->lambda_start = d.GetDouble("lambda_start", dc->lambda_start);
   dc->lambda_end = d.GetDouble("lambda_end", dc->lambda_end);
   dc->lambda_iterations = d.GetInt("lambda_iterations", dc->lambda_iterations);
-  dc->lambda_schedule = d.GetString("lambda_schedule", dc->lambda_schedule);
-  if (dc->lambda_schedule != "cosine" && dc->lambda_schedule != "linear")
-    throw Error(d.Where("lambda_schedule") + ": expected cosine or linear, got \"" + dc->lambda_schedule + "\"");
+  dc->lambda_schedule = d.GetEnum("lambda_schedule", dc->lambda_schedule, kLambdaScheduleNames);
   if (dc->lambda_start < 0 || dc->lambda_end < 0) throw Error(d.Where("lambda_start") + ": lambda must be >= 0");
   if (dc->lambda_iterations < 1) throw Error(d.Where("lambda_iterations") + ": expected >= 1");
 }

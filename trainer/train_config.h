@@ -10,10 +10,28 @@
 
 namespace mimicpool {
 
+// The enum settings; each table holds the names the config files use.
+enum class Activation { kSilu, kElu, kRelu, kTanh };
+inline const EnumNames<Activation> kActivationNames{
+    {{Activation::kSilu, "silu"}, {Activation::kElu, "elu"}, {Activation::kRelu, "relu"}, {Activation::kTanh, "tanh"}}};
+enum class LrRule { kMinibatch, kIteration };
+inline const EnumNames<LrRule> kLrRuleNames{{{LrRule::kMinibatch, "minibatch"}, {LrRule::kIteration, "iteration"}}};
+enum class Symmetry { kNone, kAugment, kLoss, kBoth };
+inline const EnumNames<Symmetry> kSymmetryNames{{{Symmetry::kNone, "none"},
+                                                 {Symmetry::kAugment, "augment"},
+                                                 {Symmetry::kLoss, "loss"},
+                                                 {Symmetry::kBoth, "both"}}};
+enum class DistillMethod { kRlKl, kRl, kDagger };
+inline const EnumNames<DistillMethod> kDistillMethodNames{
+    {{DistillMethod::kRlKl, "rlkl"}, {DistillMethod::kRl, "rl"}, {DistillMethod::kDagger, "dagger"}}};
+enum class LambdaSchedule { kCosine, kLinear };
+inline const EnumNames<LambdaSchedule> kLambdaScheduleNames{
+    {{LambdaSchedule::kCosine, "cosine"}, {LambdaSchedule::kLinear, "linear"}}};
+
 struct NetworkConfig {
   std::vector<int> actor_hidden = {512, 256, 128};
   std::vector<int> critic_hidden = {512, 256, 128};
-  std::string activation = "silu";  // silu, elu, relu, tanh
+  Activation activation = Activation::kSilu;
   bool layer_norm = true;
   double init_std = 1.0;            // initial action standard deviation (state independent, learnable)
   int normalizer_freeze_iterations = 1000000;  // running obs normalisation stops updating after this
@@ -46,14 +64,14 @@ struct PpoConfig {
   // policy so far, which only grows within an update, so the rate falls to lr_min by the last epochs and has
   // to climb back each iteration) or "iteration" (once per update, on the KL of the whole update; the rate
   // is constant within an update).
-  std::string lr_rule = "minibatch";
+  LrRule lr_rule = LrRule::kMinibatch;
   // Left <-> right mirror symmetry (rsl_rl's two forms; needs the robot's mirror data): "none"; "augment"
   // (every minibatch also trains on its mirrored samples, with the same advantages and old log-probabilities);
   // "loss" (adds symmetry_coef x |mean(mirrored obs) - mirrored mean(obs)|^2); "both".
-  std::string symmetry = "none";
+  Symmetry symmetry = Symmetry::kNone;
   double symmetry_coef = 1.0;
-  bool symmetry_augment() const { return symmetry == "augment" || symmetry == "both"; }
-  bool symmetry_loss() const { return symmetry == "loss" || symmetry == "both"; }
+  bool symmetry_augment() const { return symmetry == Symmetry::kAugment || symmetry == Symmetry::kBoth; }
+  bool symmetry_loss() const { return symmetry == Symmetry::kLoss || symmetry == Symmetry::kBoth; }
   int max_bad_updates = 10;         // consecutive NaN/inf updates before the run stops
 };
 
@@ -85,11 +103,11 @@ struct DistillConfig {
   // The teacher's action std in the KL term, for an exported teacher whose policy.json has none (exports
   // before action_std was written); 0: the teacher's own (its checkpoint's or its policy.json's).
   double teacher_std = 0.0;
-  std::string method = "rlkl";      // rlkl: PPO + lambda KL(student || teacher); rl: lambda = 0; dagger: MSE only
+  DistillMethod method = DistillMethod::kRlKl;  // rlkl: PPO + lambda KL(student || teacher); rl: lambda = 0; dagger: MSE only
   // lambda(iteration) falls from lambda_start to lambda_end over lambda_iterations, then stays there.
   double lambda_start = 0.1, lambda_end = 0.01;
   int lambda_iterations = 1000;
-  std::string lambda_schedule = "cosine";  // cosine or linear
+  LambdaSchedule lambda_schedule = LambdaSchedule::kCosine;
 };
 
 // Hard-negative mining (PHC, soft mode): every `eval_every` iterations all training clips are played in

@@ -11,7 +11,10 @@
 #include <memory>
 #include <set>
 #include <string>
+#include <utility>
 #include <vector>
+
+#include "envs/common/error.h"
 
 namespace toml {
 inline namespace v3 {
@@ -22,6 +25,33 @@ class table;
 namespace mimicpool {
 
 class ConfigSection;
+
+// The names of an enum setting's values, its one table: parsing, errors and anything that prints a value
+// read it. `names` pairs each value with its name in the config files (and run directories).
+template <class E>
+struct EnumNames {
+  std::vector<std::pair<E, const char*>> names;
+  const char* Name(E e) const {
+    for (const auto& [v, n] : names)
+      if (v == e) return n;
+    return "?";
+  }
+  bool Find(const std::string& name, E* e) const {
+    for (const auto& [v, n] : names)
+      if (name == n) {
+        *e = v;
+        return true;
+      }
+    return false;
+  }
+  // "\"a\", \"b\" or \"c\"", for "expected ..." in errors.
+  std::string List() const {
+    std::string s;
+    for (size_t k = 0; k < names.size(); ++k)
+      s += (k == 0 ? "" : k + 1 == names.size() ? " or " : ", ") + std::string("\"") + names[k].second + "\"";
+    return s;
+  }
+};
 
 class Config {
  public:
@@ -82,6 +112,10 @@ class ConfigSection {
   std::vector<int> GetPositiveInts(const std::string& key, const std::vector<int>& fallback,
                                    const std::string& what) const;
   std::vector<std::string> GetStrings(const std::string& key) const;
+  // An enum setting, written as one of `names`' names; anything else is an error naming the key, the names
+  // and what was given.
+  template <class E>
+  E GetEnum(const std::string& key, E fallback, const EnumNames<E>& names) const;
   // A sub-table; created empty when absent so that defaults can be recorded into it.
   ConfigSection Sub(const std::string& name) const;
   bool HasSub(const std::string& name) const;
@@ -104,5 +138,18 @@ class ConfigSection {
   std::string path_;
   friend class Config;
 };
+
+// A name of `names` parsed, or an Error: `where` (a file and key, a command option) expected one of them.
+template <class E>
+E ParseEnum(const EnumNames<E>& names, const std::string& name, const std::string& where) {
+  E e;
+  if (!names.Find(name, &e)) throw Error(where + ": expected " + names.List() + ", got \"" + name + "\"");
+  return e;
+}
+
+template <class E>
+E ConfigSection::GetEnum(const std::string& key, E fallback, const EnumNames<E>& names) const {
+  return ParseEnum(names, GetString(key, names.Name(fallback)), Where(key));
+}
 
 }  // namespace mimicpool

@@ -31,24 +31,51 @@ RangeTerm ParseTerm(const ConfigSection& s, const std::string& name, const Range
 
 }  // namespace
 
+RobotSimOptions SimOptionsFor(const DrConfig& dr, double action_clip, const std::vector<std::string>& fixed_joints) {
+  RobotSimOptions o;
+  o.own_model = dr.ModifiesModel();
+  o.max_delay_s = dr.control_delay.high;
+  o.action_clip = action_clip;
+  o.fixed_joints = fixed_joints;
+  return o;
+}
+
+const std::vector<DrTermInfo>& DrTerms() {
+  static const std::vector<DrTermInfo> terms = {
+      {"friction", &DrConfig::friction, true},
+      {"base_mass", &DrConfig::base_mass, true},
+      {"link_mass", &DrConfig::link_mass, true},
+      {"base_com", &DrConfig::base_com, true},
+      {"kp", &DrConfig::kp, false},
+      {"kd", &DrConfig::kd, true},
+      {"motor_strength", &DrConfig::motor_strength, true},
+      {"gravity", &DrConfig::gravity, true},
+      {"torque_noise", &DrConfig::torque_noise, false},
+      {"control_delay", &DrConfig::control_delay, false},
+      {"foot_geometry", &DrConfig::foot_geometry, true},
+      {"push_interval", &DrConfig::push_interval, false},
+      {"hand_push_interval", &DrConfig::hand_push_interval, false},
+  };
+  return terms;
+}
+
+void DrConfig::DisableAll() {
+  for (const DrTermInfo& t : DrTerms()) (this->*t.term).enabled = false;
+}
+
+bool DrConfig::ModifiesModel() const {
+  for (const DrTermInfo& t : DrTerms())
+    if (t.writes_model && (this->*t.term).enabled) return true;
+  return false;
+}
+
 DrConfig ParseDrConfig(const ConfigSection& s) {
   DrConfig c;
-  c.friction = ParseTerm(s, "friction", c.friction);
-  c.base_mass = ParseTerm(s, "base_mass", c.base_mass);
-  c.link_mass = ParseTerm(s, "link_mass", c.link_mass);
-  c.base_com = ParseTerm(s, "base_com", c.base_com);
-  c.kp = ParseTerm(s, "kp", c.kp);
-  c.kd = ParseTerm(s, "kd", c.kd);
-  c.motor_strength = ParseTerm(s, "motor_strength", c.motor_strength);
-  c.gravity = ParseTerm(s, "gravity", c.gravity);
-  c.torque_noise = ParseTerm(s, "torque_noise", c.torque_noise);
-  c.control_delay = ParseTerm(s, "control_delay", c.control_delay);
-  c.foot_geometry = ParseTerm(s, "foot_geometry", c.foot_geometry);
+  for (const DrTermInfo& t : DrTerms()) c.*t.term = ParseTerm(s, t.key, c.*t.term);
+  // The terms' own parameters.
   if (c.foot_geometry.enabled && !(c.foot_geometry.low > 0 && c.foot_geometry.low <= c.foot_geometry.high))
     throw Error(s.Where("foot_geometry") + ": range: expected radii 0 < low <= high (m)");
-  c.push_interval = ParseTerm(s, "push_interval", c.push_interval);
   c.push_max_velocity = s.Sub("push_interval").GetDouble("max_velocity", c.push_max_velocity);
-  c.hand_push_interval = ParseTerm(s, "hand_push_interval", c.hand_push_interval);
   c.hand_push_force = ParseTerm(s, "hand_push_force", c.hand_push_force);
   c.hand_push_duration = ParseTerm(s, "hand_push_duration", c.hand_push_duration);
   // One switch for the end-effector pushes: the interval term's.

@@ -11,6 +11,7 @@
 #include "envs/common/linear_schedule.h"
 #include "envs/robot/pd_controller.h"
 #include "envs/robot/robot.h"
+#include "envs/robot/robot_sim.h"
 
 namespace mimicpool {
 
@@ -50,22 +51,31 @@ struct DrConfig {
   LinearSchedule scale{1.0, 1.0, 0, 0};
   bool scheduled() const { return scale.start != 1.0 || scale.end != 1.0; }
 
-  // Terms that write model fields need an env-owned mjModel copy: motor strength widens the actuators'
-  // ctrlrange (else MuJoCo would clip a stronger motor back to the nominal limit), and Kd lives in the
-  // model's joint damping when the PD damping is implicit.
   // Every term off (evaluation without randomisation).
-  void DisableAll() {
-    for (RangeTerm* t : {&friction, &base_mass, &link_mass, &base_com, &kp, &kd, &motor_strength, &gravity,
-                         &torque_noise, &control_delay, &push_interval, &hand_push_interval, &foot_geometry})
-      t->enabled = false;
-  }
-  bool ModifiesModel() const {
-    return friction.enabled || base_mass.enabled || link_mass.enabled || base_com.enabled || gravity.enabled ||
-           motor_strength.enabled || kd.enabled || foot_geometry.enabled;
-  }
+  void DisableAll();
+  // Whether an enabled term writes model fields (DrTerms()), so that each env needs its own mjModel copy.
+  bool ModifiesModel() const;
 };
 
+// The randomisation terms, each once: its `[domain_randomization.<key>]` (enabled, range) and whether it
+// writes model fields. The episode terms are drawn at every reset (Randomizer::Sample), the pushes on their
+// own intervals (StepPushes), the torque noise every control step (by the task). Motor strength widens the actuators' ctrlrange (else MuJoCo would clip a
+// stronger motor back to the nominal limit); Kd lives in the model's joint damping when the PD damping is
+// implicit. The draws themselves are Randomizer::Sample's, in a fixed order (the random stream of a config
+// does not depend on which terms are on).
+struct DrTermInfo {
+  const char* key;
+  RangeTerm DrConfig::*term;
+  bool writes_model;
+};
+const std::vector<DrTermInfo>& DrTerms();
+
 DrConfig ParseDrConfig(const ConfigSection& section);
+
+// The robot simulation an env needs under `dr`: its own model copy where a term writes model fields, an
+// action history as long as the longest control delay; actions clipped to +-action_clip (policy units).
+RobotSimOptions SimOptionsFor(const DrConfig& dr, double action_clip,
+                              const std::vector<std::string>& fixed_joints = {});
 
 // The values drawn for one env (nominal when a term is off).
 struct DrSample {

@@ -115,17 +115,7 @@ RobotConfig ParseRobotConfig(const Config& config) {
   c.decimation = p.GetInt("decimation");
   if (c.timestep <= 0 || c.timestep > 0.05) throw Error(p.Where("timestep") + ": expected seconds in (0, 0.05]");
   if (c.decimation < 1) throw Error(p.Where("decimation") + ": expected an integer >= 1");
-  const std::string damping = p.GetString("pd_damping", "explicit");
-  if (damping == "explicit") {
-    c.damping = PdDamping::kExplicit;
-  } else if (damping == "implicit") {
-    c.damping = PdDamping::kImplicit;
-  } else if (damping == "euler_damping") {
-    c.damping = PdDamping::kEulerDamping;
-  } else {
-    throw Error(p.Where("pd_damping") + ": expected \"explicit\", \"implicit\" or \"euler_damping\", got \"" + damping +
-                "\"");
-  }
+  c.damping = p.GetEnum("pd_damping", PdDamping::kExplicit, kPdDampingNames);
   auto one_of = [&p](const std::string& key, const std::vector<std::string>& names) {
     const std::string v = p.GetString(key, "");
     if (!v.empty() && std::find(names.begin(), names.end(), v) == names.end()) {
@@ -149,18 +139,6 @@ RobotConfig ParseRobotConfig(const Config& config) {
 }
 
 bool KdIsJointDamping(PdDamping d) { return d != PdDamping::kExplicit; }
-
-const char* PdDampingName(PdDamping d) {
-  switch (d) {
-    case PdDamping::kExplicit:
-      return "explicit";
-    case PdDamping::kImplicit:
-      return "implicit";
-    case PdDamping::kEulerDamping:
-      return "euler_damping";
-  }
-  return "?";
-}
 
 RobotConfig LoadRobotConfig(const std::string& path, const std::vector<std::string>& overrides) {
   Config config = Config::Load(ResolveDataPath(path));

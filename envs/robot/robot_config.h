@@ -17,9 +17,10 @@ enum class PdDamping {
   // implicitly (one extra factorisation of M + h diag(Kd) per step): stable at larger steps, unlike kExplicit.
   kEulerDamping,
 };
+inline const EnumNames<PdDamping> kPdDampingNames{
+    {{PdDamping::kExplicit, "explicit"}, {PdDamping::kImplicit, "implicit"}, {PdDamping::kEulerDamping, "euler_damping"}}};
 
 bool KdIsJointDamping(PdDamping d);  // every mode but kExplicit leaves Kd to MuJoCo
-const char* PdDampingName(PdDamping d);
 
 struct RobotConfig {
   std::string name;

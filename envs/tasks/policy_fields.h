@@ -16,6 +16,10 @@ struct PolicyObsTerm {
   double scale = 1.0;
   double noise = 0.0;  // sensor noise in training (uniform +-, before scaling); 0 in a group without noise
   std::string what;    // one line on the value
+  bool operator==(const PolicyObsTerm& o) const {
+    return name == o.name && offset == o.offset && size == o.size && scale == o.scale && noise == o.noise &&
+           what == o.what;
+  }
 };
 
 struct TaskPolicyFields {

@@ -26,6 +26,22 @@ TEST(Config, ReadsTypedValuesAndDefaults) {
   EXPECT_NE(c.Dump().find("absent = 7"), std::string::npos);
 }
 
+enum class Shape { kBox, kCapsule, kSphere };
+const EnumNames<Shape> kShapeNames{{{Shape::kBox, "box"}, {Shape::kCapsule, "capsule"}, {Shape::kSphere, "sphere"}}};
+
+TEST(Config, AnEnumSettingReadsItsNameRecordsItsDefaultAndRefusesOthersListingTheNames) {
+  Config c = Config::FromString("[a]\nfoot = \"capsule\"\nbad = \"cube\"\n", "t.toml");
+  const ConfigSection a = c.Section("a");
+  EXPECT_EQ(a.GetEnum("foot", Shape::kBox, kShapeNames), Shape::kCapsule);
+  EXPECT_EQ(a.GetEnum("absent", Shape::kSphere, kShapeNames), Shape::kSphere);
+  EXPECT_EQ(a.GetString("absent"), "sphere") << "the default is recorded by its name";
+  EXPECT_EQ(ErrorOf([&] { a.GetEnum("bad", Shape::kBox, kShapeNames); }),
+            "t.toml: a.bad: expected \"box\", \"capsule\" or \"sphere\", got \"cube\"");
+  EXPECT_STREQ(kShapeNames.Name(Shape::kSphere), "sphere");
+  EXPECT_EQ(ErrorOf([&] { ParseEnum(kShapeNames, "tube", "--foot"); }),
+            "--foot: expected \"box\", \"capsule\" or \"sphere\", got \"tube\"");
+}
+
 TEST(Config, UnknownKeyIsAnErrorNamingFileAndKey) {
   Config c = Config::FromString("[robot]\nname = \"g1\"\nactoin_scale = 0.5\n", "my.toml");
   c.Section("robot").GetString("name");

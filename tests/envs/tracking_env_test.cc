@@ -444,8 +444,8 @@ TEST(TrackingEnv, PhysicsBlowUpResetsTheEnvAndIsCounted) {
   std::vector<float> zero(29, 0.f);
   env.Step(zero.data(), s.slot);
   EXPECT_TRUE(s.terminated);
-  EXPECT_EQ(s.info[shared->info_physics], 1.f);
-  EXPECT_EQ(s.info[shared->info_term0 + kTermPhysics], 1.f);
+  EXPECT_EQ(s.info[shared->episode.physics_reset], 1.f);
+  EXPECT_EQ(s.info[shared->episode.first_failure + shared->episode.physics_reason()], 1.f);
   EXPECT_EQ(env.physics_resets(), 1);
   for (const auto& o : s.obs)
     for (float v : o) ASSERT_TRUE(std::isfinite(v));
@@ -467,10 +467,10 @@ TEST(TrackingEnv, EpisodeInfoCarriesTermSumsAndReason) {
   } while (!s.truncated && !s.terminated && steps < 100);
   EXPECT_TRUE(s.truncated) << "the end of the clip is a time-out";
   EXPECT_FALSE(s.terminated);
-  EXPECT_EQ(s.info[shared->info_done], 1.f);
-  EXPECT_EQ(s.info[shared->info_length], static_cast<float>(steps));
+  EXPECT_EQ(s.info[shared->episode.done], 1.f);
+  EXPECT_EQ(s.info[shared->episode.length], static_cast<float>(steps));
   EXPECT_NEAR(s.info[shared->info_progress], 1.0, 1e-6);
-  EXPECT_GT(s.info[shared->info_rew0 + RewardTermIndex("key_body")], 0.f);
+  EXPECT_GT(s.info[shared->episode.first_reward + RewardTermIndex("key_body")], 0.f);
 }
 
 // [rewards] weights terms by name; a term of weight 0 is not computed and adds nothing; the step reward is
@@ -490,8 +490,8 @@ TEST(TrackingEnv, RewardTermsAreWeightedByNameAndZeroWeightsSkipped) {
       env.Step(zero.data(), s.slot);
       total += s.reward;
     } while (!s.truncated && !s.terminated);
-    std::vector<float> sums(s.info.begin() + shared->info_rew0,
-                            s.info.begin() + shared->info_rew0 + RewardTable().size());
+    std::vector<float> sums(s.info.begin() + shared->episode.first_reward,
+                            s.info.begin() + shared->episode.first_reward + RewardTable().size());
     return std::make_pair(total, sums);
   };
   const auto [base_total, base] = run({});

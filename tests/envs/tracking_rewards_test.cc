@@ -52,7 +52,7 @@ std::map<std::string, double> Terms(const TrackedState& s, const ReferenceState&
 
 TEST(TrackingRewards, TheTableHasUniqueNamesAndIndexFindsThem) {
   std::set<std::string> names;
-  for (const RewardTermDef& t : RewardTable()) {
+  for (const auto& t : RewardTable()) {
     EXPECT_TRUE(names.insert(t.name).second) << "duplicate reward term " << t.name;
     EXPECT_EQ(RewardTable()[RewardTermIndex(t.name)].name, std::string(t.name));
   }
@@ -157,45 +157,69 @@ TEST(TrackingRewards, PenaltiesOnConstructedStates) {
   EXPECT_NEAR(t["feet_air_time"], 0.5 - w.air_time_target, 1e-12);
 }
 
+// The failure that ends the episode ("" none, "time_out" a time limit) at clip time `time` of a 10 s clip.
+std::string Ended(const TrackedState& s, const ReferenceState& r, const TerminationConfig& c, bool eval,
+                  double time = 1.0, int steps = 50) {
+  const TerminationInputs in{s, r, c, eval, time, 10.0, steps, 1000};
+  const StepEnd end = CheckTerminations(TerminationTable(), in, eval);
+  if (end.time_out) return "time_out";
+  return end.reason < 0 ? "" : FailureNames(TerminationTable())[end.reason];
+}
+
 TEST(TrackingTerminations, EachConditionEndsTheEpisode) {
   TerminationConfig c;
   TrackedState s;
   ReferenceState r;
   MakePerfect(&s, &r);
-  EXPECT_EQ(CheckTermination(s, r, c, false), kTermNone);
+  EXPECT_EQ(Ended(s, r, c, false), "");
   TrackedState x = s;
   x.torso_contact = true;
-  EXPECT_EQ(CheckTermination(x, r, c, false), kTermTorsoContact);
+  EXPECT_EQ(Ended(x, r, c, false), "torso_contact");
   x = s;
   x.root_pos[2] -= 0.25;
-  EXPECT_EQ(CheckTermination(x, r, c, false), kTermHeight);
+  EXPECT_EQ(Ended(x, r, c, false), "height");
   x = s;
   x.rpy[1] = 1.1;
-  EXPECT_EQ(CheckTermination(x, r, c, false), kTermOrientation);
+  EXPECT_EQ(Ended(x, r, c, false), "orientation");
   x = s;
   x.lin_vel_w[0] = 6;
-  EXPECT_EQ(CheckTermination(x, r, c, false), kTermRootSpeed);
+  EXPECT_EQ(Ended(x, r, c, false), "root_speed");
   x = s;
   x.point_w[3] += 0.75;
-  EXPECT_EQ(CheckTermination(x, r, c, false), kTermKeyBody);
+  EXPECT_EQ(Ended(x, r, c, false), "key_body");
   // The mean body error in training: off by default, and the mean (not the largest body) counts.
   x = s;
   x.body_w[0] += 0.45;
-  EXPECT_EQ(CheckTermination(x, r, c, false), kTermNone);
+  EXPECT_EQ(Ended(x, r, c, false), "");
   TerminationConfig mean = c;
   mean.mean_body_error = 0.4;
-  EXPECT_EQ(CheckTermination(x, r, mean, false), kTermNone) << "one body 0.45 m off is not a mean of 0.4 m";
+  EXPECT_EQ(Ended(x, r, mean, false), "") << "one body 0.45 m off is not a mean of 0.4 m";
   for (double& v : x.body_w) v += 0.25;
-  EXPECT_EQ(CheckTermination(x, r, c, false), kTermNone);
-  EXPECT_EQ(CheckTermination(x, r, mean, false), kTermBodyError);
+  EXPECT_EQ(Ended(x, r, c, false), "");
+  EXPECT_EQ(Ended(x, r, mean, false), "body_error");
   // Evaluation: only H2O's mean body error counts.
   x = s;
   x.torso_contact = true;
   x.root_pos[2] -= 0.5;
-  EXPECT_EQ(CheckTermination(x, r, c, true), kTermNone);
+  EXPECT_EQ(Ended(x, r, c, true), "");
   for (double& v : x.body_w) v += 0.3;  // |(0.3, 0.3, 0.3)| = 0.52 m on every body
-  EXPECT_EQ(CheckTermination(x, r, c, true), kTermBodyError);
+  EXPECT_EQ(Ended(x, r, c, true), "body_error");
   EXPECT_NEAR(MeanBodyError(x.body_w, r.body_w), std::sqrt(0.27), 1e-12);
+  EXPECT_EQ(FailureIndex("body_error"), 5);
+  EXPECT_EQ(FailureIndex("clip_end"), -1) << "a time limit has no term/ column";
+}
+
+TEST(TrackingTerminations, TheClipsEndAndTheStepCapAreTimeLimitsAndAFailureWinsOverThem) {
+  TerminationConfig c;
+  TrackedState s;
+  ReferenceState r;
+  MakePerfect(&s, &r);
+  EXPECT_EQ(Ended(s, r, c, false, 10.0), "time_out");
+  EXPECT_EQ(Ended(s, r, c, true, 10.0), "time_out");
+  EXPECT_EQ(Ended(s, r, c, false, 5.0, 1000), "time_out");
+  EXPECT_EQ(Ended(s, r, c, true, 5.0, 1000), "") << "evaluation plays a clip to its end";
+  s.torso_contact = true;
+  EXPECT_EQ(Ended(s, r, c, false, 10.0), "torso_contact");
 }
 
 }  // namespace

@@ -163,7 +163,7 @@ TEST_F(Deploy, RuntimeFeedsTheRootFramesYawRateWhereThePolicyWasTrainedOnIt) {
   ExportStudent(root_ + "/student_yaw_world.pt");
   EXPECT_EQ(ReadPolicySpec(root_ + "/student_yaw_world.json").yaw_rate_frame, "world");
   EXPECT_NE(ErrorOf([&] { ExportStudent(root_ + "/bad.pt", {"observations.yaw_rate_frame=\"body\""}); })
-                .find("yaw_rate_frame: expected \"root\" (TWIST's: the root frame's z) or \"world\", got \"body\""),
+                .find("yaw_rate_frame: expected \"root\" or \"world\", got \"body\""),
             std::string::npos);
 }
 

@@ -137,7 +137,7 @@ TEST_F(Distill, ResumedDistillationContinuesExactlyAndKeepsItsTeacher) {
 TEST_F(Distill, BadArgumentsGiveClearErrors) {
   std::string out;
   EXPECT_EQ(RunCommand(Distil("ppo", "bad1", ""), &out), 1);
-  EXPECT_NE(out.find("--method must be rlkl, rl or dagger"), std::string::npos) << out;
+  EXPECT_NE(out.find("distill --method: expected \"rlkl\", \"rl\" or \"dagger\", got \"ppo\""), std::string::npos) << out;
   EXPECT_EQ(
       RunCommand(Bin() + " distill --teacher " + root_ + "/nope --method rl --config " + Data("student_smoke.toml"),
                  &out),

@@ -106,14 +106,14 @@ TEST(KlLambda, ScheduleValues) {
   d.lambda_start = 0.1;
   d.lambda_end = 0.01;
   d.lambda_iterations = 1000;
-  d.lambda_schedule = "cosine";
+  d.lambda_schedule = LambdaSchedule::kCosine;
   EXPECT_NEAR(KlLambda(d, 0), 0.1, 1e-12);
   EXPECT_NEAR(KlLambda(d, 500), 0.055, 1e-12);
   EXPECT_NEAR(KlLambda(d, 1000), 0.01, 1e-12);
   EXPECT_NEAR(KlLambda(d, 4000), 0.01, 1e-12) << "stays at the floor (no compounding decay)";
-  d.lambda_schedule = "linear";
+  d.lambda_schedule = LambdaSchedule::kLinear;
   EXPECT_NEAR(KlLambda(d, 250), 0.1 - 0.09 * 0.25, 1e-12);
-  d.method = "rl";
+  d.method = DistillMethod::kRl;
   EXPECT_EQ(KlLambda(d, 0), 0.0);
 }
 
@@ -320,7 +320,7 @@ TEST(Ppo, IterationRuleKeepsTheRateWithinAnUpdateAndAdaptsOnTheWholeUpdatesKl) {
     torch::manual_seed(3);
     ActorCritic model(4, 4, 2, nc);
     RolloutStorage s = SampledRollout(model, 8, 8, 4, 2);
-    pc.lr_rule = rule == 0 ? "minibatch" : "iteration";
+    pc.lr_rule = rule == 0 ? LrRule::kMinibatch : LrRule::kIteration;
     Ppo ppo(model, pc);
     const UpdateStats st = ppo.Update(s);
     lr_after[rule] = ppo.learning_rate();
@@ -399,7 +399,7 @@ TEST(PpoSymmetry, TheMirrorLossMakesThePolicyMirrorSymmetric) {
     torch::manual_seed(5);
     ActorCritic model(4, 4, 2, nc);
     RolloutStorage s = SampledRollout(model, 8, 8, 4, 2);
-    pc.symmetry = with_loss ? "loss" : "none";
+    pc.symmetry = with_loss ? Symmetry::kLoss : Symmetry::kNone;
     Ppo ppo(model, pc);
     ppo.SetMirror(ObsMirror4(), ObsMirror4(), ActionMirror2());
     for (int i = 0; i < 30; ++i) st = ppo.Update(s);
@@ -411,7 +411,7 @@ TEST(PpoSymmetry, TheMirrorLossMakesThePolicyMirrorSymmetric) {
   torch::manual_seed(5);
   ActorCritic model(4, 4, 2, nc);
   RolloutStorage s = SampledRollout(model, 8, 8, 4, 2);
-  pc.symmetry = "loss";
+  pc.symmetry = Symmetry::kLoss;
   // Without a mirror the update refuses, naming what is missing.
   Ppo unset(model, pc);
   EXPECT_NE(::mimicpool::testing::ErrorOf([&] { unset.Update(s); }).find("no mirror was given"), std::string::npos);
@@ -448,7 +448,7 @@ TEST(PpoSymmetry, AugmentingAMirrorClosedBatchChangesNothing) {
     c.advantages = both(s.advantages.unsqueeze(-1), nullptr).squeeze(-1);
     return c;
   };
-  auto weights_after = [&](const std::string& symmetry, bool mirror_closed) {
+  auto weights_after = [&](Symmetry symmetry, bool mirror_closed) {
     torch::manual_seed(9);
     ActorCritic model(4, 4, 2, nc);
     RolloutStorage s = SampledRollout(model, 4, 8, 4, 2);
@@ -466,8 +466,8 @@ TEST(PpoSymmetry, AugmentingAMirrorClosedBatchChangesNothing) {
     for (size_t i = 0; i < a.size(); ++i) d = std::max(d, (a[i] - b[i]).abs().max().item<double>());
     return d;
   };
-  EXPECT_LT(max_diff(weights_after("augment", true), weights_after("none", true)), 1e-6);
-  EXPECT_GT(max_diff(weights_after("augment", false), weights_after("none", false)), 1e-5);
+  EXPECT_LT(max_diff(weights_after(Symmetry::kAugment, true), weights_after(Symmetry::kNone, true)), 1e-6);
+  EXPECT_GT(max_diff(weights_after(Symmetry::kAugment, false), weights_after(Symmetry::kNone, false)), 1e-5);
 }
 
 TEST(PpoSymmetry, AMirroredNormaliserHasMirrorSymmetricStatistics) {

@@ -32,7 +32,7 @@ int RunInfo(const RobotOptions& o) {
               m->nbody, m->nbody - 1, m->ngeom, m->nsite);
   std::printf("total mass %.3f kg\n", robot->total_mass());
   std::printf("physics dt %.4f s x %d substeps = control period %.3f s (%.0f Hz), PD damping %s\n", c.timestep,
-              c.decimation, c.control_dt(), 1.0 / c.control_dt(), PdDampingName(c.damping));
+              c.decimation, c.control_dt(), 1.0 / c.control_dt(), kPdDampingNames.Name(c.damping));
   const int stack_used = MaxStackUse(*robot);
   std::printf("memory per mjData %.1f KB (buffer %.1f KB, stack %.1f KB; %.1f KB of stack used in 1 s standing)\n",
               DataBytes(m) / 1024.0, m->nbuffer / 1024.0, m->nstack * sizeof(mjtNum) / 1024.0,
@@ -57,7 +57,7 @@ int RunHold(const RobotOptions& o) {
   const RobotConfig& c = robot->config();
   std::printf("check 1: pelvis held in the air, every joint started 0.3 rad from the default pose\n");
   std::printf("         dt %.4f s, %d substeps per control step, PD damping %s\n\n", c.timestep, c.decimation,
-              PdDampingName(c.damping));
+              kPdDampingNames.Name(c.damping));
   const HoldResult h = RunFixedBaseHold(*robot);
   std::printf("%-28s %10s %12s %14s\n", "joint", "settle [s]", "err@1s [rad]", "max 1-2s [rad]");
   for (const auto& j : h.joints) {

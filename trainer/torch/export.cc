@@ -36,13 +36,8 @@ void EmitMlp(torch::jit::Module& m, const Mlp& mlp, const std::string& prefix, c
       src << "    " << out << " = torch.layer_norm(" << out << ", [" << lin[i]->weight.size(0) << "], self." << lw
           << ", self." << lb << ", 1e-05)\n";
     }
-    const std::string& act = mlp->activation();
-    src << "    " << out << " = torch."
-        << (act == "silu"   ? "silu"
-            : act == "elu"  ? "elu"
-            : act == "relu" ? "relu"
-                            : "tanh")
-        << "(" << out << ")\n";
+    // The activations' config names are torch's function names.
+    src << "    " << out << " = torch." << kActivationNames.Name(mlp->activation()) << "(" << out << ")\n";
   }
 }
 

@@ -83,7 +83,7 @@ torch::Tensor NormalizerImpl::forward(const torch::Tensor& x) const {
   return ((x - mean_.to(x.dtype())) / std().to(x.dtype())).clamp(-10.0, 10.0);
 }
 
-MlpImpl::MlpImpl(int in, const std::vector<int>& hidden, int out, const std::string& activation, bool layer_norm,
+MlpImpl::MlpImpl(int in, const std::vector<int>& hidden, int out, Activation activation, bool layer_norm,
                  double last_gain)
     : activation_(activation), layer_norm_(layer_norm) {
   int prev = in;
@@ -107,10 +107,12 @@ torch::Tensor MlpImpl::forward(torch::Tensor x) {
     x = linears_[i]->forward(x);
     if (i + 1 == linears_.size()) break;
     if (layer_norm_) x = norms_[i]->forward(x);
-    if (activation_ == "silu") x = torch::silu(x);
-    else if (activation_ == "elu") x = torch::elu(x);
-    else if (activation_ == "relu") x = torch::relu(x);
-    else x = torch::tanh(x);
+    switch (activation_) {
+      case Activation::kSilu: x = torch::silu(x); break;
+      case Activation::kElu: x = torch::elu(x); break;
+      case Activation::kRelu: x = torch::relu(x); break;
+      case Activation::kTanh: x = torch::tanh(x); break;
+    }
   }
   return x;
 }

@@ -63,12 +63,12 @@ TORCH_MODULE(Normalizer);
 // Linear layers with optional layer norm and an activation between them (none after the last).
 class MlpImpl : public torch::nn::Module {
  public:
-  MlpImpl(int in, const std::vector<int>& hidden, int out, const std::string& activation, bool layer_norm,
+  MlpImpl(int in, const std::vector<int>& hidden, int out, Activation activation, bool layer_norm,
           double last_gain = 1.0);
   torch::Tensor forward(torch::Tensor x);
   const std::vector<torch::nn::Linear>& linears() const { return linears_; }
   const std::vector<torch::nn::LayerNorm>& norms() const { return norms_; }
-  const std::string& activation() const { return activation_; }
+  Activation activation() const { return activation_; }
   bool layer_norm() const { return layer_norm_; }
   // Multiply-adds of one forward pass per sample.
   double MacsPerSample() const;
@@ -76,7 +76,7 @@ class MlpImpl : public torch::nn::Module {
  private:
   std::vector<torch::nn::Linear> linears_;
   std::vector<torch::nn::LayerNorm> norms_;
-  std::string activation_;
+  Activation activation_;
   bool layer_norm_;
 };
 TORCH_MODULE(Mlp);

@@ -96,12 +96,47 @@ struct Ppo::Losses {
   double kl = 0;  // rollout policy against the current one, for the adaptive learning rate
 };
 
+void Ppo::InitStorage(int steps, int envs, int actor_dim, int critic_dim, int action_dim, bool shared_obs) {
+  storage_ = std::make_unique<RolloutStorage>(steps, envs, actor_dim, critic_dim, action_dim, shared_obs);
+}
+
+torch::Tensor Ppo::Act(int t, const torch::Tensor& actor_obs, const torch::Tensor& critic_obs) {
+  torch::NoGradGuard no_grad;
+  RolloutStorage& s = *storage_;
+  s.actor_obs[t].copy_(actor_obs);
+  if (!s.shared_obs) s.critic_obs[t].copy_(critic_obs);
+  const torch::Tensor mean = model_->ActionMean(actor_obs);
+  const torch::Tensor std = model_->Std().expand_as(mean);
+  const torch::Tensor actions = (mean + std * torch::randn_like(mean)).contiguous();
+  s.actions[t].copy_(actions);
+  s.mu[t].copy_(mean);
+  s.sigma[t].copy_(std);
+  s.log_probs[t].copy_(model_->LogProb(mean, actions));
+  s.values[t].copy_(model_->Value(critic_obs));
+  return actions;
+}
+
+void Ppo::ProcessEnvStep(int t, const torch::Tensor& reward, const torch::Tensor& terminated,
+                         const torch::Tensor& truncated) {
+  RolloutStorage& s = *storage_;
+  s.rewards[t].copy_(reward + config_.gamma * s.values[t] * truncated);
+  s.dones[t].copy_(torch::clamp(terminated + truncated, 0, 1));
+}
+
+void Ppo::ComputeReturns(const torch::Tensor& last_critic_obs) {
+  torch::NoGradGuard no_grad;
+  RolloutStorage& s = *storage_;
+  ComputeGae(s.rewards, s.values, s.dones, model_->Value(last_critic_obs), config_.gamma, config_.lam, &s.returns,
+             &s.advantages);
+}
+
 UpdateStats Ppo::Update(RolloutStorage& s, const ExtraLoss& extra, double rl_scale) {
   const Samples all = Flatten(s);
   // The KL-adaptive rate is PPO's trust region; a pure regression (DAgger, rl_scale 0) keeps its rate.
   const bool adapt = config_.adaptive_lr && config_.desired_kl > 0 && rl_scale > 0;
-  if (config_.symmetry != "none" && (actor_mirror_.empty() || critic_mirror_.empty() || action_mirror_.empty()))
-    throw Error("ppo.symmetry = \"" + config_.symmetry + "\" but no mirror was given (Ppo::SetMirror)");
+  if (config_.symmetry != Symmetry::kNone && (actor_mirror_.empty() || critic_mirror_.empty() || action_mirror_.empty()))
+    throw Error(std::string("ppo.symmetry = \"") + kSymmetryNames.Name(config_.symmetry) +
+                "\" but no mirror was given (Ppo::SetMirror)");
   UpdateStats stats;
   for (int epoch = 0; epoch < config_.epochs; ++epoch) {
     const torch::Tensor perm = torch::randperm(all.total, torch::kLong);
@@ -129,7 +164,7 @@ UpdateStats Ppo::Update(RolloutStorage& s, const ExtraLoss& extra, double rl_sca
   stats.estimator_loss /= good;
   stats.kl /= std::max(1, stats.minibatches);
   stats.learning_rate = learning_rate();  // the rate this update used (the minibatch rule: the last minibatch's)
-  if (adapt && config_.lr_rule == "iteration") {
+  if (adapt && config_.lr_rule == LrRule::kIteration) {
     // The KL of the whole update (rollout policy against the final one, over all samples) sets the next rate.
     stats.kl = UpdateKl(all);
     if (std::isfinite(stats.kl)) AdaptRate(stats.kl);
@@ -237,7 +272,7 @@ bool Ppo::Step(const torch::Tensor& loss, double kl, bool adapt, UpdateStats* st
   if (dist_) SyncGradients(&kl, &kl_ok, &bad);
   if (kl_ok) {
     stats->kl += kl;
-    if (adapt && config_.lr_rule == "minibatch") AdaptRate(kl);
+    if (adapt && config_.lr_rule == LrRule::kMinibatch) AdaptRate(kl);
   }
   if (!bad) {
     const double norm = optimizer_.ClipGradNorm(config_.max_grad_norm);

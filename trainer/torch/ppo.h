@@ -6,6 +6,7 @@
 #include <torch/torch.h>
 
 #include <functional>
+#include <memory>
 
 #include "trainer/torch/flat_adam.h"
 #include "trainer/torch/policy.h"
@@ -79,6 +80,19 @@ class Ppo {
   // With `dist`, gradients are averaged over its ranks before every step, the KL-adaptive rate follows the
   // global mean KL and advantages are normalised over all ranks' samples.
   Ppo(ActorCritic model, const PpoConfig& config, Distributed* dist = nullptr);
+  // The rollout this algorithm collects into (rsl_rl's act / process_env_step / compute_returns): sized once.
+  void InitStorage(int steps, int envs, int actor_dim, int critic_dim, int action_dim, bool shared_obs);
+  RolloutStorage& storage() { return *storage_; }
+  const RolloutStorage& storage() const { return *storage_; }
+  // The policy's side of rollout step `t` on the normalised observations: actions sampled from the policy and
+  // stored with their mean, std and log-probability and the critic's value. Returns the actions.
+  torch::Tensor Act(int t, const torch::Tensor& actor_obs, const torch::Tensor& critic_obs);
+  // The env's answer to step `t` ([N] each): a time-out is bootstrapped with the value of the state before
+  // the step (the terminal observation is replaced by the reset), a termination is not.
+  void ProcessEnvStep(int t, const torch::Tensor& reward, const torch::Tensor& terminated,
+                      const torch::Tensor& truncated);
+  // The returns and advantages (GAE) of the full rollout, from the critic's value of the state after it.
+  void ComputeReturns(const torch::Tensor& last_critic_obs);
   // `rl_scale` multiplies the PPO loss (0 turns PPO off, as in DAgger).
   UpdateStats Update(RolloutStorage& storage, const ExtraLoss& extra = nullptr, double rl_scale = 1.0);
   // The mirrors of the stored (normalised, with mirror-symmetric statistics) actor and critic rows and of
@@ -94,6 +108,7 @@ class Ppo {
   ActorCritic model_;
   PpoConfig config_;
   FlatAdam optimizer_;
+  std::unique_ptr<RolloutStorage> storage_;
   int consecutive_bad_ = 0;
   Distributed* dist_;
   static constexpr int64_t kSyncExtras = 3;  // the KL, its count, the bad flag (SyncGradients)

@@ -69,11 +69,11 @@ Runner::Runner(RunSetup setup, std::string run_dir) : setup_(std::move(setup)), 
   actor_group_ = spec.GroupIndex(tc.run.actor_group);
   critic_group_ = spec.GroupIndex(tc.run.critic_group);
   ppo_ = std::make_unique<Ppo>(model_, tc.ppo, dist_);
-  tc_symmetry_ = tc.ppo.symmetry != "none";
+  tc_symmetry_ = tc.ppo.symmetry != Symmetry::kNone;
   if (tc_symmetry_) {
     const SignedPermutation &am = spec.obs_groups[actor_group_].mirror, &cm = spec.obs_groups[critic_group_].mirror;
     if (am.empty() || cm.empty() || spec.action_mirror.empty())
-      throw Error("ppo.symmetry = \"" + tc.ppo.symmetry + "\": the " + task_->name() +
+      throw Error(std::string("ppo.symmetry = \"") + kSymmetryNames.Name(tc.ppo.symmetry) + "\": the " + task_->name() +
                   " task has no left-right mirror (" +
                   (spec.no_mirror_reason.empty() ? "it defines none" : spec.no_mirror_reason) + ")");
     ppo_->SetMirror(am, cm, spec.action_mirror);
@@ -81,12 +81,11 @@ Runner::Runner(RunSetup setup, std::string run_dir) : setup_(std::move(setup)), 
     model_->actor_norm->set_mirror(am);
     model_->critic_norm->set_mirror(cm);
   }
-  storage_ = std::make_unique<RolloutStorage>(tc.ppo.steps_per_env, tc.ppo.num_envs, spec.obs_groups[actor_group_].dim,
-                                              spec.obs_groups[critic_group_].dim, spec.action_dim,
-                                              actor_group_ == critic_group_);
+  ppo_->InitStorage(tc.ppo.steps_per_env, tc.ppo.num_envs, spec.obs_groups[actor_group_].dim,
+                    spec.obs_groups[critic_group_].dim, spec.action_dim, actor_group_ == critic_group_);
   if (distill_) {
-    teacher_mu_ = torch::zeros_like(storage_->mu);
-    teacher_sigma_ = torch::zeros_like(storage_->mu);
+    teacher_mu_ = torch::zeros_like(ppo_->storage().mu);
+    teacher_sigma_ = torch::zeros_like(ppo_->storage().mu);
   }
   pool_.pool->Reset();
 }
@@ -123,17 +122,7 @@ void Runner::Collect(EpisodeStats* st) {
     // KL compare the same inputs.
     const torch::Tensor na = model_->actor_norm->forward(a_obs);
     const torch::Tensor nc = shared_obs ? na : model_->critic_norm->forward(c_obs);
-    storage_->actor_obs[t].copy_(na);
-    if (!shared_obs) storage_->critic_obs[t].copy_(nc);
-    const torch::Tensor mean = model_->ActionMean(na);
-    const torch::Tensor std = model_->Std().expand_as(mean);
-    const torch::Tensor actions = (mean + std * torch::randn_like(mean)).contiguous();
-    const torch::Tensor value = model_->Value(nc);
-    storage_->actions[t].copy_(actions);
-    storage_->mu[t].copy_(mean);
-    storage_->sigma[t].copy_(std);
-    storage_->log_probs[t].copy_(model_->LogProb(mean, actions));
-    storage_->values[t].copy_(value);
+    const torch::Tensor actions = ppo_->Act(t, na, nc);
     if (distill_) LabelWithTeacher(t, v);
 
     pool_.pool->Step(actions.data_ptr<float>());
@@ -146,10 +135,7 @@ void Runner::Collect(EpisodeStats* st) {
         torch::from_blob(const_cast<uint8_t*>(v.truncated), {n}, torch::kUInt8).to(torch::kFloat32);
     st->reward_sum += reward.sum().item<double>();
     st->reward_count += n;
-    // Time-outs are bootstrapped with the value of the state before the step (the terminal observation
-    // is replaced by the reset); terminations are not.
-    storage_->rewards[t].copy_(reward + pc.gamma * value * trunc);
-    storage_->dones[t].copy_(torch::clamp(term + trunc, 0, 1));
+    ppo_->ProcessEnvStep(t, reward, term, trunc);
     for (int i = 0; i < n; ++i) {
       const float* info = v.info + static_cast<size_t>(i) * v.info_dim;
       if (!st->Add(info_, info)) continue;
@@ -162,11 +148,9 @@ void Runner::Collect(EpisodeStats* st) {
     }
   }
   const torch::Tensor a_obs = torch::from_blob(const_cast<float*>(v.obs[actor_group_]), {n, a_dim});
-  const torch::Tensor last = model_->Value(shared_obs ? model_->actor_norm->forward(a_obs)
-                                                      : model_->critic_norm->forward(torch::from_blob(
-                                                            const_cast<float*>(v.obs[critic_group_]), {n, c_dim})));
-  ComputeGae(storage_->rewards, storage_->values, storage_->dones, last, pc.gamma, pc.lam, &storage_->returns,
-             &storage_->advantages);
+  ppo_->ComputeReturns(shared_obs ? model_->actor_norm->forward(a_obs)
+                                   : model_->critic_norm->forward(
+                                         torch::from_blob(const_cast<float*>(v.obs[critic_group_]), {n, c_dim})));
   if (update_normalizer_) FoldNormalizers();
 }
 
@@ -182,7 +166,7 @@ double Runner::CollectOnly() {
   return Seconds(t0);
 }
 
-UpdateStats Runner::UpdateOnly() { return ppo_->Update(*storage_); }
+UpdateStats Runner::UpdateOnly() { return ppo_->Update(ppo_->storage()); }
 
 void Runner::Log(const std::string& line) {
   if (!is_root()) return;
@@ -289,7 +273,8 @@ void Runner::LogRunStart(long samples) {
       std::to_string(tc.run.iterations) + " iterations, actor '" + tc.run.actor_group + "' (" +
       std::to_string(task_->spec().obs_groups[actor_group_].dim) + " obs), critic '" + tc.run.critic_group +
       "', threads " + std::to_string(torch::get_num_threads()) +
-      (distill_ ? ", distilling (" + tc.distill.method + ") from " + tc.distill.teacher : std::string()));
+      (distill_ ? std::string(", distilling (") + kDistillMethodNames.Name(tc.distill.method) + ") from " + tc.distill.teacher
+               : std::string()));
 }
 
 bool Runner::BudgetSpent() const {
@@ -304,7 +289,7 @@ UpdateStats Runner::CollectAndUpdate(int it, EpisodeStats* st, double* collect_s
   const auto t1 = std::chrono::steady_clock::now();
   double rl_scale = 1.0;
   const ExtraLoss extra = distill_ ? DistillationLoss(it, lambda, &rl_scale) : ExtraLoss();
-  const UpdateStats us = ppo_->Update(*storage_, extra, rl_scale);
+  const UpdateStats us = ppo_->Update(ppo_->storage(), extra, rl_scale);
   *learn_s = Seconds(t1);
   return us;
 }

@@ -55,7 +55,7 @@ class Runner {
   int world() const;
   bool is_root() const;
   // The last rollout, and the teacher's labels of it when distilling (for tests).
-  const RolloutStorage& storage() const { return *storage_; }
+  const RolloutStorage& storage() const { return ppo_->storage(); }
   const torch::Tensor& teacher_mu() const { return teacher_mu_; }
   EnvPool& pool() { return *pool_.pool; }
 
@@ -111,7 +111,6 @@ class Runner {
   TaskPool pool_;
   ActorCritic model_{nullptr};
   std::unique_ptr<Ppo> ppo_;
-  std::unique_ptr<RolloutStorage> storage_;
   torch::Tensor teacher_mu_, teacher_sigma_;  // [T, N, a] labels when distilling
   int actor_group_ = 0, critic_group_ = 0;
   bool update_normalizer_ = true;

@@ -19,15 +19,6 @@ std::string IntList(const std::vector<int>& v) {  // as JSON writes it: [1,5,20]
   return s + "]";
 }
 
-bool SameTerms(const std::vector<PolicyObsTerm>& a, const std::vector<PolicyObsTerm>& b) {
-  if (a.size() != b.size()) return false;
-  for (size_t i = 0; i < a.size(); ++i)
-    if (a[i].name != b[i].name || a[i].offset != b[i].offset || a[i].size != b[i].size || a[i].scale != b[i].scale ||
-        a[i].noise != b[i].noise || a[i].what != b[i].what)
-      return false;
-  return true;
-}
-
 // Equal sizes are not enough: the settings that change what a value means (the reference yaw rate's frame,
 // which future frames are fed, the layout) must be the teacher's too.
 void CheckSameObservations(const std::string& teacher, const std::string& group, const TaskPolicyFields& t,
@@ -40,7 +31,7 @@ void CheckSameObservations(const std::string& teacher, const std::string& group,
   if (t.yaw_rate_frame != s.yaw_rate_frame)
     differ("yaw_rate_frame = \"" + t.yaw_rate_frame + "\"", "\"" + s.yaw_rate_frame + "\"");
   if (t.future_steps != s.future_steps) differ("future_steps = " + IntList(t.future_steps), IntList(s.future_steps));
-  if (t.obs_dim != s.obs_dim || t.obs_noisy != s.obs_noisy || !SameTerms(t.obs_terms, s.obs_terms) ||
+  if (t.obs_dim != s.obs_dim || t.obs_noisy != s.obs_noisy || t.obs_terms != s.obs_terms ||
       t.obs_history != s.obs_history)
     differ("observation terms of another layout", "its own");
 }
@@ -48,9 +39,9 @@ void CheckSameObservations(const std::string& teacher, const std::string& group,
 }  // namespace
 
 double KlLambda(const DistillConfig& d, int iteration) {
-  if (d.method == "rl") return 0.0;
+  if (d.method == DistillMethod::kRl) return 0.0;
   const double s = std::clamp(static_cast<double>(iteration) / std::max(1, d.lambda_iterations), 0.0, 1.0);
-  const double w = d.lambda_schedule == "linear" ? 1.0 - s : 0.5 * (1.0 + std::cos(M_PI * s));
+  const double w = d.lambda_schedule == LambdaSchedule::kLinear ? 1.0 - s : 0.5 * (1.0 + std::cos(M_PI * s));
   return d.lambda_end + (d.lambda_start - d.lambda_end) * w;
 }
 
@@ -113,10 +104,10 @@ void Runner::LabelWithTeacher(int t, const BatchView& v) {
 
 ExtraLoss Runner::DistillationLoss(int iteration, double* lambda, double* rl_scale) const {
   const DistillConfig& dc = distill_->config;
-  if (dc.method != "dagger") *lambda = KlLambda(dc, iteration);
-  const int64_t local = static_cast<int64_t>(storage_->steps) * storage_->envs;  // this rank's samples
+  if (dc.method != DistillMethod::kDagger) *lambda = KlLambda(dc, iteration);
+  const int64_t local = static_cast<int64_t>(ppo_->storage().steps) * ppo_->storage().envs;  // this rank's samples
   const torch::Tensor tmu = teacher_mu_.reshape({local, -1}), tsig = teacher_sigma_.reshape({local, -1});
-  const bool dagger = dc.method == "dagger";
+  const bool dagger = dc.method == DistillMethod::kDagger;
   if (dagger) *rl_scale = 0.0;
   const double l = *lambda;
   // Both measures are logged for every method; the loss is the method's.

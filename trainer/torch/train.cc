@@ -38,8 +38,7 @@ struct Resolved {
 Resolved Resolve(const TrainOptions& o) {
   // `distill --teacher --method` are settings of the run ([distill]), so that a resumed run keeps them.
   std::vector<std::string> overrides = o.overrides;
-  if (!o.method.empty() && o.method != "rlkl" && o.method != "rl" && o.method != "dagger")
-    throw Error("distill: --method must be rlkl, rl or dagger, got '" + o.method + "'");
+  if (!o.method.empty()) ParseEnum(kDistillMethodNames, o.method, "distill --method");
   if (!o.teacher_dir.empty()) {
     if (fs::is_directory(o.teacher_dir) ? !fs::exists(o.teacher_dir + "/config.toml") : !fs::exists(o.teacher_dir))
       throw Error("distill --teacher " + o.teacher_dir +
@@ -58,7 +57,7 @@ Resolved Resolve(const TrainOptions& o) {
     r.setup = LoadRunSetup(r.run_dir + "/config.toml", overrides);
     if (r.setup.train.distill.teacher != saved.train.distill.teacher || r.setup.train.distill.method != saved.train.distill.method)
       throw Error(r.run_dir + ": was started with teacher '" + saved.train.distill.teacher + "' and method '" +
-                  saved.train.distill.method + "'; a resumed run cannot change them");
+                  kDistillMethodNames.Name(saved.train.distill.method) + "'; a resumed run cannot change them");
     r.resume = true;
   } else {
     if (o.config.empty()) throw Error("--config is required (e.g. configs/tasks/teacher_quickstart.toml)");

@@ -69,20 +69,7 @@ AmoTaskConfig ParseAmoTaskConfig(const Config& config) {
   if (std::min(c.stance_rate.start, c.stance_rate.end) < 0 || std::max(c.stance_rate.start, c.stance_rate.end) > 1)
     throw Error(cu.Where("stance_rate") + ": expected shares 0..1");
 
-  const ConfigSection r = config.Section("rewards");
-  const auto w = [&](const char* key, double* v) { *v = r.GetDouble(key, *v); };
-  const auto sigma = [&](const char* key, double* v) {
-    *v = r.GetDouble(key, *v);
-    if (!(*v > 0)) throw Error(r.Where(key) + ": expected > 0");
-  };
-  w("lin_vel", &c.lin_vel), sigma("lin_vel_sigma", &c.lin_vel_sigma);
-  w("yaw_rate", &c.yaw_rate_w), sigma("yaw_rate_sigma", &c.yaw_rate_sigma);
-  w("torso_rp", &c.torso_rp), sigma("torso_rp_sigma", &c.torso_rp_sigma);
-  w("torso_yaw", &c.torso_yaw), sigma("torso_yaw_sigma", &c.torso_yaw_sigma);
-  w("height", &c.height_w), sigma("height_sigma", &c.height_sigma);
-  w("lower_ref", &c.lower_ref), sigma("lower_ref_sigma", &c.lower_ref_sigma);
-  w("contact", &c.contact), w("action_rate", &c.action_rate), w("torques", &c.torques);
-  w("ang_vel_xy", &c.ang_vel_xy), w("feet_slip", &c.feet_slip), w("alive", &c.alive);
+  c.reward_terms = ReadRewardTerms(AmoRewardTable(), config.Section("rewards"), &c.rewards);
   c.min_height = config.Section("termination").GetDouble("min_height", c.min_height);
   c.dr = ParseDrConfig(config.Section("domain_randomization"));
   return c;

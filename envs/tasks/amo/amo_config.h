@@ -11,6 +11,7 @@
 #include "envs/common/linear_schedule.h"
 #include "envs/randomization/randomizer.h"
 #include "envs/robot/robot_config.h"
+#include "envs/tasks/amo/amo_rewards.h"
 
 namespace mimicpool {
 
@@ -36,20 +37,9 @@ struct AmoTaskConfig {
   long height_from = 100, torso_from = 2000, arms_from = 4000;
   LinearSchedule gait_frequency{1.3, 1.0, 5000, 10000};  // Hz
   LinearSchedule stance_rate{0.2, 0.5, 1000, 2000};      // share of the gait cycle in double support
-  // [rewards]: weight x exp(-error / sigma) x dt, penalties weight x value x dt.
-  double lin_vel = 1.0, lin_vel_sigma = 0.25;      // |v_xy - cmd|^2 (m^2/s^2), root frame
-  double yaw_rate_w = 0.5, yaw_rate_sigma = 0.25;  // (wz - cmd)^2
-  double torso_rp = 1.0, torso_rp_sigma = 0.1;     // torso roll, pitch error^2 (rad^2), heading frame
-  double torso_yaw = 0.5, torso_yaw_sigma = 0.1;   // torso yaw relative to the pelvis heading
-  double height_w = 1.0, height_sigma = 0.005;     // (h - cmd)^2 (m^2)
-  double lower_ref = 0.5, lower_ref_sigma = 1.0;   // sum over the 15 joints (q - q_ref)^2, q_ref = AMO's output
-                                                   // (w/o AMO: the default pose)
-  double contact = 0.3;                            // share of feet whose contact matches the gait (standing: both down)
-  double action_rate = -0.01;                      // sum (a - a_prev)^2 of the lower actions
-  double torques = -1e-5;                          // sum tau^2 (N^2 m^2)
-  double ang_vel_xy = -0.05;                       // pelvis roll and pitch rate^2
-  double feet_slip = -0.1;                         // sum over feet in contact of horizontal foot speed^2
-  double alive = 0.2;
+  // [rewards]: the terms of amo_rewards.h, weight x exp(-error / sigma) x dt, penalties weight x value x dt.
+  AmoRewardParams rewards;
+  std::vector<WeightedTerm<AmoRewardInputs>> reward_terms;
   // [termination]
   double min_height = 0.3;  // m, pelvis
   DrConfig dr;

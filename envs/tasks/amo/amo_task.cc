@@ -12,11 +12,13 @@
 #include "envs/common/state_archive.h"
 #include "envs/mujoco/quat.h"
 #include "envs/randomization/randomizer.h"
+#include "envs/robot/foot_motion.h"
 #include "envs/robot/robot_sim.h"
 #include "envs/tasks/amo/amo_config.h"
 #include "envs/tasks/amo/amo_module.h"
 #include "envs/tasks/amo/amo_observations.h"
-#include "envs/tasks/episode_end.h"
+#include "envs/tasks/episode_record.h"
+#include "envs/tasks/fall_terms.h"
 #include "motion_data/amo/amo_dataset.h"
 #include "motion_data/motion_dataset.h"
 
@@ -32,6 +34,12 @@ struct ArmFrames {
   int frames() const { return arms ? static_cast<int>(q.size() / arms) : 0; }
 };
 
+// Info slots of the step's and the evaluation's errors.
+struct AmoInfo {
+  int step_height, step_pitch, step_vel;
+  int eval_walking, eval_yaw, eval_pitch, eval_roll, eval_height, eval_vel;
+};
+
 struct AmoShared {
   AmoTaskConfig config;
   std::shared_ptr<const Robot> robot;
@@ -41,60 +49,30 @@ struct AmoShared {
   ArmFrames arms;
   ObsWriters<AmoSource> obs;
   EnvSpec spec;
+  EpisodeSlots episode;
+  AmoInfo info;
   int proprio_dim = 0;
   bool evaluation = false;
   bool time_parts = false;
 };
 
-// Reward terms (config weights in this order) and info slots.
-enum Reward {
-  kRLinVel,
-  kRYawRate,
-  kRTorsoRp,
-  kRTorsoYaw,
-  kRHeight,
-  kRLowerRef,
-  kRContact,
-  kRActionRate,
-  kRTorques,
-  kRAngVelXy,
-  kRFeetSlip,
-  kRAlive,
-  kNumRewards
-};
-const char* const kRewardNames[kNumRewards] = {"lin_vel", "yaw_rate",   "torso_rp",  "torso_yaw",
-                                               "height",  "lower_ref",  "contact",   "action_rate",
-                                               "torques", "ang_vel_xy", "feet_slip", "alive"};
-enum Info {
-  kDone,
-  kTimeOut,
-  kLength,
-  kReturn,
-  kPhysics,
-  kStepHeight,
-  kStepPitch,
-  kStepVel,
-  kRew0,
-  kTermFell = kRew0 + kNumRewards,
-  kTermPhysics,
-  kEvalWalking,
-  kEvalYaw,
-  kEvalPitch,
-  kEvalRoll,
-  kEvalHeight,
-  kEvalVel,
-  kNumInfo
-};
-constexpr EpisodeSlots kEpisodeSlots = {kDone, kTimeOut, kLength, kReturn, kPhysics, kRew0, kTermFell, kTermPhysics};
-
-std::vector<std::string> InfoNames() {
-  std::vector<std::string> n = {"done",          "time_out",        "episode_length",         "episode_return",
-                                "physics_reset", "step/e_height_m", "step/e_torso_pitch_rad", "step/e_vel_mps"};
-  for (const char* r : kRewardNames) n.push_back(std::string("rew/") + r);
-  for (const char* s : {"term/fell", "term/physics", "eval/walking", "eval/e_yaw_rad", "eval/e_pitch_rad",
-                        "eval/e_roll_rad", "eval/e_height_m", "eval/e_vel_mps"})
-    n.push_back(s);
-  return n;
+// The info row: the episode's figures, the step's errors, the terms, the evaluation's errors.
+std::vector<std::string> MakeInfoNames(EpisodeSlots* episode, AmoInfo* slots) {
+  InfoNames info;
+  episode->AddEpisode(&info);
+  episode->AddPhysicsReset(&info);
+  slots->step_height = info.Add("step/e_height_m");
+  slots->step_pitch = info.Add("step/e_torso_pitch_rad");
+  slots->step_vel = info.Add("step/e_vel_mps");
+  episode->AddRewards(TermNames(AmoRewardTable()), &info);
+  episode->AddFailures(FailureNames(FallTerminations()), &info);
+  slots->eval_walking = info.Add("eval/walking");
+  slots->eval_yaw = info.Add("eval/e_yaw_rad");
+  slots->eval_pitch = info.Add("eval/e_pitch_rad");
+  slots->eval_roll = info.Add("eval/e_roll_rad");
+  slots->eval_height = info.Add("eval/e_height_m");
+  slots->eval_vel = info.Add("eval/e_vel_mps");
+  return info.names;
 }
 
 double WrapAngle(double a) { return std::remainder(a, 2 * M_PI); }
@@ -107,7 +85,7 @@ class AmoEnv : public TaskEnv {
         robot_(*shared_->robot),
         env_index_(env_index),
         rng_(MixSeed(seed, static_cast<uint64_t>(env_index))),
-        sim_(robot_, Options(cfg_)) {
+        sim_(robot_, SimOptionsFor(cfg_.dr, 1e9)) {  // the lower actions are clipped in AMO's units
     const int nj = robot_.num_joints();
     sim_.SizeState(&state_);
     action_.assign(nj, 0.0);
@@ -118,7 +96,7 @@ class AmoEnv : public TaskEnv {
     arm_target_.assign(cfg_.robot.default_pose.begin() + kLower, cfg_.robot.default_pose.end());
     lower_ref_.assign(cfg_.robot.default_pose.begin(), cfg_.robot.default_pose.begin() + kLower);
     history_.assign(static_cast<size_t>(cfg_.history) * shared_->proprio_dim, 0.0);
-    foot_xy_.assign(2 * robot_.feet().size(), 0.0);
+    feet_.Size(robot_.feet().size());
     src_ = {&cfg_, &state_, command_, &phase_, &lower_ref_, &targets_, &history_, torso_rpy_};
     student_ = shared_->spec.GroupIndex("student");
     if (student_ >= 0) {
@@ -139,7 +117,7 @@ class AmoEnv : public TaskEnv {
     StartEpisode();
     *slot.reward = 0;
     *slot.terminated = *slot.truncated = 0;
-    std::fill(slot.info, slot.info + kNumInfo, 0.f);
+    std::fill(slot.info, slot.info + shared_->spec.info_names.size(), 0.f);
     WriteObservations(slot);
   }
 
@@ -166,21 +144,22 @@ class AmoEnv : public TaskEnv {
     shared_->randomizer->StepPushes(rng_, dt, sim_.root_dof(), sim_.data(), &pushes_, DrShare());
     const bool ok = sim_.Step(action_, nullptr, nullptr);
     Randomizer::EndPushStep(&pushes_);
-    ++book_.steps;
+    ++record_.steps;
     time_ += dt;
     if (moving_) phase_ = std::fmod(phase_ + Stage().gait_frequency * dt, 1.0);
 
     float* info = slot.info;
-    std::fill(info, info + kNumInfo, 0.f);
+    std::fill(info, info + shared_->spec.info_names.size(), 0.f);
     double reward = 0;
-    bool fell = false;
+    StepEnd end;
     if (ok) {
       ReadState(dt);
       reward = Rewards(dt, info);
-      fell = state_.root_pos[2] < cfg_.min_height || state_.torso_contact;
+      const FallInputs fall{state_.root_pos[2], state_.torso_contact, cfg_.min_height, record_.steps, dt,
+                            cfg_.max_episode_s};
+      end = CheckTerminations(FallTerminations(), fall, false);
     }
-    if (FinishStep(ok, fell, reward, dt, cfg_.max_episode_s, kEpisodeSlots, &book_, &physics_resets_, slot))
-      StartEpisode();
+    if (record_.EndStep(shared_->episode, ok, end, reward, &physics_resets_, slot).ended()) StartEpisode();
     WriteObservations(slot);
   }
 
@@ -273,65 +252,44 @@ class AmoEnv : public TaskEnv {
   void ReadState(double dt) {
     sim_.ReadState(&state_);
     TorsoInHeadingFrame();
-    const mjData* d = sim_.data();
-    foot_speed2_.assign(robot_.feet().size(), 0.0);
-    for (size_t f = 0; f < robot_.feet().size(); ++f) {
-      const double* p = d->xpos + 3 * robot_.feet()[f];
-      const double dx = p[0] - foot_xy_[2 * f], dy = p[1] - foot_xy_[2 * f + 1];
-      foot_speed2_[f] = (dx * dx + dy * dy) / (dt * dt);
-      foot_xy_[2 * f] = p[0], foot_xy_[2 * f + 1] = p[1];
-    }
+    feet_.Step(robot_, sim_.data(), state_.foot_contact, dt);
   }
 
+  // The step's errors against the commands (and the penalties' values), its reward, and the errors' info.
   double Rewards(double dt, float* info) {
-    const double e_vx = state_.lin_vel_b[0] - command_[kVx], e_vy = state_.lin_vel_b[1] - command_[kVy];
-    const double e_wz = state_.ang_vel_b[2] - command_[kYawRate];
-    const double e_roll = WrapAngle(torso_rpy_[0] - command_[kRoll]),
-                 e_pitch = WrapAngle(torso_rpy_[1] - command_[kPitch]);
-    const double e_yaw = WrapAngle(torso_rpy_[2] - command_[kYaw]), e_h = state_.root_pos[2] - command_[kHeight];
-    double ref = 0, rate = 0, torque = 0, slip = 0, contact = 0;
+    AmoStepErrors e;
+    e.vx = state_.lin_vel_b[0] - command_[kVx], e.vy = state_.lin_vel_b[1] - command_[kVy];
+    e.yaw_rate = state_.ang_vel_b[2] - command_[kYawRate];
+    e.roll = WrapAngle(torso_rpy_[0] - command_[kRoll]), e.pitch = WrapAngle(torso_rpy_[1] - command_[kPitch]);
+    e.yaw = WrapAngle(torso_rpy_[2] - command_[kYaw]), e.height = state_.root_pos[2] - command_[kHeight];
     for (int j = 0; j < kLower; ++j) {
-      ref += std::pow(state_.q[j] - lower_ref_[j], 2);
-      rate += std::pow(lower_now_[j] - lower_prev_[j], 2);
+      e.lower_ref += std::pow(state_.q[j] - lower_ref_[j], 2);
+      e.action_rate += std::pow(lower_now_[j] - lower_prev_[j], 2);
     }
-    for (double t : state_.tau) torque += t * t;
+    for (double t : state_.tau) e.torques += t * t;
     const StageValues st = Stage();
     const size_t nf = robot_.feet().size();
     for (size_t f = 0; f < nf; ++f) {
       const bool down = state_.foot_contact[f] > 0.5;
-      slip += down * foot_speed2_[f];
+      const double dx = feet_.dxy[2 * f], dy = feet_.dxy[2 * f + 1];
+      e.feet_slip += down * ((dx * dx + dy * dy) / (dt * dt));
       const double pf = std::fmod(phase_ + 0.5 * f, 1.0);
       const bool stance = !moving_ || pf < 0.5 * (1 + st.stance_rate);
-      contact += (down == stance) / static_cast<double>(nf);
+      e.contact += (down == stance) / static_cast<double>(nf);
     }
-    const double w[kNumRewards] = {
-        cfg_.lin_vel * std::exp(-(e_vx * e_vx + e_vy * e_vy) / cfg_.lin_vel_sigma),
-        cfg_.yaw_rate_w * std::exp(-e_wz * e_wz / cfg_.yaw_rate_sigma),
-        cfg_.torso_rp * std::exp(-(e_roll * e_roll + e_pitch * e_pitch) / cfg_.torso_rp_sigma),
-        cfg_.torso_yaw * std::exp(-e_yaw * e_yaw / cfg_.torso_yaw_sigma),
-        cfg_.height_w * std::exp(-e_h * e_h / cfg_.height_sigma),
-        cfg_.lower_ref * std::exp(-ref / cfg_.lower_ref_sigma),
-        cfg_.contact * contact,
-        cfg_.action_rate * rate,
-        cfg_.torques * torque,
-        cfg_.ang_vel_xy * (state_.ang_vel_b[0] * state_.ang_vel_b[0] + state_.ang_vel_b[1] * state_.ang_vel_b[1]),
-        cfg_.feet_slip * slip,
-        cfg_.alive};
-    double reward = 0;
-    for (int k = 0; k < kNumRewards; ++k) {
-      reward += w[k] * dt;
-      book_.terms[k] += w[k] * dt;
-    }
-    const double e_v = std::hypot(e_vx, e_vy);
-    info[kStepHeight] = static_cast<float>(std::abs(e_h));
-    info[kStepPitch] = static_cast<float>(std::abs(e_pitch));
-    info[kStepVel] = static_cast<float>(e_v);
-    info[kEvalWalking] = moving_;
-    info[kEvalYaw] = static_cast<float>(std::abs(e_yaw));
-    info[kEvalPitch] = static_cast<float>(std::abs(e_pitch));
-    info[kEvalRoll] = static_cast<float>(std::abs(e_roll));
-    info[kEvalHeight] = static_cast<float>(std::abs(e_h));
-    info[kEvalVel] = static_cast<float>(e_v);
+    e.ang_vel_xy = state_.ang_vel_b[0] * state_.ang_vel_b[0] + state_.ang_vel_b[1] * state_.ang_vel_b[1];
+    const double reward = AddRewardTerms(cfg_.reward_terms, AmoRewardInputs{e, cfg_.rewards}, dt, &record_.terms);
+    const AmoInfo& slots = shared_->info;
+    const double e_v = std::hypot(e.vx, e.vy);
+    info[slots.step_height] = static_cast<float>(std::abs(e.height));
+    info[slots.step_pitch] = static_cast<float>(std::abs(e.pitch));
+    info[slots.step_vel] = static_cast<float>(e_v);
+    info[slots.eval_walking] = moving_;
+    info[slots.eval_yaw] = static_cast<float>(std::abs(e.yaw));
+    info[slots.eval_pitch] = static_cast<float>(std::abs(e.pitch));
+    info[slots.eval_roll] = static_cast<float>(std::abs(e.roll));
+    info[slots.eval_height] = static_cast<float>(std::abs(e.height));
+    info[slots.eval_vel] = static_cast<float>(e_v);
     return reward;
   }
 
@@ -347,18 +305,13 @@ class AmoEnv : public TaskEnv {
     shared_->randomizer->ApplyHandForces(pushes_, d);
     sim_.ReadState(&state_);
     TorsoInHeadingFrame();
-    for (size_t f = 0; f < robot_.feet().size(); ++f) {
-      foot_xy_[2 * f] = d->xpos[3 * robot_.feet()[f]];
-      foot_xy_[2 * f + 1] = d->xpos[3 * robot_.feet()[f] + 1];
-    }
+    feet_.Start(robot_, d);
     std::fill(lower_now_.begin(), lower_now_.end(), 0.0);
     lower_prev_ = lower_now_;
     targets_.assign(cfg_.robot.default_pose.begin(), cfg_.robot.default_pose.end());
-    book_.steps = 0;
+    record_.Start(static_cast<int>(AmoRewardTable().size()));
     time_ = 0;
     phase_ = 0;
-    book_.episode_return = 0;
-    book_.terms.assign(kNumRewards, 0.0);
     SampleCommand();
     AdvanceArms(0);
     UpdateReference();
@@ -392,7 +345,7 @@ class AmoEnv : public TaskEnv {
     sim_.SerializePhysics(ar);
     sim_.SerializeActions(ar);
     ar.Value(global_steps_);
-    ar.Value(book_.steps);
+    ar.Value(record_.steps);
     ar.Value(time_);
     ar.Value(next_command_s_);
     ar.Value(phase_);
@@ -408,19 +361,12 @@ class AmoEnv : public TaskEnv {
     ar.Vector(lower_prev_);
     ar.Vector(targets_);
     ar.Vector(history_);
-    ar.Vector(foot_xy_);
-    ar.Value(book_.episode_return);
-    ar.Vector(book_.terms);
+    ar.Vector(feet_.prev_xy);
+    ar.Value(record_.episode_return);
+    ar.Vector(record_.terms);
     SerializePushState(ar, pushes_);
     SerializeDrSample(ar, dr_, cfg_.dr.foot_geometry.enabled);
     ar.Value(physics_resets_);
-  }
-  static RobotSimOptions Options(const AmoTaskConfig& c) {
-    RobotSimOptions o;
-    o.own_model = c.dr.ModifiesModel();
-    o.max_delay_s = c.dr.control_delay.high;
-    o.action_clip = 1e9;  // the lower actions are clipped in AMO's units before conversion
-    return o;
   }
 
   std::shared_ptr<const AmoShared> shared_;
@@ -436,7 +382,8 @@ class AmoEnv : public TaskEnv {
   std::vector<double> action_;                  // robot units, every joint
   std::vector<float> raw_;                      // robot units before ProcessAction
   std::vector<double> lower_now_, lower_prev_;  // the policy's actions (AMO units)
-  std::vector<double> targets_, arm_target_, lower_ref_, history_, scratch_, foot_xy_, foot_speed2_;
+  std::vector<double> targets_, arm_target_, lower_ref_, history_, scratch_;
+  FootMotion feet_;
   long global_steps_ = 0;  // env steps since the env was made (the curriculum's clock; saved)
   double time_ = 0, next_command_s_ = 0, phase_ = 0;
   bool moving_ = false, arm_playing_ = false, fill_history_ = false;
@@ -445,7 +392,7 @@ class AmoEnv : public TaskEnv {
   double arm_frame_ = 0;
   double torso_rpy_[3] = {};
   double ref_inputs_[kAmoInputs] = {1e9};  // the module's inputs when lower_ref_ was computed (saved)
-  EpisodeBook book_;
+  EpisodeRecord record_;
   int student_ = -1, history_term_ = -1, proprio_offset_ = 0;
 };
 
@@ -536,7 +483,7 @@ std::shared_ptr<Task> MakeAmoTask(const Config& config, const TaskOptions& optio
   const int nj = s->robot->num_joints();
   const bool amo = !c.module.empty();
   s->spec.action_dim = kLower;
-  s->spec.info_names = InfoNames();
+  s->spec.info_names = MakeInfoNames(&s->episode, &s->info);
   s->obs = MakeAmoObs(c, nj, static_cast<int>(s->robot->feet().size()), amo, &s->proprio_dim);
   for (const ObsGroup& g : s->obs.layout.groups) s->spec.obs_groups.push_back({g.name, g.dim, {}});
   return std::make_shared<AmoTask>(s);

@@ -10,23 +10,65 @@
 #include "envs/common/state_archive.h"
 #include "envs/randomization/randomizer.h"
 #include "envs/robot/robot_sim.h"
-#include "envs/tasks/episode_end.h"
+#include "envs/tasks/episode_record.h"
+#include "envs/tasks/fall_terms.h"
+#include "envs/tasks/terms.h"
 
 namespace mimicpool {
 namespace {
+
+struct StandInputs;
+
+// Parameters of the reward terms: exp(-scale x error).
+struct StandRewardParams {
+  double pose_scale = 2.0;      // sum of squared joint errors (rad^2)
+  double upright_scale = 10.0;  // roll^2 + pitch^2 (rad^2)
+  double height_scale = 100.0;  // (root z - robot.root_height)^2 (m^2)
+};
 
 struct StandConfig {
   RobotConfig robot;
   double max_episode_s = 10.0, action_clip = 10.0;
   double reset_joint_noise = 0.05;  // rad, uniform +-
-  // Rewards: weight x exp(-scale x error) per term, and an action-rate penalty.
-  double pose = 1.0, pose_scale = 2.0;         // sum of squared joint errors (rad^2)
-  double upright = 0.5, upright_scale = 10.0;  // roll^2 + pitch^2 (rad^2)
-  double height = 0.5, height_scale = 100.0;   // (root z - robot.root_height)^2 (m^2)
-  double action_rate = -0.01;
+  StandRewardParams rewards;
+  std::vector<WeightedTerm<StandInputs>> reward_terms;
   double min_height = 0.5;  // m: the episode ends (fell) below it
   DrConfig dr;
 };
+
+// What the terms read of one env after a control step.
+struct StandInputs {
+  const RobotState& s;
+  const StandConfig& c;
+  const std::vector<double>& action;  // as applied
+  const std::vector<double>& action_prev;
+};
+
+double PoseErrorSq(const RobotState& s, const RobotConfig& rc) {
+  double pose = 0;
+  for (size_t j = 0; j < s.q.size(); ++j) pose += std::pow(s.q[j] - rc.default_pose[j], 2);
+  return pose;
+}
+double Pose(const StandInputs& in) { return std::exp(-in.c.rewards.pose_scale * PoseErrorSq(in.s, in.c.robot)); }
+double Upright(const StandInputs& in) {
+  return std::exp(-in.c.rewards.upright_scale * (in.s.rpy[0] * in.s.rpy[0] + in.s.rpy[1] * in.s.rpy[1]));
+}
+double Height(const StandInputs& in) {
+  return std::exp(-in.c.rewards.height_scale * std::pow(in.s.root_pos[2] - in.c.robot.root_height, 2));
+}
+double ActionRate(const StandInputs& in) {
+  double rate = 0;
+  for (size_t j = 0; j < in.action.size(); ++j) rate += std::pow(in.action[j] - in.action_prev[j], 2);
+  return rate;
+}
+// The rew/ names in this order.
+const std::vector<RewardTerm<StandInputs, StandRewardParams>> kStandRewards = {
+    {"pose", Pose, 1.0, {{"pose_scale", &StandRewardParams::pose_scale}}},
+    {"upright", Upright, 0.5, {{"upright_scale", &StandRewardParams::upright_scale}}},
+    {"height", Height, 0.5, {{"height_scale", &StandRewardParams::height_scale}}},
+    {"action_rate", ActionRate, -0.01, {}},
+};
+
 
 StandConfig ParseStandConfig(const Config& config) {
   StandConfig c;
@@ -38,14 +80,7 @@ StandConfig ParseStandConfig(const Config& config) {
     throw Error(t.Where("action_clip") + ": expected a finite value > 0 (policy units)");
   c.reset_joint_noise = t.GetDouble("reset_joint_noise", c.reset_joint_noise);
   if (!(c.max_episode_s > 0)) throw Error(t.Where("max_episode_s") + ": expected seconds > 0");
-  const ConfigSection r = config.Section("rewards");
-  c.pose = r.GetDouble("pose", c.pose);
-  c.pose_scale = r.GetDouble("pose_scale", c.pose_scale);
-  c.upright = r.GetDouble("upright", c.upright);
-  c.upright_scale = r.GetDouble("upright_scale", c.upright_scale);
-  c.height = r.GetDouble("height", c.height);
-  c.height_scale = r.GetDouble("height_scale", c.height_scale);
-  c.action_rate = r.GetDouble("action_rate", c.action_rate);
+  c.reward_terms = ReadRewardTerms(kStandRewards, config.Section("rewards"), &c.rewards);
   c.min_height = config.Section("termination").GetDouble("min_height", c.min_height);
   c.dr = ParseDrConfig(config.Section("domain_randomization"));
   if (c.dr.scheduled())
@@ -83,29 +118,10 @@ struct StandShared {
   std::shared_ptr<const Robot> robot;
   std::unique_ptr<Randomizer> randomizer;
   EnvSpec spec;
+  EpisodeSlots episode;  // info slots
+  int info_pose_error = -1;
   bool time_parts = false;
 };
-
-// Info slots (StandShared::spec.info_names, in this order).
-enum Info {
-  kDone,
-  kTimeOut,
-  kLength,
-  kReturn,
-  kPhysics,
-  kPoseError,
-  kRewPose,
-  kRewUpright,
-  kRewHeight,
-  kRewActionRate,
-  kTermFell,
-  kTermPhysics,
-  kNumInfo
-};
-const char* const kInfoNames[kNumInfo] = {
-    "done",     "time_out",    "episode_length", "episode_return",  "physics_reset", "step/pose_error_rad",
-    "rew/pose", "rew/upright", "rew/height",     "rew/action_rate", "term/fell",     "term/physics"};
-constexpr EpisodeSlots kEpisodeSlots = {kDone, kTimeOut, kLength, kReturn, kPhysics, kRewPose, kTermFell, kTermPhysics};
 
 class StandEnv : public TaskEnv {
  public:
@@ -114,7 +130,7 @@ class StandEnv : public TaskEnv {
         cfg_(shared_->config),
         env_index_(env_index),
         rng_(MixSeed(seed, static_cast<uint64_t>(env_index))),
-        sim_(*shared_->robot, Options(cfg_)) {
+        sim_(*shared_->robot, SimOptionsFor(cfg_.dr, cfg_.action_clip)) {
     sim_.SizeState(&state_);
     prev_action_.assign(shared_->robot->num_joints(), 0.0);
     src_ = {&cfg_.robot, &state_, &action_};
@@ -126,7 +142,7 @@ class StandEnv : public TaskEnv {
     StartEpisode();
     *slot.reward = 0;
     *slot.terminated = *slot.truncated = 0;
-    std::fill(slot.info, slot.info + kNumInfo, 0.f);
+    std::fill(slot.info, slot.info + shared_->spec.info_names.size(), 0.f);
     WriteObservation(slot.obs[0]);
   }
   void Step(const float* raw, const StepSlot& slot) override {
@@ -136,33 +152,21 @@ class StandEnv : public TaskEnv {
     shared_->randomizer->StepPushes(rng_, dt, sim_.root_dof(), sim_.data(), &pushes_);
     const bool ok = sim_.Step(action_, nullptr, nullptr);
     Randomizer::EndPushStep(&pushes_);
-    ++book_.steps;
+    ++record_.steps;
     float* info = slot.info;
-    std::fill(info, info + kNumInfo, 0.f);
+    std::fill(info, info + shared_->spec.info_names.size(), 0.f);
     double reward = 0;
-    bool fell = false;
+    StepEnd end;
     if (ok) {
       sim_.ReadState(&state_);
-      const RobotConfig& rc = cfg_.robot;
-      double pose = 0, rate = 0;
-      for (size_t j = 0; j < state_.q.size(); ++j) {
-        pose += std::pow(state_.q[j] - rc.default_pose[j], 2);
-        rate += std::pow(action_[j] - prev_action_[j], 2);
-      }
-      const double tilt = state_.rpy[0] * state_.rpy[0] + state_.rpy[1] * state_.rpy[1];
-      const double terms[4] = {
-          cfg_.pose * std::exp(-cfg_.pose_scale * pose), cfg_.upright * std::exp(-cfg_.upright_scale * tilt),
-          cfg_.height * std::exp(-cfg_.height_scale * std::pow(state_.root_pos[2] - rc.root_height, 2)),
-          cfg_.action_rate * rate};
-      for (int k = 0; k < 4; ++k) {
-        reward += terms[k] * dt;
-        book_.terms[k] += terms[k] * dt;
-      }
-      info[kPoseError] = static_cast<float>(std::sqrt(pose / state_.q.size()));
-      fell = state_.root_pos[2] < cfg_.min_height || state_.torso_contact;
+      const StandInputs in{state_, cfg_, action_, prev_action_};
+      reward = AddRewardTerms(cfg_.reward_terms, in, dt, &record_.terms);
+      info[shared_->info_pose_error] = static_cast<float>(std::sqrt(PoseErrorSq(state_, cfg_.robot) / state_.q.size()));
+      const FallInputs fall{state_.root_pos[2], state_.torso_contact, cfg_.min_height, record_.steps, dt,
+                            cfg_.max_episode_s};
+      end = CheckTerminations(FallTerminations(), fall, false);
     }
-    if (FinishStep(ok, fell, reward, dt, cfg_.max_episode_s, kEpisodeSlots, &book_, &physics_resets_, slot))
-      StartEpisode();
+    if (record_.EndStep(shared_->episode, ok, end, reward, &physics_resets_, slot).ended()) StartEpisode();
     WriteObservation(slot.obs[0]);
   }
   std::string SaveState() const override {
@@ -184,21 +188,14 @@ class StandEnv : public TaskEnv {
   void Serialize(StateArchive& ar) {
     sim_.SerializePhysics(ar);
     sim_.SerializeActions(ar);
-    ar.Value(book_.steps);
-    ar.Value(book_.episode_return);
-    ar.Vector(book_.terms);
+    ar.Value(record_.steps);
+    ar.Value(record_.episode_return);
+    ar.Vector(record_.terms);
     ar.Vector(action_);
     ar.Vector(prev_action_);
     SerializePushState(ar, pushes_);
     SerializeDrSample(ar, dr_, cfg_.dr.foot_geometry.enabled);
     ar.Value(physics_resets_);
-  }
-  static RobotSimOptions Options(const StandConfig& c) {
-    RobotSimOptions o;
-    o.own_model = c.dr.ModifiesModel();
-    o.max_delay_s = c.dr.control_delay.high;
-    o.action_clip = c.action_clip;
-    return o;
   }
   void StartEpisode() {
     const Robot& robot = *shared_->robot;
@@ -214,9 +211,7 @@ class StandEnv : public TaskEnv {
     sim_.ReadState(&state_);
     action_.assign(robot.num_joints(), 0.0);
     prev_action_ = action_;
-    book_.steps = 0;
-    book_.episode_return = 0;
-    book_.terms.assign(4, 0.0);
+    record_.Start(static_cast<int>(kStandRewards.size()));
   }
   void WriteObservation(float* out) {
     shared_->obs.WriteGroup(
@@ -234,7 +229,7 @@ class StandEnv : public TaskEnv {
   std::vector<double> action_, prev_action_;
   StandSource src_;
   std::vector<double> scratch_;
-  EpisodeBook book_;
+  EpisodeRecord record_;
 };
 
 class StandTask : public Task {
@@ -275,7 +270,13 @@ std::shared_ptr<Task> MakeStandTask(const Config& config, const TaskOptions& opt
   s->robot = Robot::Load(s->config.robot);
   s->randomizer = std::make_unique<Randomizer>(s->config.dr, *s->robot);
   s->spec.action_dim = s->robot->num_joints();
-  s->spec.info_names.assign(kInfoNames, kInfoNames + kNumInfo);
+  InfoNames info;
+  s->episode.AddEpisode(&info);
+  s->episode.AddPhysicsReset(&info);
+  s->info_pose_error = info.Add("step/pose_error_rad");
+  s->episode.AddRewards(TermNames(kStandRewards), &info);
+  s->episode.AddFailures(FailureNames(FallTerminations()), &info);
+  s->spec.info_names = info.names;
   const int nj = s->robot->num_joints();
   s->obs.AddGroup("policy",
                   {{{"base_ang_vel", 3, 0.25, 0.0, "root angular velocity, root frame (rad/s)"}, BaseAngVel},

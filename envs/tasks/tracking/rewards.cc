@@ -132,48 +132,82 @@ double ActionRate(const RewardInputs& in) {
   return v;
 }
 
+using P = RewardParams;
 // The order is the order of the rew/ columns of metrics.csv.
-const std::vector<RewardTermDef> kRewardTable = {
-    {"joint_pos", JointPos, 0.6},
-    {"joint_vel", JointVel, 0.2},
-    {"root_pose", RootPose, 0.6},
-    {"root_vel", RootVel, 1.0},
-    {"key_body", KeyBody, 2.0},
-    {"feet_slip", FeetSlip, -0.1},
-    {"feet_contact_force", FeetContactForce, -5e-4},
-    {"stumble", Stumble, -0.0},
-    {"joint_limit", JointLimit, -5.0},
-    {"torque_limit", TorqueLimit, -0.0},
-    {"joint_vel_penalty", JointVelPenalty, -1e-4},
-    {"joint_acc", JointAcc, -2.5e-7},
-    {"action_rate", ActionRate, -0.01},
-    {"feet_air_time", FeetAirTime, 0.0},
-    {"root_xy", RootXy, 0.0},
-    {"key_body_world", KeyBodyWorld, 0.0},
-    {"feet_contact_match", FeetContactMatch, 0.0},
-    {"feet_height", FeetHeight, 0.0},
+const std::vector<RewardTerm<RewardInputs, P>> kRewardTable = {
+    {"joint_pos", JointPos, 0.6, {{"joint_pos_scale", &P::joint_pos_scale}}},
+    {"joint_vel", JointVel, 0.2, {{"joint_vel_scale", &P::joint_vel_scale}}},
+    {"root_pose", RootPose, 0.6,
+     {{"root_pose_scale", &P::root_pose_scale}, {"root_pose_angle_factor", &P::root_pose_angle_factor}}},
+    {"root_vel", RootVel, 1.0, {{"root_vel_scale", &P::root_vel_scale}, {"root_vel_ang_factor", &P::root_vel_ang_factor}}},
+    {"key_body", KeyBody, 2.0, {{"key_body_scale", &P::key_body_scale}}},
+    {"feet_slip", FeetSlip, -0.1, {}},
+    {"feet_contact_force", FeetContactForce, -5e-4, {{"contact_force_limit", &P::contact_force_limit}}},
+    {"stumble", Stumble, -0.0, {}},
+    {"joint_limit", JointLimit, -5.0, {{"soft_limit", &P::soft_limit}}},
+    {"torque_limit", TorqueLimit, -0.0, {{"soft_torque_limit", &P::soft_torque_limit}}},
+    {"joint_vel_penalty", JointVelPenalty, -1e-4, {}},
+    {"joint_acc", JointAcc, -2.5e-7, {}},
+    {"action_rate", ActionRate, -0.01, {}},
+    {"feet_air_time", FeetAirTime, 0.0, {{"air_time_target", &P::air_time_target}}},
+    {"root_xy", RootXy, 0.0, {{"root_xy_scale", &P::root_xy_scale}}},
+    {"key_body_world", KeyBodyWorld, 0.0, {{"key_body_world_scale", &P::key_body_world_scale}}},
+    {"feet_contact_match", FeetContactMatch, 0.0, {{"contact_height", &P::contact_height}}},
+    {"feet_height", FeetHeight, 0.0, {{"feet_height_scale", &P::feet_height_scale}}},
+};
+
+// ---- Terminations ----
+using T = TerminationInputs;
+bool TorsoContact(const T& in) { return in.c.torso_contact && in.s.torso_contact; }
+bool HeightError(const T& in) {
+  return in.c.height_error > 0 && std::abs(in.s.root_pos[2] - in.r.root_pos[2]) > in.c.height_error;
+}
+bool Orientation(const T& in) {
+  return in.c.roll_pitch > 0 && (std::abs(in.s.rpy[0]) > in.c.roll_pitch || std::abs(in.s.rpy[1]) > in.c.roll_pitch);
+}
+bool RootSpeed(const T& in) {
+  const double* v = in.s.lin_vel_w;
+  return in.c.root_speed > 0 && std::sqrt(Sq(v[0]) + Sq(v[1]) + Sq(v[2])) > in.c.root_speed;
+}
+bool KeyBodyError(const T& in) {
+  return in.c.key_body_error > 0 && MaxPointError(in.s.point_w, in.r.point_w) > in.c.key_body_error;
+}
+// Evaluation: H2O's criterion; training: PHC's single-body limit, then H2O's mean with a margin.
+bool BodyError(const T& in) {
+  if (in.evaluation) return MeanBodyError(in.s.body_w, in.r.body_w) > in.c.eval_body_error;
+  if (in.c.max_body_error > 0 && MaxPointError(in.s.body_w, in.r.body_w) > in.c.max_body_error) return true;
+  return in.c.mean_body_error > 0 && MeanBodyError(in.s.body_w, in.r.body_w) > in.c.mean_body_error;
+}
+bool ClipEnd(const T& in) { return in.time >= in.duration - 1e-9; }
+bool EpisodeLimit(const T& in) { return in.steps >= in.max_steps; }
+
+const std::vector<TerminationTerm<T>> kTerminationTable = {
+    {"torso_contact", TorsoContact, false, true},
+    {"height", HeightError, false, true},
+    {"orientation", Orientation, false, true},
+    {"root_speed", RootSpeed, false, true},
+    {"key_body", KeyBodyError, false, true},
+    {"body_error", BodyError},
+    {"clip_end", ClipEnd, true},
+    {"episode_limit", EpisodeLimit, true, true},
 };
 
 }  // namespace
 
-const std::vector<RewardTermDef>& RewardTable() { return kRewardTable; }
-
-int RewardTermIndex(const std::string& name) {
-  for (size_t t = 0; t < kRewardTable.size(); ++t)
-    if (name == kRewardTable[t].name) return static_cast<int>(t);
-  return -1;
-}
+const std::vector<RewardTerm<RewardInputs, RewardParams>>& RewardTable() { return kRewardTable; }
+int RewardTermIndex(const std::string& name) { return TermIndex(kRewardTable, name); }
 
 std::vector<double> ComputeRewardTerms(const RewardInputs& in) {
   std::vector<double> v;
-  for (const RewardTermDef& t : kRewardTable) v.push_back(t.value(in));
+  for (const auto& t : kRewardTable) v.push_back(t.value(in));
   return v;
 }
 
-const char* TerminationName(int reason) {
-  static const char* kNames[kNumTerminationReasons] = {"torso_contact", "height",     "orientation", "root_speed",
-                                                       "key_body",      "body_error", "physics"};
-  return kNames[reason];
+const std::vector<TerminationTerm<TerminationInputs>>& TerminationTable() { return kTerminationTable; }
+int FailureIndex(const std::string& name) {
+  const std::vector<std::string> names = FailureNames(kTerminationTable);
+  const auto it = std::find(names.begin(), names.end(), name);
+  return it == names.end() ? -1 : static_cast<int>(it - names.begin());
 }
 
 double MeanBodyError(const std::vector<double>& a, const std::vector<double>& b) {
@@ -190,21 +224,6 @@ double MaxPointError(const std::vector<double>& a, const std::vector<double>& b)
     worst = std::max(
         worst, std::sqrt(Sq(a[3 * i] - b[3 * i]) + Sq(a[3 * i + 1] - b[3 * i + 1]) + Sq(a[3 * i + 2] - b[3 * i + 2])));
   return worst;
-}
-
-int CheckTermination(const TrackedState& s, const ReferenceState& r, const TerminationConfig& c, bool eval_mode) {
-  if (eval_mode) return MeanBodyError(s.body_w, r.body_w) > c.eval_body_error ? kTermBodyError : kTermNone;
-  // A threshold <= 0 turns its test off.
-  if (c.torso_contact && s.torso_contact) return kTermTorsoContact;
-  if (c.height_error > 0 && std::abs(s.root_pos[2] - r.root_pos[2]) > c.height_error) return kTermHeight;
-  if (c.roll_pitch > 0 && (std::abs(s.rpy[0]) > c.roll_pitch || std::abs(s.rpy[1]) > c.roll_pitch))
-    return kTermOrientation;
-  if (c.root_speed > 0 && std::sqrt(Sq(s.lin_vel_w[0]) + Sq(s.lin_vel_w[1]) + Sq(s.lin_vel_w[2])) > c.root_speed)
-    return kTermRootSpeed;
-  if (c.key_body_error > 0 && MaxPointError(s.point_w, r.point_w) > c.key_body_error) return kTermKeyBody;
-  if (c.max_body_error > 0 && MaxPointError(s.body_w, r.body_w) > c.max_body_error) return kTermBodyError;
-  if (c.mean_body_error > 0 && MeanBodyError(s.body_w, r.body_w) > c.mean_body_error) return kTermBodyError;
-  return kTermNone;
 }
 
 }  // namespace mimicpool

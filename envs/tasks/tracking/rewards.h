@@ -1,13 +1,14 @@
-// Reward and termination terms of the tracking task: small pure functions of the robot's and the
-// reference's state, so each can be tested on constructed states. The rewards are one table of
-// {name, function, default weight}; `[rewards] <name> = weight` sets a weight, and a term of weight 0 is
-// not computed. Adding a term: one function and one line of kRewardTable (plus a parameter, if it has one).
+// Reward and termination terms of the tracking task, as tables of the term core (envs/tasks/terms.h): small
+// pure functions of the robot's and the reference's state, so each can be tested on constructed states.
+// `[rewards] <name> = weight` sets a reward's weight (0: not computed) and `[rewards] <name>_<parameter>` its
+// parameters. Adding a term: one function and one line of its table (with its parameter, if it has one).
 #pragma once
 
 #include <string>
 #include <vector>
 
 #include "envs/robot/robot_sim.h"
+#include "envs/tasks/terms.h"
 
 namespace mimicpool {
 
@@ -30,7 +31,7 @@ struct ReferenceState {
   std::vector<double> foot_lowest_z;  // m, per foot: world z of the sole (lowest collision point)
 };
 
-// Parameters of the terms (the weights are separate: TrackingConfig::reward_weights, indexed like RewardTable()).
+// Parameters of the terms (each read by its term's line of RewardTable(); joint_weights is robot data).
 struct RewardParams {
   // Tracking terms (TWIST): exp(-scale x error).
   double joint_pos_scale = 0.15, joint_vel_scale = 0.01;
@@ -58,30 +59,12 @@ struct RewardInputs {
   double dt;                                // s, control step
 };
 
-// One term: its value (tracking terms in [0, 1], penalties >= 0 as counts or sums) and default weight.
-struct RewardTermDef {
-  const char* name;
-  double (*value)(const RewardInputs& in);
-  double default_weight;
-};
-const std::vector<RewardTermDef>& RewardTable();
+// The reward terms; their order is the order of the rew/ columns of metrics.csv.
+const std::vector<RewardTerm<RewardInputs, RewardParams>>& RewardTable();
 // Index of a term in RewardTable(), -1 if there is none.
 int RewardTermIndex(const std::string& name);
 // Every term's value (tests and tools; the env computes only the weighted ones).
 std::vector<double> ComputeRewardTerms(const RewardInputs& in);
-
-enum TerminationReason {
-  kTermNone = -1,
-  kTermTorsoContact = 0,
-  kTermHeight,
-  kTermOrientation,
-  kTermRootSpeed,
-  kTermKeyBody,
-  kTermBodyError,
-  kTermPhysics,
-  kNumTerminationReasons
-};
-const char* TerminationName(int reason);
 
 struct TerminationConfig {
   bool torso_contact = true;
@@ -94,8 +77,21 @@ struct TerminationConfig {
   double eval_body_error = 0.5;  // m, H2O: mean body-position error (evaluation mode)
 };
 
-// Training terminations (TWIST) or, in evaluation mode, only H2O's criterion.
-int CheckTermination(const TrackedState& s, const ReferenceState& r, const TerminationConfig& c, bool eval_mode);
+struct TerminationInputs {
+  const TrackedState& s;
+  const ReferenceState& r;
+  const TerminationConfig& c;
+  bool evaluation;  // H2O's criterion only, every clip played to its end
+  double time, duration;  // s: the clip time this step reached, the clip's length
+  int steps, max_steps;   // control steps of the episode (this one included), and the training cap
+};
+
+// Training terminations (TWIST, a threshold <= 0 turns its test off) or, in evaluation mode, only H2O's
+// criterion; then the time limits: the clip's end and, in training, max_episode_s. The failures' order is
+// the order of the term/ columns (then term/physics).
+const std::vector<TerminationTerm<TerminationInputs>>& TerminationTable();
+// Slot of a failure among the table's failures (its term/ column), -1 if there is none.
+int FailureIndex(const std::string& name);
 
 // Mean over bodies of the world body-position error (m), H2O's failure measure.
 double MeanBodyError(const std::vector<double>& body_w, const std::vector<double>& ref_body_w);

@@ -13,16 +13,13 @@ namespace {
 void ReadTask(const ConfigSection& t, TrackingConfig* c) {
   const std::string name = t.GetString("name", "tracking");
   if (name != "tracking") throw Error(t.Where("name") + ": the tracking task's config says \"" + name + "\"");
-  c->mode = t.GetString("mode", c->mode);
-  if (c->mode != "train" && c->mode != "eval") throw Error(t.Where("mode") + ": expected \"train\" or \"eval\"");
+  c->mode = t.GetEnum("mode", c->mode, kTaskModeNames);
   c->max_episode_s = t.GetDouble("max_episode_s", c->max_episode_s);
   c->action_clip = t.GetDouble("action_clip", c->action_clip);
   if (!(c->max_episode_s > 0)) throw Error(t.Where("max_episode_s") + ": expected seconds > 0");
   if (!(c->action_clip > 0) || !std::isfinite(c->action_clip))
     throw Error(t.Where("action_clip") + ": expected a finite value > 0");
-  c->action_base = t.GetString("action_base", c->action_base);
-  if (c->action_base != "default" && c->action_base != "reference")
-    throw Error(t.Where("action_base") + ": expected \"default\" or \"reference\", got \"" + c->action_base + "\"");
+  c->action_base = t.GetEnum("action_base", c->action_base, kActionBaseNames);
   c->action_lead_s = t.GetDouble("action_lead_s", c->action_lead_s);
   if (!(c->action_lead_s >= 0 && c->action_lead_s <= 1))
     throw Error(t.Where("action_lead_s") + ": expected seconds in [0, 1]");
@@ -69,11 +66,7 @@ void ReadObservations(const ConfigSection& o, ObservationConfig* obs) {
   if (obs->history < 0) throw Error(o.Where("history") + ": expected >= 0");
   obs->projected_gravity = o.GetBool("projected_gravity", obs->projected_gravity);
   obs->root_offset = o.GetBool("root_offset", obs->root_offset);
-  const std::string yaw_frame = o.GetString("yaw_rate_frame", obs->root_yaw_rate ? "root" : "world");
-  if (yaw_frame != "root" && yaw_frame != "world")
-    throw Error(o.Where("yaw_rate_frame") + ": expected \"root\" (TWIST's: the root frame's z) or \"world\", got \"" +
-                yaw_frame + "\"");
-  obs->root_yaw_rate = yaw_frame == "root";
+  obs->root_yaw_rate = o.GetEnum("yaw_rate_frame", obs->root_yaw_rate, kYawRateFrameNames);
   obs->noise = o.GetBool("noise", obs->noise);
   obs->ang_vel_scale = o.GetDouble("ang_vel_scale", obs->ang_vel_scale);
   obs->joint_vel_scale = o.GetDouble("joint_vel_scale", obs->joint_vel_scale);
@@ -83,27 +76,11 @@ void ReadObservations(const ConfigSection& o, ObservationConfig* obs) {
   obs->noise_joint_vel = o.GetDouble("noise_joint_vel", obs->noise_joint_vel);
 }
 
-// [rewards]: one weight per term of RewardTable(), then the terms' parameters and the per-joint weights.
+// [rewards]: each term's weight and parameters (RewardTable()), then the per-joint weights.
 void ReadRewards(const ConfigSection& r, TrackingConfig* c) {
   const int nj = c->robot.num_joints();
-  for (const RewardTermDef& term : RewardTable())
-    c->reward_weights.push_back(r.GetDouble(term.name, term.default_weight));
+  c->reward_terms = ReadRewardTerms(RewardTable(), r, &c->rewards);
   RewardParams& p = c->rewards;
-  p.joint_pos_scale = r.GetDouble("joint_pos_scale", p.joint_pos_scale);
-  p.joint_vel_scale = r.GetDouble("joint_vel_scale", p.joint_vel_scale);
-  p.root_pose_scale = r.GetDouble("root_pose_scale", p.root_pose_scale);
-  p.root_pose_angle_factor = r.GetDouble("root_pose_angle_factor", p.root_pose_angle_factor);
-  p.root_vel_scale = r.GetDouble("root_vel_scale", p.root_vel_scale);
-  p.root_vel_ang_factor = r.GetDouble("root_vel_ang_factor", p.root_vel_ang_factor);
-  p.key_body_scale = r.GetDouble("key_body_scale", p.key_body_scale);
-  p.root_xy_scale = r.GetDouble("root_xy_scale", p.root_xy_scale);
-  p.key_body_world_scale = r.GetDouble("key_body_world_scale", p.key_body_world_scale);
-  p.contact_force_limit = r.GetDouble("contact_force_limit", p.contact_force_limit);
-  p.soft_limit = r.GetDouble("soft_limit", p.soft_limit);
-  p.soft_torque_limit = r.GetDouble("soft_torque_limit", p.soft_torque_limit);
-  p.air_time_target = r.GetDouble("air_time_target", p.air_time_target);
-  p.contact_height = r.GetDouble("contact_height", p.contact_height);
-  p.feet_height_scale = r.GetDouble("feet_height_scale", p.feet_height_scale);
   // The robot's joint weights (robot.tracking_joint_weights) unless the task sets its own.
   p.joint_weights = r.GetDoubles("joint_weights", c->robot.tracking_joint_weights);
   if (static_cast<int>(p.joint_weights.size()) != nj)

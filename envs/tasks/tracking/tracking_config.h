@@ -15,6 +15,15 @@
 
 namespace mimicpool {
 
+// The enum settings of the task; each table holds the names the config files use.
+enum class TaskMode { kTrain, kEval };
+inline const EnumNames<TaskMode> kTaskModeNames{{{TaskMode::kTrain, "train"}, {TaskMode::kEval, "eval"}}};
+enum class ActionBase { kDefault, kReference };
+inline const EnumNames<ActionBase> kActionBaseNames{{{ActionBase::kDefault, "default"}, {ActionBase::kReference, "reference"}}};
+// observations.yaw_rate_frame: whether the reference yaw rate fed is the root frame's z (TWIST's and TWIST2's
+// wire and training) or the world's.
+inline const EnumNames<bool> kYawRateFrameNames{{{true, "root"}, {false, "world"}}};
+
 struct ObservationConfig {
   std::vector<int> future_steps;   // policy steps ahead of the teacher's reference frames
   int history = 10;                // student: proprioception frames of history
@@ -33,13 +42,13 @@ struct ObservationConfig {
 
 struct TrackingConfig {
   RobotConfig robot;
-  std::string mode = "train";   // "train" or "eval" (H2O criterion only, clips played from frame 0)
+  TaskMode mode = TaskMode::kTrain;  // eval: H2O's criterion only, clips played from frame 0
   double max_episode_s = 20.0;  // time-out even if the clip is longer
   double action_clip = 10.0;
   // What the action is added to: "default" (TWIST: q* = default_pose + action_scale x action) or "reference"
   // (a feed-forward reference: q* = the reference joint angles of the frame the step ends at + action_scale x
   // action, so that a zero action already plays the clip open loop).
-  std::string action_base = "default";
+  ActionBase action_base = ActionBase::kDefault;
   // With action_base "reference": the reference frame is taken this much later than the step's end (s), a
   // lead against the PD servo's lag (Kd/Kp is 0.02-0.03 s for the G1's legs).
   double action_lead_s = 0.0;
@@ -56,13 +65,13 @@ struct TrackingConfig {
   SegmentOptions segments;          // where training episodes start within a clip (off: uniform)
   ObservationConfig obs;
   RewardParams rewards;
-  std::vector<double> reward_weights;  // indexed like RewardTable()
+  std::vector<WeightedTerm<RewardInputs>> reward_terms;  // the terms of non-zero weight, RewardTable() order
   TerminationConfig termination;
   RootAssistConfig assist;  // training only
   DrConfig dr;
 
-  bool eval_mode() const { return mode == "eval"; }
-  bool residual_actions() const { return action_base == "reference"; }
+  bool eval_mode() const { return mode == TaskMode::kEval; }
+  bool residual_actions() const { return action_base == ActionBase::kReference; }
 };
 
 // Parses a task config (with its robot sections). Errors name the file and key.

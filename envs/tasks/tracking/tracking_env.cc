@@ -42,15 +42,6 @@ class PartTimer {
   std::chrono::steady_clock::time_point t0_;
 };
 
-RobotSimOptions SimOptions(const TrackingConfig& c) {
-  RobotSimOptions o;
-  o.own_model = c.dr.ModifiesModel();
-  o.max_delay_s = c.dr.control_delay.high;
-  o.action_clip = c.action_clip;
-  o.fixed_joints = c.fixed_joints;
-  return o;
-}
-
 }  // namespace
 
 std::shared_ptr<TrackingShared> MakeTrackingShared(const TrackingConfig& config, std::shared_ptr<MotionLibrary> motions,
@@ -104,32 +95,24 @@ std::shared_ptr<TrackingShared> MakeTrackingShared(const TrackingConfig& config,
   } else {
     for (ObsGroupSpec& g : s->spec.obs_groups) g.mirror = {};
   }
-  auto& info = s->spec.info_names;
-  auto add = [&](const std::string& n) {
-    info.push_back(n);
-    return static_cast<int>(info.size()) - 1;
-  };
-  s->info_done = add("done");
-  s->info_time_out = add("time_out");
-  s->info_length = add("episode_length");
-  s->info_return = add("episode_return");
-  s->info_progress = add("episode_progress");
-  s->info_clip = add("clip");
-  s->info_physics = add("physics_reset");
-  s->info_body_error = add("step/body_error_m");
-  s->info_hand_push = add("hand_push_active");
-  s->info_rew0 = static_cast<int>(info.size());
-  for (const RewardTermDef& t : RewardTable()) add(std::string("rew/") + t.name);
-  s->info_term0 = static_cast<int>(info.size());
-  for (int t = 0; t < kNumTerminationReasons; ++t) add(std::string("term/") + TerminationName(t));
-  s->info_eval0 = static_cast<int>(info.size());
-  for (const char* n : EvalSums::kNames) add(std::string("eval/") + n);
-  s->info_eval_body0 = static_cast<int>(info.size());
+  InfoNames info;
+  s->episode.AddEpisode(&info);
+  s->info_progress = info.Add("episode_progress");
+  s->info_clip = info.Add("clip");
+  s->episode.AddPhysicsReset(&info);
+  s->info_body_error = info.Add("step/body_error_m");
+  s->info_hand_push = info.Add("hand_push_active");
+  s->episode.AddRewards(TermNames(RewardTable()), &info);
+  s->episode.AddFailures(FailureNames(TerminationTable()), &info);
+  s->info_eval0 = static_cast<int>(info.names.size());
+  for (const char* n : EvalSums::kNames) info.Add(std::string("eval/") + n);
+  s->info_eval_body0 = static_cast<int>(info.names.size());
   const mjModel* m = s->robot->model();
   for (int b = 1; b < m->nbody; ++b) {
     const char* name = mj_id2name(m, mjOBJ_BODY, b);
-    add(std::string("eval_body/") + (name ? name : "body" + std::to_string(b)));
+    info.Add(std::string("eval_body/") + (name ? name : "body" + std::to_string(b)));
   }
+  s->spec.info_names = info.names;
   return s;
 }
 
@@ -139,7 +122,7 @@ TrackingEnv::TrackingEnv(std::shared_ptr<TrackingShared> shared, uint64_t seed, 
       cfg_(shared_->config),
       env_index_(env_index),
       rng_(MixSeed(seed, static_cast<uint64_t>(env_index))),
-      sim_(robot_, SimOptions(cfg_)) {
+      sim_(robot_, SimOptionsFor(cfg_.dr, cfg_.action_clip, cfg_.fixed_joints)) {
   const int nj = robot_.num_joints(), nf = static_cast<int>(robot_.feet().size());
   frame_ = shared_->motions->MakeFrame();
   sim_.SizeState(&state_);
@@ -149,10 +132,9 @@ TrackingEnv::TrackingEnv(std::shared_ptr<TrackingShared> shared, uint64_t seed, 
   state_.foot_speed_xy.assign(nf, 0);
   state_.foot_air_time_at_touchdown.assign(nf, 0);
   state_.foot_lowest_z.assign(nf, 0);
-  episode_terms_.assign(RewardTable().size(), 0.0);
+  record_.Start(static_cast<int>(RewardTable().size()));
   history_.assign(static_cast<size_t>(cfg_.obs.history) * shared_->obs.proprio_dim, 0.0);
-  prev_foot_xy_.assign(2 * nf, 0);
-  air_time_.assign(nf, 0);
+  feet_.Size(nf);
   torque_noise_.assign(nj, 0);
   // Observation writers read this env's state through obs_src_.
   obs_src_.cfg = &cfg_;
@@ -223,9 +205,7 @@ void TrackingEnv::StartEpisode() {
   // Training starts at a sampled time, leaving at least a second of the clip; evaluation at frame 0.
   start_time_ = queued ? std::clamp(queued_time_, 0.0, duration) : eval ? 0.0 : lib.SampleStart(clip_, u);
   time_ = start_time_;
-  steps_ = 0;
-  episode_return_ = 0;
-  std::fill(episode_terms_.begin(), episode_terms_.end(), 0.0);
+  record_.Start(static_cast<int>(RewardTable().size()));
 
   dr_ = shared_->randomizer->Sample(rng_, DrShare());
   shared_->randomizer->Apply(dr_, sim_.own_model(), &sim_.gains());
@@ -241,16 +221,12 @@ void TrackingEnv::StartEpisode() {
 
   std::fill(state_.action.begin(), state_.action.end(), 0.0);
   std::fill(state_.action_prev.begin(), state_.action_prev.end(), 0.0);
-  std::fill(air_time_.begin(), air_time_.end(), 0.0);
   ReadState();
   state_.qd_prev = state_.qd;
   if (eval) {
     eval_.Start(state_.body_w, ref_.body_w, static_cast<size_t>(robot_.root_body() - 1));  // body_w starts at body 1
   }
-  for (size_t f = 0; f < robot_.feet().size(); ++f) {
-    prev_foot_xy_[2 * f] = d->xpos[3 * robot_.feet()[f]];
-    prev_foot_xy_[2 * f + 1] = d->xpos[3 * robot_.feet()[f] + 1];
-  }
+  feet_.Start(robot_, d);
   state_.foot_speed_xy.assign(robot_.feet().size(), 0.0);
   // The history starts filled with the first frame as fed (written by the next WriteObservations, within
   // the same step, so the flag never needs saving).
@@ -356,22 +332,10 @@ bool TrackingEnv::Simulate(double share) {
 void TrackingEnv::UpdateState(double dt) {
   ReadState();
   const mjData* d = sim_.data();
-  const size_t nf = robot_.feet().size();
-  for (size_t f = 0; f < nf; ++f) {
-    const double* p = d->xpos + 3 * robot_.feet()[f];
-    state_.foot_speed_xy[f] = std::hypot(p[0] - prev_foot_xy_[2 * f], p[1] - prev_foot_xy_[2 * f + 1]) / dt;
-    prev_foot_xy_[2 * f] = p[0];
-    prev_foot_xy_[2 * f + 1] = p[1];
-    state_.foot_lowest_z[f] = robot_.FootLowestZ(d, static_cast<int>(f));
-    // Air time, reported once at touchdown.
-    state_.foot_air_time_at_touchdown[f] = 0;
-    if (state_.foot_contact[f] > 0) {
-      if (air_time_[f] > 0) state_.foot_air_time_at_touchdown[f] = air_time_[f];
-      air_time_[f] = 0;
-    } else {
-      air_time_[f] += dt;
-    }
-  }
+  feet_.Step(robot_, d, state_.foot_contact, dt);
+  state_.foot_speed_xy = feet_.speed_xy;
+  state_.foot_air_time_at_touchdown = feet_.air_time_at_touchdown;
+  for (size_t f = 0; f < robot_.feet().size(); ++f) state_.foot_lowest_z[f] = robot_.FootLowestZ(d, static_cast<int>(f));
   ReadReference(time_, &ref_, kAllFields);
 }
 
@@ -379,50 +343,40 @@ void TrackingEnv::UpdateState(double dt) {
 double TrackingEnv::AddRewardTerms(double dt) {
   const RewardInputs in{
       state_, ref_, cfg_.rewards, robot_.range_low(), robot_.range_high(), sim_.gains().torque_limit, dt};
-  const std::vector<RewardTermDef>& table = RewardTable();
-  double reward = 0;
-  for (size_t t = 0; t < table.size(); ++t) {
-    const double w = cfg_.reward_weights[t];
-    if (w == 0) continue;
-    const double r = w * table[t].value(in) * dt;
-    reward += r;
-    episode_terms_[t] += r;
-  }
-  return reward;
+  return mimicpool::AddRewardTerms(cfg_.reward_terms, in, dt, &record_.terms);
 }
 
-// Why the episode ends at this step (kTermNone: it goes on) and, if it goes on, whether it runs out of clip or
-// of steps (`*time_out`). Evaluation records the frame.
-int TrackingEnv::CheckEnd(double dt, bool* time_out) {
-  const int reason = CheckTermination(state_, ref_, cfg_.termination, cfg_.eval_mode());
-  if (cfg_.eval_mode())
+// What ends the episode at this step: a failure of the termination table or a time limit (the clip's end, or
+// in training its step cap). Evaluation records the frame.
+StepEnd TrackingEnv::CheckEnd(double dt) {
+  const bool eval = cfg_.eval_mode();
+  const TerminationInputs in{state_,
+                             ref_,
+                             cfg_.termination,
+                             eval,
+                             time_,
+                             shared_->motions->duration(clip_),
+                             record_.steps,
+                             static_cast<int>(std::lround(cfg_.max_episode_s / dt))};
+  const StepEnd end = CheckTerminations(TerminationTable(), in, eval);
+  if (eval)
     eval_.AddFrame(state_.body_w, ref_.body_w, state_.action, state_.action_prev, cfg_.robot.action_scale,
-                   reason != kTermNone);
-  const double duration = shared_->motions->duration(clip_);
-  const int max_steps = static_cast<int>(std::lround(cfg_.max_episode_s / dt));
-  *time_out = reason == kTermNone && (time_ >= duration - 1e-9 || (!cfg_.eval_mode() && steps_ >= max_steps));
-  return reason;
+                   end.reason >= 0);
+  return end;
 }
 
-// Writes the ending episode's sums into the info row and queues its motion-library report for AfterStep.
-// `physics_ok`: the step's physics did not blow up (a non-finite reward ended it).
-void TrackingEnv::FinishEpisode(int reason, bool time_out, bool physics_ok, float* info) {
+// Writes the ending episode's own figures (the record wrote the common ones) and queues its motion-library
+// report for AfterStep. `physics_ok`: the step's physics did not blow up (a non-finite reward ended it).
+void TrackingEnv::FinishEpisode(StepEnd end, bool physics_ok, float* info) {
   // Progress through the part of the clip this episode could reach (a step cap on a long clip is not a
   // failure to track it).
   const double max_s = cfg_.eval_mode() ? 1e30 : cfg_.max_episode_s;
   const double reachable = std::min(shared_->motions->duration(clip_), start_time_ + max_s);
   const double fraction = reachable - start_time_ > 1e-9 ? (time_ - start_time_) / (reachable - start_time_) : 1.0;
-  info[shared_->info_done] = 1;
-  info[shared_->info_time_out] = time_out;
-  info[shared_->info_length] = static_cast<float>(steps_);
-  info[shared_->info_return] = static_cast<float>(episode_return_);
   info[shared_->info_progress] = static_cast<float>(std::min(1.0, fraction));
   info[shared_->info_clip] = static_cast<float>(clip_);
-  for (size_t t = 0; t < episode_terms_.size(); ++t)
-    info[shared_->info_rew0 + t] = static_cast<float>(episode_terms_[t]);
-  if (reason != kTermNone) info[shared_->info_term0 + reason] = 1;
   if (cfg_.eval_mode()) {
-    if (reason == kTermPhysics)
+    if (end.reason == shared_->episode.physics_reason())
       eval_.MarkFailed(physics_ok ? eval_.frame() : eval_.frame() + 1);  // a bad reward: that frame was counted
     eval_.sums().Write(info + shared_->info_eval0);
     const std::vector<double>& body = eval_.body_error_sums();
@@ -430,7 +384,7 @@ void TrackingEnv::FinishEpisode(int reason, bool time_out, bool physics_ok, floa
   }
   pending_clip_ = clip_;
   pending_fraction_ = std::min(1.0, fraction);
-  pending_fail_time_ = reason != kTermNone ? time_ : -1.0;
+  pending_fail_time_ = end.reason >= 0 ? time_ : -1.0;
 }
 
 void TrackingEnv::Step(const float* action, const StepSlot& slot) {
@@ -442,41 +396,24 @@ void TrackingEnv::Step(const float* action, const StepSlot& slot) {
   const bool ok = Simulate(share);
   Randomizer::EndPushStep(&pushes_);
   time_ += dt;
-  ++steps_;
+  ++record_.steps;
 
   float* info = slot.info;
   std::fill(info, info + shared_->spec.info_names.size(), 0.f);
-  int reason = kTermNone;
-  bool time_out = false;
+  StepEnd end;
   double reward = 0;
-  if (!ok) {
-    // A blow-up never reaches the batch: the env restarts and the event is counted.
-    ++physics_resets_;
-    reason = kTermPhysics;
-    info[shared_->info_physics] = 1;
-  } else {
+  if (ok) {
     PartTimer timer(shared_->time_parts, &times_.rewards);
     UpdateState(dt);
     reward = AddRewardTerms(dt);
     info[shared_->info_body_error] = static_cast<float>(MeanBodyError(state_.body_w, ref_.body_w));
-    reason = CheckEnd(dt, &time_out);
+    end = CheckEnd(dt);
   }
-  if (!std::isfinite(reward)) {
-    // Treated as a blow-up: terminated (not a time-out), counted.
-    reward = 0;
-    reason = kTermPhysics;
-    time_out = false;
-    ++physics_resets_;
-    info[shared_->info_physics] = 1;
-  }
-  episode_return_ += reward;
-  *slot.reward = static_cast<float>(reward);
-  *slot.terminated = reason != kTermNone;
-  *slot.truncated = time_out;
+  // A blow-up (or a non-finite reward) never reaches the batch: the record counts it and the env restarts.
+  end = record_.EndStep(shared_->episode, ok, end, reward, &physics_resets_, slot);
   info[shared_->info_hand_push] = hand_pushed ? 1.f : 0.f;
-
-  if (reason != kTermNone || time_out) {
-    FinishEpisode(reason, time_out, ok, info);
+  if (end.ended()) {
+    FinishEpisode(end, ok, info);
     PartTimer timer(shared_->time_parts, &times_.resets);
     StartEpisode();
   }

@@ -7,7 +7,9 @@
 #include <vector>
 
 #include "envs/randomization/randomizer.h"
+#include "envs/robot/foot_motion.h"
 #include "envs/robot/robot_sim.h"
+#include "envs/tasks/episode_record.h"
 #include "envs/tasks/h2o_metrics.h"
 #include "envs/tasks/task.h"
 #include "envs/tasks/tracking/observations.h"
@@ -28,9 +30,9 @@ struct TrackingShared {
   EnvSpec spec;
   std::unique_ptr<Randomizer> randomizer;
   bool time_parts = false;  // benchmark instrumentation
-  // Info slots this task writes (names in spec.info_names).
-  int info_done = 0, info_time_out = 0, info_length = 0, info_return = 0, info_progress = 0, info_clip = 0,
-      info_physics = 0, info_body_error = 0, info_hand_push = 0, info_rew0 = 0, info_term0 = 0;
+  // Info slots this task writes (names in spec.info_names): the episode record's, then its own.
+  EpisodeSlots episode;
+  int info_progress = 0, info_clip = 0, info_body_error = 0, info_hand_push = 0;
   // Evaluation mode: H2O metric sums of the finished episode (EvalSums::kNames), then per-body error sums.
   int info_eval0 = 0, info_eval_body0 = 0;
 };
@@ -84,8 +86,8 @@ class TrackingEnv : public TaskEnv {
   bool Simulate(double share);
   void UpdateState(double dt);
   double AddRewardTerms(double dt);
-  int CheckEnd(double dt, bool* time_out);
-  void FinishEpisode(int reason, bool time_out, bool physics_ok, float* info);
+  StepEnd CheckEnd(double dt);
+  void FinishEpisode(StepEnd end, bool physics_ok, float* info);
   double DrShare() const;
   double Noise(double amplitude);
 
@@ -101,16 +103,14 @@ class TrackingEnv : public TaskEnv {
   int clip_ = 0, queued_clip_ = -1;
   double queued_time_ = 0;
   double time_ = 0, start_time_ = 0;
-  int steps_ = 0;
   // Training env steps since the env was made: the clock of the root assist and of the randomisation
   // curriculum (saved when either is on).
   long train_steps_ = 0;
-  double episode_return_ = 0;
-  std::vector<double> episode_terms_;  // per reward term (RewardTable order)
-  std::vector<double> action_;         // this step's action as applied
+  EpisodeRecord record_;        // steps, return and reward sums of the episode
+  std::vector<double> action_;  // this step's action as applied
   std::vector<double> history_;        // proprio frames, oldest first
   bool fill_history_ = false;          // set by a reset: fill history_ with the next frame
-  std::vector<double> prev_foot_xy_, air_time_;
+  FootMotion feet_;
   TrackedState state_;
   ReferenceState ref_, scratch_ref_;
   mutable MotionFrame frame_;

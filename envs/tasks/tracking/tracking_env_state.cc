@@ -13,16 +13,16 @@ void TrackingEnv::SerializeState(StateArchive& ar) {
   ar.Value(queued_time_);
   ar.Value(time_);
   ar.Value(start_time_);
-  ar.Value(steps_);
+  ar.Value(record_.steps);
   // The clock of the assist and the randomisation curriculum, saved only when one of them reads it: with neither,
   // a state holds no clock, and loading one leaves the clock as it is (nothing reads it).
   if (cfg_.assist.enabled() || cfg_.dr.scheduled()) ar.Value(train_steps_);
-  ar.Value(episode_return_);
-  for (double& v : episode_terms_) ar.Value(v);
+  ar.Value(record_.episode_return);
+  for (double& v : record_.terms) ar.Value(v);
   sim_.SerializeActions(ar);
   ar.Vector(history_);
-  ar.Vector(prev_foot_xy_);
-  ar.Vector(air_time_);
+  ar.Vector(feet_.prev_xy);
+  ar.Vector(feet_.air_time);
   ar.Vector(state_.action);
   ar.Vector(state_.qd);
   SerializePushState(ar, pushes_);

@@ -34,11 +34,11 @@ TaskPolicyFields TrackingTask::PolicyFields(const std::string& group) const {
              "observation is that processed action (zeros on the first frame of an episode)";
   f.action_clip = c.action_clip;
   f.tracks_reference = true;
-  f.action_base = c.action_base;
+  f.action_base = kActionBaseNames.Name(c.action_base);
   f.action_lead_s = c.action_lead_s;
   f.fixed_joints = c.fixed_joints;
   f.future_steps = c.obs.future_steps;
-  f.yaw_rate_frame = c.obs.root_yaw_rate ? "root" : "world";
+  f.yaw_rate_frame = kYawRateFrameNames.Name(c.obs.root_yaw_rate);
   f.key_points = c.robot.key_points;
   f.eval_failure_distance_m = c.termination.eval_body_error;
   layout_.DescribeGroup(group, &f);
@@ -62,7 +62,7 @@ std::string TrackingTask::ActionText() const {
 
 TrackingConfig TrackingConfigFor(const Config& config, const TaskOptions& options) {
   TrackingConfig c = ParseTrackingConfig(config);
-  if (options.evaluation) c.mode = "eval";
+  if (options.evaluation) c.mode = TaskMode::kEval;
   if (!options.randomize) {
     c.dr.DisableAll();
     c.obs.noise = false;
